@@ -1,0 +1,333 @@
+"""Time simulation of any DAE: CVODES for ODEs, IDAS for index-1 DAEs (CasADi ``integrator``).
+
+Inputs are either *time functions* — callables of the CasADi time symbol returning an expression
+(:func:`sine`, :func:`step`, :func:`ramp`, :func:`constant`, or any ``lambda t: ...``), which are
+substituted into the equations so the integrator sees them exactly — or *sampled signals*
+(:func:`sampled`), interpolated linearly between samples through the integrator's piecewise
+control input. Discontinuities (step times, sample times) are integration breakpoints.
+
+Internally the states and algebraic variables are scaled by their nominal magnitudes, so one
+relative/absolute tolerance pair suits pressures in Pa and flapper positions in µm alike.
+Results come on the requested grid as a :class:`SimResult`, which plots and writes itself.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..io import atomic_path, atomic_write
+from .system import Dae
+from .trim import OperatingPoint, consistent_algebraics
+
+
+class SimulationError(RuntimeError):
+    """The integrator failed (stiffness, a singular algebraic part, a blow-up)."""
+
+
+class TimeFunction:
+    """An input u(t) as a CasADi expression of t, with its discontinuity times."""
+
+    def __init__(self, fn: Callable[[ca.SX], ca.SX], breakpoints: tuple[float, ...] = (),
+                 text: str = ""):
+        self.fn = fn
+        self.breakpoints = tuple(float(b) for b in breakpoints)
+        self.text = text
+
+    def __call__(self, t):
+        return self.fn(t)
+
+    def __repr__(self) -> str:
+        return self.text or "TimeFunction"
+
+
+def sine(f_hz: float, amplitude: float, offset: float = 0.0, phase_deg: float = 0.0,
+         t_start: float = 0.0) -> TimeFunction:
+    """offset + amplitude·sin(2πf(t − t_start) + φ) for t ≥ t_start, offset before."""
+    w = 2 * np.pi * f_hz
+    ph = np.radians(phase_deg)
+
+    def fn(t):
+        s = offset + amplitude * ca.sin(w * (t - t_start) + ph)
+        return s if t_start <= 0 else ca.if_else(t >= t_start, s, offset)
+    bps = (t_start,) if t_start > 0 else ()
+    return TimeFunction(fn, bps, f"sine({f_hz} Hz, {amplitude}, {offset})")
+
+
+def step(t_step: float, value: float, initial: float = 0.0) -> TimeFunction:
+    """``initial`` before ``t_step``, ``value`` from then on."""
+    return TimeFunction(lambda t: ca.if_else(t >= t_step, value, initial), (t_step,),
+                        f"step({t_step} s, {value})")
+
+
+def ramp(t_start: float, slope: float, initial: float = 0.0) -> TimeFunction:
+    """``initial`` until ``t_start``, then rising with ``slope`` per second."""
+    return TimeFunction(lambda t: initial + slope * ca.fmax(t - t_start, 0.0), (t_start,),
+                        f"ramp({t_start} s, {slope}/s)")
+
+
+def constant(value: float) -> TimeFunction:
+    return TimeFunction(lambda t: ca.SX(value) if isinstance(t, ca.SX) else value, (),
+                        f"constant({value})")
+
+
+@dataclass
+class Sampled:
+    """A sampled input, linearly interpolated between samples."""
+
+    t: np.ndarray
+    values: np.ndarray
+
+    def __post_init__(self):
+        self.t = np.asarray(self.t, dtype=float)
+        self.values = np.asarray(self.values, dtype=float)
+        if self.t.ndim != 1 or self.t.shape != self.values.shape or self.t.size < 2:
+            raise ValueError("sampled input: t and values must be 1-D of the same length ≥ 2")
+        if np.any(np.diff(self.t) <= 0) or not np.all(np.isfinite(self.values)):
+            raise ValueError("sampled input: t must increase and values be finite")
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        return np.interp(t, self.t, self.values)
+
+
+def sampled(t: np.ndarray, values: np.ndarray) -> Sampled:
+    """A measured signal as an input (linear interpolation; held constant outside its span)."""
+    return Sampled(t, values)
+
+
+@dataclass
+class SimResult:
+    """A time response: ``t`` and every state, algebraic variable, input and output by name."""
+
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    units: dict[str, str] = field(default_factory=dict)
+    aliases: dict[str, str] = field(default_factory=dict)
+    name: str = ""
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        key = self.aliases.get(name, name)
+        if key not in self.signals:
+            raise KeyError(f"no signal '{name}' in the result (signals: {sorted(self.signals)})")
+        return self.signals[key]
+
+    def __contains__(self, name: str) -> bool:
+        return self.aliases.get(name, name) in self.signals
+
+    def plot(self, names: list[str] | None = None, path: str | None = None):
+        """One axis per signal against time."""
+        import matplotlib.pyplot as plt
+
+        names = names or list(self.signals)[:6]
+        fig, axes = plt.subplots(len(names), 1, sharex=True,
+                                 figsize=(6.4, 1.8 * len(names) + 0.6), squeeze=False)
+        for ax, n in zip(axes[:, 0], names, strict=True):
+            key = self.aliases.get(n, n)
+            ax.plot(self.t, self[n])
+            ax.set_ylabel(f"{n} [{self.units.get(key, '')}]")
+            ax.grid(True, alpha=0.3)
+        axes[-1, 0].set_xlabel("time [s]")
+        fig.tight_layout()
+        if path:
+            with atomic_path(path) as tmp:
+                fig.savefig(tmp, dpi=150, bbox_inches="tight")
+        return fig
+
+    def to_csv(self, path: str, names: list[str] | None = None) -> None:
+        """CSV with ``t`` first and one column per signal (SI)."""
+        names = names or list(self.signals)
+        cols = [self[n] for n in names]
+        with atomic_write(path) as fh:
+            fh.write(",".join(["t", *names]) + "\n")
+            for k in range(self.t.size):
+                fh.write(",".join(f"{v:.10g}" for v in [self.t[k], *(c[k] for c in cols)]) + "\n")
+
+
+def _initial(dae: Dae, x0) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    if x0 is None:
+        return dae.x_start(), None, None
+    if isinstance(x0, OperatingPoint):
+        return x0.x.copy(), x0.z.copy(), x0.u.copy()
+    if isinstance(x0, Mapping):
+        x = dae.x_start()
+        for k, v in x0.items():
+            kind, i = dae.kind_of(k)
+            if kind != "state":
+                raise ValueError(f"initial value for '{k}', which is not a state")
+            x[i] = float(v)
+        return x, None, None
+    x = np.asarray(x0, dtype=float).ravel()
+    if x.size != dae.x.numel():
+        raise ValueError(f"x0 has {x.size} entries, the DAE has {dae.x.numel()} states")
+    return x, None, None
+
+
+def simulate(dae: Dae, t: np.ndarray, inputs: Mapping[str, object] | None = None,
+             x0: OperatingPoint | Mapping[str, float] | np.ndarray | None = None,
+             rtol: float = 1e-6, atol: float = 1e-8, max_step: float | None = None,
+             progress: Callable[[float], None] | None = None, chunks: int = 1) -> SimResult:
+    """Simulate ``dae`` on the grid ``t`` (first entry is the start time).
+
+    ``inputs``: name → number, time function or :class:`Sampled`; inputs not given keep the
+    operating point's value (if ``x0`` is an :class:`OperatingPoint`) or their default.
+    ``atol`` applies to the *scaled* states (state/nominal). ``progress(fraction)`` is called
+    after each of ``chunks`` pieces of the time span.
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
+        raise ValueError("t must be an increasing grid of at least two times")
+    x_init, z_init, u_init = _initial(dae, x0)
+    p_vals = np.asarray(x0.p if isinstance(x0, OperatingPoint) else dae.p_values, dtype=float)
+    u_hold = dae.u_default() if u_init is None else u_init
+    inputs = dict(inputs or {})
+
+    nu = dae.u.numel()
+    u_expr = [ca.SX(float(u_hold[i])) for i in range(nu)]
+    breakpoints: set[float] = set()
+    sampled_in: list[tuple[int, Sampled]] = []
+    for name, spec in inputs.items():
+        kind, i = dae.kind_of(name)
+        if kind != "input":
+            raise ValueError(f"'{name}' is not an input of {dae.name} (inputs: "
+                             f"{dae.input_names})")
+        if isinstance(spec, Sampled):
+            sampled_in.append((i, spec))
+            breakpoints.update(float(v) for v in spec.t)
+        elif callable(spec):
+            u_expr[i] = ca.SX(spec(dae.t))
+            breakpoints.update(getattr(spec, "breakpoints", ()))
+        else:
+            u_expr[i] = ca.SX(float(spec))
+    # sampled inputs: u_i = c0 + c1 (t - t_k) with (c0, c1, t_k) piecewise constant controls
+    ctrl = ca.SX.sym("ctrl", 3 * len(sampled_in))
+    for k, (i, _) in enumerate(sampled_in):
+        u_expr[i] = ctrl[3 * k] + ctrl[3 * k + 1] * (dae.t - ctrl[3 * k + 2])
+
+    sx, sz = dae.x_nominal(), dae.z_nominal()
+    xs = ca.SX.sym("xs", dae.x.numel())
+    zs = ca.SX.sym("zs", dae.z.numel())
+    U = ca.vertcat(*u_expr) if nu else ca.SX(0, 1)
+    subs_from = ca.vertcat(dae.x, dae.z, dae.u, dae.p)
+    subs_to = ca.vertcat(xs * ca.DM(sx), zs * ca.DM(sz), U, ca.DM(p_vals))
+    f = ca.substitute(dae.f, subs_from, subs_to) / ca.DM(sx)
+    g = ca.substitute(dae.g, subs_from, subs_to)
+
+    # integration grid: requested times plus breakpoints inside the span
+    inner = [b for b in breakpoints if t[0] < b < t[-1]]
+    grid = np.unique(np.concatenate([t, np.asarray(inner, dtype=float)]))
+    keep_idx = np.searchsorted(grid, t)
+
+    # consistent algebraic start
+    u0_num = np.array(ca.Function("u0", [dae.t, ctrl], [U])(
+        grid[0], _controls(sampled_in, grid[0], grid[1]))).ravel() if nu else np.zeros(0)
+    z0 = consistent_algebraics(dae, x_init, u0_num, p_vals, z_init, float(grid[0]))
+
+    dae_dict = {"x": xs, "t": dae.t, "u": ctrl, "ode": f}
+    opts: dict = {"reltol": rtol, "abstol": atol, "max_num_steps": 200000}
+    if max_step:
+        opts["max_step_size"] = max_step
+    if dae.z.numel():
+        dae_dict.update({"z": zs, "alg": g})
+        plugin = "idas"
+        opts["calc_ic"] = True
+    else:
+        plugin = "cvodes"
+    outputs_fun = _output_function(dae, p_vals)
+
+    xs_now = x_init / sx
+    zs_now = z0 / sz if dae.z.numel() else np.zeros(0)
+    X = [np.asarray(x_init)]
+    Z = [np.asarray(z0)]
+    pieces = np.array_split(np.arange(1, grid.size), max(1, min(chunks, grid.size - 1)))
+    done = 0
+    for piece in pieces:
+        if piece.size == 0:
+            continue
+        t_start = grid[piece[0] - 1]
+        tg = grid[piece]
+        F = ca.integrator("sim", plugin, dae_dict, float(t_start), tg.tolist(), opts)
+        us = np.column_stack([_controls(sampled_in, grid[j - 1], grid[j]) for j in piece]) \
+            if sampled_in else np.zeros((0, piece.size))
+        try:
+            r = F(x0=xs_now, z0=zs_now, u=us)
+        except RuntimeError as err:
+            raise SimulationError(f"{plugin} failed between t = {t_start:.6g} s and "
+                                  f"{tg[-1]:.6g} s: {str(err).splitlines()[-1][:160]}") from None
+        xf = np.array(r["xf"]) * sx[:, None]
+        X.extend(xf.T)
+        if dae.z.numel():
+            zf = np.array(r["zf"]) * sz[:, None]
+            Z.extend(zf.T)
+            zs_now = np.array(r["zf"])[:, -1]
+        else:
+            Z.extend(np.zeros((piece.size, 0)))
+        xs_now = np.array(r["xf"])[:, -1]
+        done += piece.size
+        if progress:
+            progress(done / (grid.size - 1))
+    Xa = np.array(X)[keep_idx]
+    Za = np.array(Z)[keep_idx] if dae.z.numel() else np.zeros((t.size, 0))
+    Ua = np.zeros((t.size, nu))
+    if nu:
+        ufun = ca.Function("u", [dae.t, ctrl], [U])
+        for k, tk in enumerate(t):
+            j = min(max(np.searchsorted(grid, tk, side="right"), 1), grid.size - 1)
+            Ua[k] = np.ravel(np.array(ufun(tk, _controls(sampled_in, grid[j - 1], grid[j]))))
+    Y = outputs_fun(Xa, Za, Ua, t)
+
+    signals: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    for k, s in enumerate(dae.states):
+        signals[s.name], units[s.name] = Xa[:, k], s.unit
+    for k, s in enumerate(dae.algebraics):
+        signals[s.name], units[s.name] = Za[:, k], s.unit
+    for k, s in enumerate(dae.inputs):
+        signals[s.name], units[s.name] = Ua[:, k], s.unit
+    for k, s in enumerate(dae.outputs):
+        signals[s.name], units[s.name] = Y[:, k], s.unit
+    return SimResult(t.copy(), signals, units, dict(dae.aliases), dae.name)
+
+
+def _controls(sampled_in: list[tuple[int, Sampled]], ta: float, tb: float) -> np.ndarray:
+    """(value at ta, slope on [ta, tb], ta) for every sampled input."""
+    out = []
+    for _, s in sampled_in:
+        va, vb = s.at(np.array([ta, tb]))
+        out += [va, (vb - va) / (tb - ta), ta]
+    return np.array(out, dtype=float)
+
+
+OutputFunction = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _output_function(dae: Dae, p_vals: np.ndarray) -> OutputFunction:
+    if dae.h.numel() == 0:
+        return lambda X, Z, U, T: np.zeros((X.shape[0], 0))
+    fun = ca.Function("h", [dae.x, dae.z, dae.u, dae.p, dae.t], [dae.h])
+
+    def evaluate(X, Z, U, T):
+        n = X.shape[0]
+        m = fun.map(n)
+        y = m(X.T, Z.T if Z.size else np.zeros((0, n)), U.T if U.size else np.zeros((0, n)),
+              np.tile(p_vals[:, None], (1, n)), T[None, :])
+        return np.array(y).T
+    return evaluate
+
+
+def value_of(result: SimResult, dae: Dae, name: str) -> np.ndarray:
+    """Any named quantity of ``dae`` (e.g. an eliminated port flow) along a result."""
+    fun = ca.Function("v", [dae.x, dae.z, dae.u, dae.p, dae.t], [dae.expr(name)])
+    n = result.t.size
+    X = np.column_stack([result[s] for s in dae.state_names]) if dae.x.numel() else \
+        np.zeros((n, 0))
+    Z = np.column_stack([result[s] for s in dae.algebraic_names]) if dae.z.numel() else \
+        np.zeros((n, 0))
+    U = np.column_stack([result[s] for s in dae.input_names]) if dae.u.numel() else \
+        np.zeros((n, 0))
+    m = fun.map(n)
+    return np.ravel(np.array(m(X.T, Z.T if Z.size else np.zeros((0, n)),
+                               U.T if U.size else np.zeros((0, n)),
+                               np.tile(dae.p_values[:, None], (1, n)), result.t[None, :])))

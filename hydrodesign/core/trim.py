@@ -10,7 +10,8 @@ Method: all unknowns are scaled by their nominal magnitude and every residual ro
 entry of its Jacobian row at the start (equilibration). A square problem is solved by Newton
 (CasADi ``rootfinder``) and, if Newton fails, by Ipopt; a non-square or singular one (e.g. chamber
 pressures undetermined behind a critical-centre valve with no leakage) by Ipopt as the feasible
-point closest to the start values. Either way the result is checked against the unscaled
+point closest to the start values, and an overdetermined one (consistent but redundant
+equations) by least squares. Either way the result is checked against the unscaled
 residuals and a :class:`TrimError` says which equation is not satisfied.
 """
 
@@ -173,11 +174,18 @@ def trim(dae: Dae, at: Mapping[str, float] | None = None, free: Iterable[str] | 
             errors.append("Newton: did not reach the tolerance")
             sol = None
     if sol is None and method in ("auto", "ipopt"):
-        nlp = {"x": w, "f": 0.5 * 1e-6 * ca.sumsqr(w - w0), "g": res_s}
+        if res.numel() > w.numel():
+            # more equations than unknowns (consistent but redundant, e.g. a blocked actuator
+            # with pressures fixed): least squares on the equilibrated residuals
+            nlp = {"x": w, "f": 0.5 * ca.sumsqr(res_s) + 0.5 * 1e-12 * ca.sumsqr(w - w0)}
+            lbg = ubg = []
+        else:
+            nlp = {"x": w, "f": 0.5 * 1e-6 * ca.sumsqr(w - w0), "g": res_s}
+            lbg = ubg = 0
         solver = ca.nlpsol("trim", "ipopt", nlp, {
             "ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol * 1e-2,
             "ipopt.constr_viol_tol": tol, "ipopt.max_iter": 500, "ipopt.sb": "yes"})
-        out = solver(x0=w0, lbg=0, ubg=0)
+        out = solver(x0=w0, lbg=lbg, ubg=ubg)
         status = solver.stats()["return_status"]
         cand = np.ravel(np.array(out["x"]))
         if np.max(np.abs(np.ravel(F(cand)))) <= 10 * tol:

@@ -1,0 +1,92 @@
+"""Benchmark: simulating the embedded default for 1 s of a 10 Hz, 5 % sine command.
+
+hydrodesign (CasADi CVODES/IDAS on the flat DAE) against the same equations integrated with
+scipy's ``solve_ivp`` (BDF, the stiff method a scipy user would pick), with a numpy right-hand
+side: the DAE's ODE part evaluated from NumPy arrays, its algebraic loop (if any) solved by
+``scipy.optimize.root`` at every evaluation, and the same relative and absolute tolerances (the
+absolute tolerance scaled by each state's nominal magnitude, as hydrodesign does). Both runs start
+from the same trimmed state; the script prints the agreement of the two results and, last, the
+ratio of wall-clock times measured in this run.
+
+    python benchmarks/bench_simulate.py
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+import scipy.integrate
+import scipy.optimize
+
+from hydrodesign.core.simulate import simulate, sine
+from hydrodesign.core.trim import trim
+from hydrodesign.modelfile import load_model
+
+RTOL, ATOL = 1e-6, 1e-8
+F_HZ, AMPLITUDE, DURATION = 10.0, 0.05, 1.0
+
+
+def scipy_baseline(dae, op, t_eval):
+    """The same DAE with a numpy right-hand side and solve_ivp."""
+    fx = ca.Function("f", [dae.x, dae.z, dae.u, dae.p, dae.t], [dae.f])
+    gz = ca.Function("g", [dae.x, dae.z, dae.u, dae.p, dae.t], [dae.g])
+    p = op.p
+    u_idx = dae.kind_of("u")[1]
+    u0 = op.u.copy()
+    z_last = [op.z.copy()]
+    sz = dae.z_nominal()
+
+    def u_at(t):
+        u = u0.copy()
+        u[u_idx] = u0[u_idx] + AMPLITUDE * np.sin(2 * np.pi * F_HZ * t)
+        return u
+
+    def rhs(t, x):
+        u = u_at(t)
+        if dae.z.numel():
+            def g(zs):
+                return np.ravel(np.array(gz(x, zs * sz, u, p, t)))
+            sol = scipy.optimize.root(g, z_last[0] / sz, method="hybr", tol=1e-12)
+            z_last[0] = sol.x * sz
+        return np.ravel(np.array(fx(x, z_last[0], u, p, t)))
+
+    atol = ATOL * dae.x_nominal()
+    return scipy.integrate.solve_ivp(rhs, (0.0, DURATION), op.x, method="BDF", t_eval=t_eval,
+                                     rtol=RTOL, atol=atol)
+
+
+def main() -> None:
+    system, info = load_model(None)
+    dae = system.flatten()
+    stroke_mid = {"x": 0.5 * dae.parameter_value(dae.canonical("x").split(".")[0] + ".stroke")}
+    op = trim(dae, at=stroke_mid)
+    t = np.linspace(0.0, DURATION, 1001)
+    u_trim = op.u[dae.kind_of("u")[1]]
+    print(f"model: {info.name} ({'ODE' if dae.is_ode else 'DAE'}, {dae.x.numel()} states, "
+          f"{dae.z.numel()} algebraic)")
+
+    t0 = time.perf_counter()
+    res = simulate(dae, t, inputs={"u": sine(F_HZ, AMPLITUDE, offset=u_trim)}, x0=op,
+                   rtol=RTOL, atol=ATOL)
+    t_hd = time.perf_counter() - t0
+    print(f"hydrodesign ({'CVODES' if dae.is_ode else 'IDAS'}): done")
+
+    t0 = time.perf_counter()
+    base = scipy_baseline(dae, op, t)
+    t_sp = time.perf_counter() - t0
+    if not base.success:
+        print(f"scipy solve_ivp failed: {base.message}")
+    ix = dae.kind_of("x")
+    x_hd = res["x"]
+    x_sp = base.y[ix[1]] if ix[0] == "state" else None
+    if x_sp is not None and x_sp.size == x_hd.size:
+        dev = np.max(np.abs(x_hd - x_sp)) / max(np.ptp(x_hd), 1e-12)
+        print(f"piston-position agreement: max |Δx| / stroke of motion = {dev:.2e}")
+    print(f"scipy function evaluations: {base.nfev}")
+    print(f"ratio scipy/hydrodesign wall time: {t_sp / t_hd:.1f}")
+
+
+if __name__ == "__main__":
+    main()

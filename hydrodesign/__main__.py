@@ -1,0 +1,5 @@
+"""``python -m hydrodesign``: the command line (:mod:`hydrodesign.cli`)."""
+
+from .cli import main
+
+raise SystemExit(main())

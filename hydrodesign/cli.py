@@ -1,0 +1,598 @@
+"""The ``hydrodesign`` command line: inspect, trim, linearise, Bode, simulate and report a model.
+
+``hydrodesign [--debug] COMMAND [MODEL] [options]``; MODEL is a TOML model file
+(:mod:`hydrodesign.modelfile`), by default the embedded SIMONA-like actuator. Commands:
+
+- ``info [MODEL] [--json]`` — components, states, inputs, outputs, parameters (SI, with sources);
+- ``trim [MODEL] --at NAME=VALUE ... [--free INPUT ...] [--json FILE]`` — the steady state;
+- ``linearize [MODEL] --at ... [--output Y ...] [--json FILE] [--mat FILE]`` — A, B, C, D;
+- ``bode [MODEL] --input U --output Y [--at ...] [--fmin F] [--fmax F] [--points N]
+  [--csv FILE] [--png FILE]`` — CSV columns ``f_hz,mag_db,phase_deg``;
+- ``simulate [MODEL] --input "u=sine(10 Hz, 0.05)" ... --duration "1 s" [--at ...]
+  [--points N] [--output Y ...] [--csv FILE] [--png FILE]``;
+- ``report [MODEL] [--out FILE.pdf]`` — the design report (:mod:`hydrodesign.report`).
+
+Values: ``--at NAME=VALUE`` (repeatable, several per flag) takes the model's
+``[operating_point]`` as its default and overrides it; VALUE carries a unit converted against the
+variable's declared unit (``x=0.5m``, ``actuator.x="575 mm"``, ``actuator.F_ext=2kN``); a bare
+number only for dimensionless variables (``valve.u=0.1``), as in model files. Options whose unit is
+fixed by their meaning (``--fmin``/``--fmax`` in Hz, ``--duration`` in s, the frequency and time
+arguments of ``sine`` and ``step``) also take a bare number in that unit.
+
+Input specs for ``simulate``: ``NAME=sine(F, A[, offset])``, ``NAME=step(T, V)``,
+``NAME=constant(V)``, ``NAME=csv(FILE, column)`` (the file's ``t`` column in s, or its first
+column, and ``column`` in SI), or ``NAME=V``. Amplitudes and values are in the input's unit.
+The sine's offset defaults to, and the step starts from, the input's trimmed value, so the test
+signal starts from the operating point; inputs not given are held there.
+
+Errors: bad input (model file, argument, unit), an uncomposable model, a failed trim,
+linearisation, simulation or typesetting print one line ``hydrodesign: error: ...`` on stderr
+and exit with status 2; ``--debug`` shows the traceback instead. Output files are written
+atomically (:mod:`hydrodesign.io`). Long work shows a tqdm progress bar on stderr (when it is a
+terminal).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import re
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+from .io import atomic_path, atomic_write
+from .units import format_quantity, is_dimensionless, to_si
+
+PROG = "hydrodesign"
+
+
+# ---- argument parsing ------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises InputError (one line) instead of printing usage and exiting."""
+
+    def error(self, message: str):  # type: ignore[override]
+        command = self.prog.removeprefix(PROG).strip()
+        raise InputError(f"{command + ': ' if command else ''}{message} "
+                         f"(see `{self.prog} --help`)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show tracebacks instead of one-line errors")
+    model = argparse.ArgumentParser(add_help=False)
+    model.add_argument("model", nargs="?", metavar="MODEL", default=None,
+                       help="TOML model file (default: the embedded SIMONA-like actuator)")
+    at = argparse.ArgumentParser(add_help=False)
+    at.add_argument("--at", nargs="+", action="extend", default=[], metavar="NAME=VALUE",
+                    help="fix a state, input or parameter (with its unit), e.g. x=0.5m; "
+                         "overrides the model's [operating_point]")
+
+    parser = _Parser(prog=PROG, description="Model-based design of long-stroke "
+                     "electro-hydraulic servo-systems (after van Schothorst, TU Delft 1997).",
+                     parents=[common])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("info", parents=[common, model], help="components, states, inputs, "
+                       "outputs and parameters of a model")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("trim", parents=[common, model, at], help="steady state at an "
+                       "operating point")
+    p.add_argument("--free", nargs="+", action="extend", default=None, metavar="INPUT",
+                   help="inputs the trim adjusts (default: the model's [trim] free)")
+    p.add_argument("--json", metavar="FILE", help="write the operating point as JSON")
+    p.set_defaults(func=cmd_trim)
+
+    p = sub.add_parser("linearize", aliases=["linearise"], parents=[common, model, at],
+                       help="linear model A, B, C, D at an operating point")
+    p.add_argument("--free", nargs="+", action="extend", default=None, metavar="INPUT",
+                   help="inputs the trim adjusts (default: the model's [trim] free)")
+    p.add_argument("--output", nargs="+", action="extend", default=None, metavar="Y",
+                   help="outputs of the linear model (default: all outputs)")
+    p.add_argument("--json", metavar="FILE", help="write A, B, C, D, names and operating "
+                   "point as JSON")
+    p.add_argument("--mat", metavar="FILE", help="write the same as a MATLAB .mat file")
+    p.set_defaults(func=cmd_linearize)
+
+    p = sub.add_parser("bode", parents=[common, model, at], help="frequency response of one "
+                       "input-output pair")
+    p.add_argument("--input", required=True, metavar="U", help="input name (alias ok)")
+    p.add_argument("--output", required=True, metavar="Y", help="output or any named "
+                   "variable (alias ok)")
+    p.add_argument("--free", nargs="+", action="extend", default=None, metavar="INPUT",
+                   help="inputs the trim adjusts (default: the model's [trim] free)")
+    p.add_argument("--fmin", default="0.1 Hz", help="lowest frequency (Hz; default 0.1)")
+    p.add_argument("--fmax", default="1000 Hz", help="highest frequency (Hz; default 1000)")
+    p.add_argument("--points", type=int, default=500, help="number of frequencies "
+                   "(log-spaced; default 500)")
+    p.add_argument("--csv", metavar="FILE", help="write f_hz,mag_db,phase_deg")
+    p.add_argument("--png", metavar="FILE", help="write a Bode plot")
+    p.set_defaults(func=cmd_bode)
+
+    p = sub.add_parser("simulate", parents=[common, model, at], help="non-linear time "
+                       "simulation from the trimmed operating point")
+    p.add_argument("--input", nargs="+", action="extend", default=[], metavar="SPEC",
+                   help="NAME=sine(F, A[, offset]) | step(T, V) | constant(V) | "
+                        "csv(FILE, column) | V")
+    p.add_argument("--duration", required=True, help="simulated time (s), e.g. \"1 s\"")
+    p.add_argument("--points", type=int, default=1001, help="number of output samples "
+                   "(default 1001)")
+    p.add_argument("--free", nargs="+", action="extend", default=None, metavar="INPUT",
+                   help="inputs the trim adjusts (default: the model's [trim] free)")
+    p.add_argument("--output", nargs="+", action="extend", default=None, metavar="Y",
+                   help="signals to write and plot (default: all in CSV; in the plot, the "
+                        "driven inputs and the model's [signals])")
+    p.add_argument("--csv", metavar="FILE", help="write t and the signals (SI)")
+    p.add_argument("--png", metavar="FILE", help="write a plot")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("report", parents=[common, model], help="the design report as PDF")
+    p.add_argument("--out", metavar="FILE.pdf", default=None,
+                   help="output PDF (default: <model>_report.pdf)")
+    p.set_defaults(func=cmd_report)
+    return parser
+
+
+def _expected_errors() -> tuple[type[BaseException], ...]:
+    """The failures that are the user's to fix and get a one-line message."""
+    from .core import ModelError
+    from .core.linearise import LinearisationError
+    from .core.simulate import SimulationError
+    from .core.trim import TrimError
+
+    errors: list[type[BaseException]] = [InputError, ModelError, TrimError, LinearisationError,
+                                         SimulationError]
+    try:
+        from .report.document import ReportError
+        errors.append(ReportError)
+    except ImportError:  # the report package is optional for the other commands
+        pass
+    return tuple(errors)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``hydrodesign`` (and ``python -m hydrodesign``); returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        args = _parser().parse_args(argv)
+        return int(args.func(args) or 0)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 2
+    except Exception as err:  # noqa: BLE001 - filtered below
+        if debug or not isinstance(err, _expected_errors()):
+            raise
+        print(f"{PROG}: error: {_one_line(err)}", file=sys.stderr)
+        return 2
+
+
+def _one_line(err: BaseException) -> str:
+    text = str(err.args[0]) if isinstance(err, KeyError) and err.args else str(err)
+    return " ".join(text.split()) or type(err).__name__
+
+
+# ---- shared steps ----------------------------------------------------------------------------
+class _Progress:
+    """A tqdm bar on stderr over named steps (silent when stderr is not a terminal)."""
+
+    def __init__(self, steps: int, desc: str):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=steps, desc=desc, file=sys.stderr, disable=None, leave=False,
+                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
+
+    def step(self, what: str) -> None:
+        self.bar.set_postfix_str(what)
+        self.bar.update(1)
+
+    def fraction(self, base: int, span: int) -> Callable[[float], None]:
+        """A callback ``f(fraction)`` advancing the bar from ``base`` over ``span`` steps."""
+        def update(frac: float) -> None:
+            self.bar.set_postfix_str(f"{frac:.0%} of the time span", refresh=False)
+            self.bar.n = base + frac * span
+            self.bar.refresh()
+        return update
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _load(args: argparse.Namespace):
+    from .modelfile import load_model
+
+    system, info = load_model(args.model)
+    return system, info, info.dae
+
+
+def _parse_at(dae, items: Sequence[str]) -> dict[str, Any]:
+    raw: dict[str, str] = {}
+    for item in items:
+        name, eq, value = item.partition("=")
+        name = name.strip()
+        if not eq or not name or not value.strip():
+            hint = (" (a model file goes before --at: `hydrodesign COMMAND MODEL --at ...`)"
+                    if item.endswith(".toml") else "")
+            raise InputError(f"--at {item!r}: expected NAME=VALUE, e.g. x=0.5m{hint}")
+        raw[name] = value
+    return raw
+
+
+def _operating_point(args: argparse.Namespace, info, dae, progress: _Progress | None = None):
+    """Trim at the model's [operating_point] overridden by ``--at``."""
+    from .core.trim import trim
+    from .modelfile import resolve_values
+
+    at = dict(info.operating_point)
+    at.update(resolve_values(dae, _parse_at(dae, args.at), lambda n: f"--at {n}"))
+    free = None
+    if getattr(args, "free", None) is not None:
+        free = [_name_of_kind(dae, n, ("input",), "--free") for n in args.free]
+    op = trim(dae, at=at, free=free)
+    if progress:
+        progress.step("trimmed")
+    return op
+
+
+def _name_of_kind(dae, name: str, kinds: Sequence[str] | None, option: str) -> str:
+    """The qualified name of ``name``; InputError naming ``option`` if unknown or wrong kind."""
+    from .core import ModelError
+
+    try:
+        kind, _ = dae.kind_of(name)
+    except ModelError:
+        raise InputError(f"{option} {name}: no such variable in {dae.name}; see "
+                         f"`hydrodesign info`") from None
+    if kinds is not None and kind not in kinds:
+        raise InputError(f"{option} {name}: is a {kind}, not an {' or '.join(kinds)} of "
+                         f"{dae.name}")
+    return dae.canonical(name)
+
+
+def _cli_quantity(text: str, unit: str, option: str) -> float:
+    """A CLI value in a fixed unit: text with a unit, or a bare number taken in ``unit``."""
+    try:
+        return float(text)
+    except ValueError:
+        return to_si(text, unit, option)
+
+
+def _wrote(path: str | None) -> None:
+    if path:
+        print(f"wrote {path}")
+
+
+# ---- commands --------------------------------------------------------------------------------
+def cmd_info(args: argparse.Namespace) -> int:
+    """``hydrodesign info``."""
+    _, info, dae = _load(args)
+    d = dae.describe()
+    d["model"] = {"name": info.name, "path": info.path, "sha256": info.sha256,
+                  "description": info.description}
+    d["operating_point"] = dict(info.operating_point)
+    d["trim_free"] = list(dae.trim_free)
+    if args.json:
+        print(json.dumps(d, indent=2, ensure_ascii=False))
+        return 0
+    out = [f"model {info.name} ({info.path}, sha256 {info.sha256[:12]})"]
+    if info.description:
+        out.append(f"  {info.description}")
+    out.append(f"{d['kind']}: {len(d['states'])} states, {len(d['algebraics'])} algebraic, "
+               f"{len(d['inputs'])} inputs, {len(d['outputs'])} outputs, "
+               f"{len(d['parameters'])} parameters")
+    out.append("\ncomponents:")
+    for cname, c in d["components"].items():
+        on = [k for k, v in c["effects"].items() if v]
+        out.append(f"  {cname}: {c['kind']}" + (f"  (effects on: {', '.join(on)})" if on else ""))
+    for title, key in (("states", "states"), ("algebraic variables", "algebraics"),
+                       ("inputs", "inputs"), ("outputs", "outputs")):
+        if d[key]:
+            out.append(f"\n{title}:")
+            out += [f"  {r['name']:<28} [{r['unit']}]  {r['meaning']}" for r in d[key]]
+    if d["aliases"]:
+        out.append("\nsignals: " + ", ".join(f"{a} = {t}" for a, t in d["aliases"].items()))
+    if dae.trim_free:
+        out.append("trim free: " + ", ".join(dae.trim_free))
+    if info.operating_point:
+        out.append("operating point: " + ", ".join(
+            f"{n} = {format_quantity(v, dae.signal(n).unit)}"
+            for n, v in info.operating_point.items()))
+    out.append("\nparameters (SI):")
+    for cname, c in d["components"].items():
+        for pname, p in c["parameters"].items():
+            out.append(f"  {cname + '.' + pname:<28} {format_quantity(p['value'], p['unit']):<22}"
+                       f" {p['meaning']}  [{p['source']}]")
+    print("\n".join(out))
+    return 0
+
+
+def _op_table(dae, op) -> list[str]:
+    values = op.as_dict()
+    lines = []
+    for title, table in (("states", dae.states), ("algebraic", dae.algebraics),
+                         ("inputs", dae.inputs), ("outputs", dae.outputs)):
+        if table:
+            lines.append(f"{title}:")
+            lines += [f"  {s.name:<28} {format_quantity(values[s.name], s.unit)}" for s in table]
+    return lines
+
+
+def cmd_trim(args: argparse.Namespace) -> int:
+    """``hydrodesign trim``."""
+    progress = _Progress(2, "trim")
+    try:
+        _, info, dae = _load(args)
+        progress.step("loaded")
+        op = _operating_point(args, info, dae, progress)
+    finally:
+        progress.close()
+    print(f"operating point of {info.name} (residual {op.residual:.3g}):")
+    print("\n".join(_op_table(dae, op)))
+    if args.json:
+        with atomic_write(args.json) as fh:
+            json.dump({"model": info.name, "sha256": info.sha256,
+                       "operating_point": op.as_dict()}, fh, indent=2)
+        _wrote(args.json)
+    return 0
+
+
+def cmd_linearize(args: argparse.Namespace) -> int:
+    """``hydrodesign linearize``."""
+    from .core.linearise import linearise
+
+    progress = _Progress(3, "linearize")
+    try:
+        _, info, dae = _load(args)
+        progress.step("loaded")
+        outputs = None if args.output is None else [
+            _name_of_kind(dae, n, None, "--output") for n in args.output]
+        op = _operating_point(args, info, dae, progress)
+        ss = linearise(dae, op, outputs=outputs)
+        progress.step("linearised")
+    finally:
+        progress.close()
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    states, inputs, outputs = (list(ss.state_labels), list(ss.input_labels),
+                               list(ss.output_labels))
+    point = op.as_dict()
+    eig = np.linalg.eigvals(A) if A.size else np.zeros(0)
+    print(f"linear model of {info.name}: {len(states)} states, {len(inputs)} inputs, "
+          f"{len(outputs)} outputs")
+    if eig.size:
+        fastest = np.max(np.abs(eig)) / (2 * np.pi)
+        print(f"  eigenvalues: {eig.size}, max |λ|/2π = {fastest:.4g} Hz, "
+              f"max Re λ = {np.max(eig.real):.4g} 1/s")
+    if args.json:
+        data = {"A": A.tolist(), "B": B.tolist(), "C": C.tolist(), "D": D.tolist(),
+                "states": states, "inputs": inputs, "outputs": outputs,
+                "operating_point": point,
+                "model": {"name": info.name, "path": info.path, "sha256": info.sha256}}
+        with atomic_write(args.json) as fh:
+            json.dump(data, fh, indent=1)
+        _wrote(args.json)
+    if args.mat:
+        import scipy.io
+
+        names = list(point)
+        mat = {"A": A, "B": B, "C": C, "D": D,
+               "states": np.array(states, dtype=object),
+               "inputs": np.array(inputs, dtype=object),
+               "outputs": np.array(outputs, dtype=object),
+               # MATLAB field names cannot hold dots: "actuator.x" -> "actuator__x"
+               "operating_point": {n.replace(".", "__"): point[n] for n in names},
+               "operating_point_names": np.array(names, dtype=object),
+               "operating_point_values": np.array([point[n] for n in names]),
+               "model": info.name, "sha256": info.sha256}
+        with atomic_path(args.mat) as tmp:
+            scipy.io.savemat(tmp, mat, appendmat=False, long_field_names=True)
+        _wrote(args.mat)
+    return 0
+
+
+def cmd_bode(args: argparse.Namespace) -> int:
+    """``hydrodesign bode``."""
+    from .core.frequency import bode
+    from .core.linearise import linearise
+
+    fmin = _cli_quantity(args.fmin, "Hz", "--fmin")
+    fmax = _cli_quantity(args.fmax, "Hz", "--fmax")
+    if not 0 < fmin < fmax:
+        raise InputError(f"--fmin {args.fmin} / --fmax {args.fmax}: need 0 < fmin < fmax")
+    if args.points < 2:
+        raise InputError(f"--points {args.points}: need at least 2")
+    progress = _Progress(4, "bode")
+    try:
+        _, info, dae = _load(args)
+        progress.step("loaded")
+        u = _name_of_kind(dae, args.input, ("input",), "--input")
+        y = _name_of_kind(dae, args.output, None, "--output")
+        op = _operating_point(args, info, dae, progress)
+        ss = linearise(dae, op, inputs=[u], outputs=[y])
+        progress.step("linearised")
+        fr = bode(ss, u, y, f_hz=np.logspace(np.log10(fmin), np.log10(fmax), args.points),
+                  label=info.name)
+        progress.step("response")
+    finally:
+        progress.close()
+    k = int(np.argmax(fr.mag_db))
+    print(f"{info.name}: {y} / {u} at {fr.f_hz.size} frequencies, {fmin:g}–{fmax:g} Hz: "
+          f"{fr.mag_db[0]:.4g} dB, {fr.phase_deg[0]:.4g}° at {fr.f_hz[0]:g} Hz; "
+          f"peak {fr.mag_db[k]:.4g} dB at {fr.f_hz[k]:.4g} Hz")
+    if args.csv:
+        fr.to_csv(args.csv)
+        _wrote(args.csv)
+    if args.png:
+        _save_png(lambda: fr.plot(), args.png)
+    return 0
+
+
+def _save_png(make_figure: Callable[[], Any], path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = make_figure()
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=150, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+    _wrote(path)
+
+
+_SPEC = re.compile(r"^\s*([A-Za-z_]\w*)\s*\((.*)\)\s*$")
+
+
+def parse_input_spec(dae, spec: str, held: dict[str, float] | None = None) -> tuple[str, Any]:
+    """``NAME=FUNC(args)`` -> (qualified input name, simulate input); see the module docstring.
+
+    ``held`` gives the operating-point value of each input: the default offset of ``sine`` and
+    the initial value of ``step``, so that a test signal starts from the trimmed state.
+    """
+    from .core.simulate import constant, sampled, sine, step
+
+    name, eq, body = spec.partition("=")
+    name = name.strip()
+    where = f"--input {spec!r}"
+    if not eq or not name or not body.strip():
+        raise InputError(f"{where}: expected NAME=sine(F, A[, offset]) | step(T, V) | "
+                         f"constant(V) | csv(FILE, column) | V")
+    qualified = _name_of_kind(dae, name, ("input",), "--input")
+    unit = dae.signal(qualified).unit
+    base = (held or {}).get(qualified, 0.0)
+    m = _SPEC.match(body)
+    if not m:
+        return qualified, constant(to_si(body, unit, where))
+    func, arglist = m.group(1), [a.strip() for a in m.group(2).split(",")]
+
+    def nargs(lo: int, hi: int) -> None:
+        if not lo <= len(arglist) <= hi or not all(arglist):
+            count = f"{lo}" if lo == hi else f"{lo} or {hi}"
+            raise InputError(f"{where}: {func}() takes {count} arguments, got "
+                             f"{len(arglist)}")
+    value_hint = "" if is_dimensionless(unit) else f" (in {unit})"
+    if func == "sine":
+        nargs(2, 3)
+        f = _cli_quantity(arglist[0], "Hz", f"{where}: frequency")
+        a = to_si(arglist[1], unit, f"{where}: amplitude{value_hint}")
+        off = to_si(arglist[2], unit, f"{where}: offset") if len(arglist) == 3 else base
+        if not f > 0:
+            raise InputError(f"{where}: the frequency must be positive")
+        return qualified, sine(f, a, off)
+    if func == "step":
+        nargs(2, 2)
+        t = _cli_quantity(arglist[0], "s", f"{where}: step time")
+        v = to_si(arglist[1], unit, f"{where}: value{value_hint}")
+        return qualified, step(t, v, initial=base)
+    if func == "constant":
+        nargs(1, 1)
+        return qualified, constant(to_si(arglist[0], unit, f"{where}: value{value_hint}"))
+    if func == "csv":
+        nargs(2, 2)
+        t, values = _read_csv_column(arglist[0].strip("\"'"), arglist[1].strip("\"'"), where)
+        try:
+            return qualified, sampled(t, values)
+        except ValueError as err:
+            raise InputError(f"{where}: {err}") from None
+    raise InputError(f"{where}: unknown function {func}(); use sine, step, constant or csv")
+
+
+def _read_csv_column(path: str, column: str, where: str) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as err:
+        raise InputError(f"{where}: cannot read {path} ({err.strerror})") from None
+    if len(rows) < 3:
+        raise InputError(f"{where}: {path} needs a header and at least two rows")
+    header = [h.strip() for h in rows[0]]
+    if column not in header:
+        raise InputError(f"{where}: {path} has no column {column!r} (columns: "
+                         f"{', '.join(header)})")
+    ti = header.index("t") if "t" in header else 0
+    ci = header.index(column)
+    try:
+        data = np.array([[float(r[ti]), float(r[ci])] for r in rows[1:] if r], dtype=float)
+    except (ValueError, IndexError):
+        raise InputError(f"{where}: {path}: non-numeric or missing values") from None
+    return data[:, 0], data[:, 1]
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """``hydrodesign simulate``."""
+    from .core.simulate import simulate
+
+    duration = _cli_quantity(args.duration, "s", "--duration")
+    if not duration > 0:
+        raise InputError(f"--duration {args.duration}: must be positive")
+    if args.points < 2:
+        raise InputError(f"--points {args.points}: need at least 2")
+    progress = _Progress(12, "simulate")
+    try:
+        _, info, dae = _load(args)
+        progress.step("loaded")
+        names = None if args.output is None else [
+            _name_of_kind(dae, n, None, "--output") for n in args.output]
+        for s in args.input:  # refuse a bad spec before the trim
+            parse_input_spec(dae, s)
+        op = _operating_point(args, info, dae, progress)
+        held = {n: float(v) for n, v in zip(dae.input_names, op.u, strict=True)}
+        inputs = dict(parse_input_spec(dae, s, held) for s in args.input)
+        t = np.linspace(0.0, duration, args.points)
+        res = simulate(dae, t, inputs=inputs, x0=op, progress=progress.fraction(2, 10),
+                       chunks=10)
+    finally:
+        progress.close()
+    if names is not None:
+        missing = [n for n in names if n not in res]
+        if missing:
+            raise InputError(f"--output {missing[0]}: not a simulated signal (states, "
+                             f"algebraic variables, inputs and outputs are)")
+    shown = args.output or list(dict.fromkeys(
+        [*inputs, *(v for v in dae.aliases.values() if v in res)]))[:6] or None
+    print(f"{info.name}: simulated {duration:g} s ({args.points} samples)")
+    for n in shown or list(res.signals)[:6]:
+        unit = res.units.get(dae.canonical(n), "")
+        print(f"  {n:<28} final {format_quantity(float(res[n][-1]), unit)}")
+    if args.csv:
+        res.to_csv(args.csv, args.output)  # the names as the user wrote them (aliases)
+        _wrote(args.csv)
+    if args.png:
+        _save_png(lambda: res.plot(shown), args.png)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``hydrodesign report``."""
+    try:
+        from .report import build_report
+    except ImportError as err:
+        raise InputError(f"report: the report module is not available ({err})") from None
+    out = args.out or f"{Path(args.model).stem if args.model else 'default'}_report.pdf"
+    if not out.lower().endswith(".pdf"):
+        raise InputError(f"--out {out}: the report is a PDF; give a file name ending in .pdf")
+    from tqdm import tqdm
+
+    bar = tqdm(total=1, desc="report", file=sys.stderr, disable=None, leave=False)
+
+    def progress(message: str, done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.set_postfix_str(message[:40])
+        bar.refresh()
+
+    try:
+        path = build_report(args.model, out, progress=progress)
+    finally:
+        bar.close()
+    _wrote(str(path))
+    return 0

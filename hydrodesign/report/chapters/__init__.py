@@ -1,0 +1,20 @@
+"""Report chapters, each a function ``(ReportContext) -> ChapterContent``.
+
+A chapter reads the model from the context (``ctx.system``, ``ctx.dae``, ``ctx.info``), writes
+figures to ``ctx.figure_path(name)``, may share results with later chapters through
+``ctx.cache``, and returns its title, Typst body and figures. Build the body with
+:mod:`hydrodesign.report.markup` (escaped text, tables, figures, equations) and never put raw
+user text into it. The assembler numbers the chapters as top-level sections; inside a chapter use
+``markup.heading(..., level=2)`` for sub-sections.
+"""
+
+from .description import system_description
+from .linear import linear_analysis
+from .parameters import parameter_table
+from .title import contents, title_page
+
+#: The standard report, in order. Later chapters (simulation, valve sizing, ...) are appended.
+DEFAULT_CHAPTERS = [title_page, contents, system_description, parameter_table, linear_analysis]
+
+__all__ = ["DEFAULT_CHAPTERS", "contents", "linear_analysis", "parameter_table",
+           "system_description", "title_page"]

@@ -1,0 +1,43 @@
+"""The README is the front door: its test command is the one CI runs, and its tour commands run."""
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def shell_blocks() -> list[str]:
+    return re.findall(r"```sh\n(.*?)```", README, flags=re.S)
+
+
+def test_ci_runs_exactly_the_readme_test_command():
+    test_cmd = shell_blocks()[1].strip()
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert test_cmd in ci, "README's test command and .ci/run differ"
+    assert "pytest" in test_cmd
+
+
+def test_first_command_runs_the_report_on_the_default():
+    assert "hydrodesign report" in shell_blocks()[0]
+
+
+def tour_commands() -> list[list[str]]:
+    cmds = []
+    for line in shell_blocks()[2].splitlines():
+        line = line.split("#")[0].strip()
+        if line.startswith(".venv/bin/hydrodesign"):
+            cmds.append(shlex.split(line)[1:])
+    return cmds
+
+
+@pytest.mark.parametrize("argv", tour_commands(), ids=lambda a: " ".join(a[:2]))
+def test_tour_command_runs(argv, tmp_path, monkeypatch):
+    from hydrodesign.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "models").symlink_to(ROOT / "models")
+    assert main(argv) in (0, None)

@@ -42,13 +42,6 @@ NAME = "flapper_nozzle"
 P_S, P_T = 2.01e7, 1e5  # absolute supply and tank pressure [Pa] (models/pilot_valve.toml)
 
 
-def numeric(c: Component, expr: ca.SX) -> ca.SX:
-    """``expr`` with the component's symbolic parameters replaced by their values."""
-    names = [p.name for p in c.PARAMETERS]
-    return ca.substitute(expr, ca.vertcat(*[c.par(n) for n in names]),
-                         ca.DM([c.values[n] for n in names]))
-
-
 def nominal_nozzle_flow(c: Component, dp: float) -> float:
     """The seed's flow scaling Φ_n,nom = C_d π D_n x_f0 √(Δp/ρ) (p. 41; a scale, not a law)."""
     v = c.values
@@ -86,7 +79,7 @@ class NozzleStage:
         xs, target = ca.SX.sym("x_f"), ca.SX.sym("target")
 
         def closed(extra: ca.SX) -> ca.Function:
-            res = numeric(valve, ca.substitute(ca.vertcat(*rows), subs_from, subs_to))
+            res = valve.numeric(ca.substitute(ca.vertcat(*rows), subs_from, subs_to))
             res = ca.substitute(res, x_f, xs)
             jac = ca.Function("J", [w, xs], [ca.jacobian(res, w)])(self.start(), 0.0)
             scale = np.max(np.abs(np.array(jac)), axis=1)
@@ -95,8 +88,8 @@ class NozzleStage:
                                  ca.Function("r", [w, ca.vertcat(xs, target)], [res]),
                                  {"abstol": 1e-12, "max_iter": 60, "error_on_fail": True})
 
-        q_scaled = numeric(valve, ca.substitute(q_spool, subs_from, subs_to)) / self.q_nom
-        dp_scaled = numeric(valve, ca.substitute(dp_n, subs_from, subs_to)) / (p_s - p_t)
+        q_scaled = valve.numeric(ca.substitute(q_spool, subs_from, subs_to)) / self.q_nom
+        dp_scaled = valve.numeric(ca.substitute(dp_n, subs_from, subs_to)) / (p_s - p_t)
         self.blocked = closed(q_scaled - target)
         self.loaded = closed(dp_scaled - target)
         self._out = ca.Function("out", [w], [ca.vertcat(

@@ -36,17 +36,10 @@ from hydrodesign.io import atomic_path, atomic_write
 NAME = "torque_motor"
 
 
-def numeric(c: Component, expr: ca.SX) -> ca.SX:
-    """``expr`` with the component's symbolic parameters replaced by their values."""
-    names = [p.name for p in c.PARAMETERS]
-    return ca.substitute(expr, ca.vertcat(*[c.par(n) for n in names]),
-                         ca.DM([c.values[n] for n in names]))
-
-
 def torque_function(valve: Component) -> ca.Function:
     """T_t(i_ca, x_f) [N m] of ``valve``'s torque motor (2.2)/(2.26), parameters substituted."""
     i, x = ca.SX.sym("i_ca"), ca.SX.sym("x_f")
-    return ca.Function("T_t", [i, x], [numeric(valve, torque_motor(valve, i, x))])
+    return ca.Function("T_t", [i, x], [valve.numeric(torque_motor(valve, i, x))])
 
 
 def run(out_dir: Path, quick: bool = False) -> dict:
@@ -66,7 +59,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     Tl = np.array(T_lin_map(i_max * ib.ravel(), x_f0 * xb.ravel())).reshape(ib.shape) / T_max
     residue = Tt - Tl
 
-    K_t, K_b = (float(numeric(valve, k)) for k in torque_motor_gains(valve))
+    K_t, K_b = (float(valve.numeric(k)) for k in torque_motor_gains(valve))
     gap_use = v["l_a"] / v["l_f"] * x_f0 / v["g"]
     res_max = float(np.max(np.abs(residue)))
     at = np.unravel_index(np.argmax(np.abs(residue)), residue.shape)

@@ -41,3 +41,10 @@ def test_tour_command_runs(argv, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "models").symlink_to(ROOT / "models")
     assert main(argv) in (0, None)
+
+
+def test_python_snippet_runs(tmp_path, monkeypatch):
+    block = re.findall(r"```python\n(.*?)```", README, flags=re.S)[0]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block, "README.md", "exec"), {})
+    assert (tmp_path / "dp.png").stat().st_size > 0

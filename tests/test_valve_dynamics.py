@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
+from hydrodesign.components.plug import Plug
+from hydrodesign.components.supply import PressureSource, Tank
 from hydrodesign.components.valve import (
     FlowSourceValve,
     ReducedThreeStageValve,
@@ -15,7 +17,7 @@ from hydrodesign.components.valve import (
     TwoStageValve,
 )
 from hydrodesign.components.valve.two_stage import torque_motor_gains
-from hydrodesign.core import Component, System, positive
+from hydrodesign.core import Component, System
 from hydrodesign.core.frequency import bode
 from hydrodesign.core.linearise import jacobian_blocks, linearise
 from hydrodesign.core.reduce import modal_truncation
@@ -25,35 +27,14 @@ from hydrodesign.core.trim import trim
 L_MIN = 1.0 / 60000.0
 
 
-class Source(Component):
-    """Ideal pressure source (test rig)."""
-
-    KIND = "pressure-source"
-    PARAMETERS = (positive("P", "Pa", 2e7, "pressure"),)
-
-    def build(self) -> None:
-        a = self.port("a", "outlet", p_start=self.values["P"])
-        self.residual("pressure", a.p - self.par("P"))
-
-
-class Plug(Component):
-    """A blocked port (test rig)."""
-
-    KIND = "plug"
-
-    def build(self) -> None:
-        a = self.port("a", "plugged port")
-        self.residual("no flow", a.q)
-
-
 def rig(valve: Component, ps: float = 2e7, pt: float = 1e5, blocked: bool = False):
     """Valve between a supply and a tank; A short-circuited to B, or both blocked."""
-    parts = [valve, Source("sup", P=ps), Source("tank", P=pt)]
+    parts = [valve, PressureSource("sup", p_s=ps), Tank("tank", p_t=pt)]
     if blocked:
         parts += [Plug("pa"), Plug("pb")]
     s = System("rig", parts)
-    s.connect("sup.a", "v.P")
-    s.connect("tank.a", "v.T")
+    s.connect("sup.P", "v.P")
+    s.connect("tank.T", "v.T")
     if blocked:
         s.connect("pa.a", "v.A")
         s.connect("pb.a", "v.B")

@@ -46,6 +46,8 @@ class Parameter:
         """Return why ``value`` is impossible for this parameter, or None if it is fine."""
         if not math.isfinite(value):
             return f"{self.name} must be a finite number, got {value}"
+        if self.lower == POSITIVE and value <= 0:
+            return f"{self.name} = {value:g} {self.unit} must be positive"
         if self.lower is not None and value < self.lower:
             return (f"{self.name} = {value:g} {self.unit} is below its physical minimum "
                     f"{self.lower:g}")
@@ -58,7 +60,10 @@ class Parameter:
 def positive(name: str, unit: str, default: float, meaning: str, source: str = "assumed",
              upper: float | None = None) -> Parameter:
     """A parameter that must be strictly positive (a volume, a mass, a length, ...)."""
-    return Parameter(name, unit, default, meaning, source, lower=math.ulp(0.0), upper=upper)
+    return Parameter(name, unit, default, meaning, source, lower=POSITIVE, upper=upper)
+
+
+POSITIVE = math.ulp(0.0)  # the lower bound that marks a strictly positive parameter
 
 
 def nonnegative(name: str, unit: str, default: float, meaning: str, source: str = "assumed",
@@ -167,6 +172,14 @@ class Component:
     def par(self, name: str) -> Symbol:
         """The symbolic parameter ``name`` (its value is substituted by the analyses)."""
         return self.param_symbols[name]
+
+    def numeric(self, expr: Symbol) -> Symbol:
+        """``expr`` with this component's symbolic parameters replaced by their values."""
+        names = [p.name for p in self.PARAMETERS]
+        if not names:
+            return ca.SX(expr)
+        return ca.substitute(ca.SX(expr), ca.vertcat(*[self.par(n) for n in names]),
+                             ca.DM([self.values[n] for n in names]))
 
     def on(self, effect: str) -> bool:
         """Whether the structural effect ``effect`` is switched on."""

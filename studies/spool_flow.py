@@ -23,7 +23,6 @@ Run: ``python studies/spool_flow.py [--out DIR] [--quick]``.
 
 from __future__ import annotations
 
-import argparse
 import csv
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from matplotlib.figure import Figure
 
 from hydrodesign.components.valve.two_stage import TwoStageValve
 from hydrodesign.io import atomic_path, atomic_write
+from hydrodesign.study import study_main
 
 NAME = "spool_flow"
 P_S, P_T = 2.01e7, 1e5  # absolute supply and tank pressure [Pa] (models/pilot_valve.toml)
@@ -331,14 +331,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: ``--out DIR`` (default ``out/studies/spool_flow``), ``--quick``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("out/studies") / NAME)
-    ap.add_argument("--quick", action="store_true", help="coarser grids")
-    args = ap.parse_args(argv)
-    result = run(args.out, args.quick)
-    for k, val in result["numbers"].items():
-        print(f"{k:40s} {val:.6g}")
-    print("\n".join(f"- {c}" for c in result["conclusions"]))
+    study_main(NAME, run, __doc__, argv)
 
 
 if __name__ == "__main__":

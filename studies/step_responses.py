@@ -38,7 +38,6 @@ Run: ``python studies/step_responses.py [--out DIR] [--quick]``.
 
 from __future__ import annotations
 
-import argparse
 import csv
 from pathlib import Path
 
@@ -52,6 +51,7 @@ from hydrodesign.core.simulate import simulate, step
 from hydrodesign.core.system import Dae
 from hydrodesign.core.trim import trim
 from hydrodesign.io import atomic_path, atomic_write
+from hydrodesign.study import study_main
 
 NAME = "step_responses"
 P_S, P_T = 2.01e7, 1e5  # absolute supply and tank pressure [Pa] (models/pilot_valve.toml)
@@ -245,14 +245,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: ``--out DIR`` (default ``out/studies/step_responses``), ``--quick``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("out/studies") / NAME)
-    ap.add_argument("--quick", action="store_true", help="coarser time grid")
-    args = ap.parse_args(argv)
-    result = run(args.out, args.quick)
-    for k, val in result["numbers"].items():
-        print(f"{k:32s} {val:.6g}")
-    print("\n".join(f"- {c}" for c in result["conclusions"]))
+    study_main(NAME, run, __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ Run: ``python studies/torque_motor.py [--out DIR] [--quick]``.
 
 from __future__ import annotations
 
-import argparse
 import csv
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from hydrodesign.components.valve.two_stage import (
 )
 from hydrodesign.core import Component
 from hydrodesign.io import atomic_path, atomic_write
+from hydrodesign.study import study_main
 
 NAME = "torque_motor"
 
@@ -122,14 +122,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: ``--out DIR`` (default ``out/studies/torque_motor``), ``--quick``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("out/studies") / NAME)
-    ap.add_argument("--quick", action="store_true", help="coarser grid")
-    args = ap.parse_args(argv)
-    result = run(args.out, args.quick)
-    for k, val in result["numbers"].items():
-        print(f"{k:28s} {val:.6g}")
-    print("\n".join(f"- {c}" for c in result["conclusions"]))
+    study_main(NAME, run, __doc__, argv)
 
 
 if __name__ == "__main__":

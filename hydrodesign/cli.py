@@ -360,8 +360,10 @@ def cmd_linearize(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
-    states, inputs, outputs = (list(ss.state_labels), list(ss.input_labels),
-                               list(ss.output_labels))
+    from .core.linearise import dotted
+
+    states, inputs, outputs = ([dotted(n) for n in labels] for labels in
+                               (ss.state_labels, ss.input_labels, ss.output_labels))
     point = op.as_dict()
     eig = np.linalg.eigvals(A) if A.size else np.zeros(0)
     print(f"linear model of {info.name}: {len(states)} states, {len(inputs)} inputs, "

@@ -68,6 +68,8 @@ def test_linearize_json_and_mat(capsys, tmp_path):
     assert np.shape(d["A"]) == (n, n) and np.shape(d["B"]) == (n, m)
     assert np.shape(d["C"]) == (p, n) and np.shape(d["D"]) == (p, m)
     assert d["operating_point"]["actuator.x"] == pytest.approx(0.575)
+    # names as `hydrodesign info` gives them, so A's rows can be looked up by state name
+    assert "actuator.x" in d["states"] and "valve.u" in d["inputs"]
     import scipy.io
 
     m_data = scipy.io.loadmat(mat)

@@ -8,11 +8,12 @@ absolute tolerance scaled by each state's nominal magnitude, as hydrodesign does
 from the same trimmed state; the script prints the agreement of the two results and, last, the
 ratio of wall-clock times measured in this run.
 
-    python benchmarks/bench_simulate.py
+    python benchmarks/bench_simulate.py [--quick]
 """
 
 from __future__ import annotations
 
+import sys
 import time
 
 import casadi as ca
@@ -25,7 +26,8 @@ from hydrodesign.core.trim import trim
 from hydrodesign.modelfile import load_model
 
 RTOL, ATOL = 1e-6, 1e-8
-F_HZ, AMPLITUDE, DURATION = 10.0, 0.05, 1.0
+F_HZ, AMPLITUDE = 10.0, 0.05
+DURATION = 0.02 if "--quick" in sys.argv[1:] else 1.0  # --quick: a 20 ms smoke run
 
 
 def scipy_baseline(dae, op, t_eval):
@@ -62,8 +64,9 @@ def main() -> None:
     dae = system.flatten()
     stroke_mid = {"x": 0.5 * dae.parameter_value(dae.canonical("x").split(".")[0] + ".stroke")}
     op = trim(dae, at=stroke_mid)
-    t = np.linspace(0.0, DURATION, 1001)
+    t = np.linspace(0.0, DURATION, int(1000 * DURATION) + 1)
     u_trim = op.u[dae.kind_of("u")[1]]
+    print(f"{DURATION:g} s of a {F_HZ:g} Hz, {AMPLITUDE:.0%} sine command")
     print(f"model: {info.name} ({'ODE' if dae.is_ode else 'DAE'}, {dae.x.numel()} states, "
           f"{dae.z.numel()} algebraic)")
 

@@ -48,3 +48,27 @@ def test_python_snippet_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     exec(compile(block, "README.md", "exec"), {})
     assert (tmp_path / "dp.png").stat().st_size > 0
+
+
+def script_commands() -> list[list[str]]:
+    cmds = []
+    for line in shell_blocks()[3].splitlines():
+        line = line.split("#")[0].strip()
+        if line.startswith(".venv/bin/python"):
+            argv = shlex.split(line)[1:]
+            if argv[0] == "benchmarks/bench_simulate.py":
+                argv.append("--quick")  # the full run takes minutes; same code, 20 ms of it
+            cmds.append(argv)
+    return cmds
+
+
+@pytest.mark.parametrize("argv", script_commands(), ids=lambda a: a[0])
+def test_study_and_benchmark_commands_run(argv, tmp_path):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, str(ROOT / argv[0]), *argv[1:]], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    if argv[0].startswith("benchmarks/"):
+        assert "ratio" in out.stdout.strip().splitlines()[-1]  # each prints its ratio last

@@ -139,7 +139,26 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.pdf", default=None,
                    help="output PDF (default: <model>_report.pdf)")
     p.set_defaults(func=cmd_report)
+
+    parents = {"common": common, "model": model, "at": at}
+    for module in _command_modules():
+        module.register(sub, parents)
     return parser
+
+
+def _command_modules() -> list:
+    """Further sub-commands: every module in ``hydrodesign/commands/`` with
+    ``register(subparsers, parents)``, where ``parents`` holds the shared argument groups
+    ``common`` (--debug), ``model`` (MODEL) and ``at`` (--at). Each sets ``func`` on its parser;
+    the helpers of this module (``_load``, ``_operating_point``, ``_Progress``, ``_wrote``) are
+    theirs to use."""
+    import importlib
+    import pkgutil
+
+    from . import commands
+
+    return [importlib.import_module(f"{commands.__name__}.{m.name}")
+            for m in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name)]
 
 
 def _expected_errors() -> tuple[type[BaseException], ...]:

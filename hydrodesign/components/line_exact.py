@@ -28,7 +28,7 @@ Overflow. For s = jω, Im χ = √(ωr²/(2ν)) grows without bound and J₀, J�
 computed with the exponentially scaled Bessel functions ``scipy.special.jve`` (the scale factor
 e^{−|Im χ|} cancels). Where even those fail (|χ| ≳ 1e5 or non-finite) the large-|χ| asymptotic
 form J₁/J₀ → j (Im χ > 0, valid to O(1/χ)) with its next Hankel term is used:
-B ≈ (2/χ)·j·(1 − j/(2χ))… , i.e. B ≈ 2√(ν/s)/r + ν/(s r²).
+B ≈ (2/χ)·j·(1 − j/(2χ)) = 2j/χ + 1/χ², i.e. B ≈ 2√(ν/s)/r − ν/(s r²).
 
 Limits (derived; checked in ``tests/test_line_exact.py``):
 
@@ -116,8 +116,8 @@ class LineGeometry:
     @property
     def laminar_resistance(self) -> float:
         """Hagen–Poiseuille resistance 8μL/(πr⁴) = 8ρνL/(πr⁴) [Pa·s/m³]."""
-        return 8.0 * self.density * self.kinematic_viscosity * self.length / (
-            math.pi * self.radius**4
+        return (
+            8.0 * self.density * self.kinematic_viscosity * self.length / (math.pi * self.radius**4)
         )
 
 

@@ -12,6 +12,12 @@
   [--points N] [--output Y ...] [--csv FILE] [--png FILE]``;
 - ``report [MODEL] [--out FILE.pdf]`` — the design report (:mod:`hydrodesign.report`).
 
+``--lines REPR`` (linearize, bode, simulate, report) represents every ``[lines]`` entry of the
+model as ``volume``, ``lumped:N`` or ``modal:N`` (:mod:`hydrodesign.lines`); ``bode`` also takes
+``exact`` (``exact:lossless``, ``exact:linear``, ``exact:dissipative``; plain ``exact`` is
+dissipative): the FRF of the system with the exact four-pole lines, composed in the frequency
+domain. The other commands refuse ``exact`` with a one-line message.
+
 Values: ``--at NAME=VALUE`` (repeatable, several per flag) takes the model's
 ``[operating_point]`` as its default and overrides it; VALUE carries a unit converted against the
 variable's declared unit (``x=0.5m``, ``actuator.x="575 mm"``, ``actuator.F_ext=2kN``); a bare
@@ -74,6 +80,12 @@ def _parser() -> argparse.ArgumentParser:
                     help="fix a state, input or parameter (with its unit), e.g. x=0.5m; "
                          "overrides the model's [operating_point]")
 
+    lines = argparse.ArgumentParser(add_help=False)
+    lines.add_argument("--lines", default=None, metavar="REPR",
+                       help="represent every [lines] entry of the model as volume, lumped:N "
+                            "or modal:N (bode also: exact[:lossless|linear|dissipative], the "
+                            "exact four-pole in the frequency domain)")
+
     parser = _Parser(prog=PROG, description="Model-based design of long-stroke "
                      "electro-hydraulic servo-systems (after van Schothorst, TU Delft 1997).",
                      parents=[common])
@@ -92,7 +104,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="FILE", help="write the operating point as JSON")
     p.set_defaults(func=cmd_trim)
 
-    p = sub.add_parser("linearize", aliases=["linearise"], parents=[common, model, at],
+    p = sub.add_parser("linearize", aliases=["linearise"], parents=[common, model, at, lines],
                        help="linear model A, B, C, D at an operating point")
     p.add_argument("--free", nargs="+", action="extend", default=None, metavar="INPUT",
                    help="inputs the trim adjusts (default: the model's [trim] free)")
@@ -103,7 +115,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--mat", metavar="FILE", help="write the same as a MATLAB .mat file")
     p.set_defaults(func=cmd_linearize)
 
-    p = sub.add_parser("bode", parents=[common, model, at], help="frequency response of one "
+    p = sub.add_parser("bode", parents=[common, model, at, lines], help="frequency response of one "
                        "input-output pair")
     p.add_argument("--input", required=True, metavar="U", help="input name (alias ok)")
     p.add_argument("--output", required=True, metavar="Y", help="output or any named "
@@ -118,7 +130,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--png", metavar="FILE", help="write a Bode plot")
     p.set_defaults(func=cmd_bode)
 
-    p = sub.add_parser("simulate", parents=[common, model, at], help="non-linear time "
+    p = sub.add_parser("simulate", parents=[common, model, at, lines], help="non-linear time "
                        "simulation from the trimmed operating point")
     p.add_argument("--input", nargs="+", action="extend", default=[], metavar="SPEC",
                    help="NAME=sine(F, A[, offset]) | step(T, V) | constant(V) | "
@@ -135,12 +147,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--png", metavar="FILE", help="write a plot")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("report", parents=[common, model], help="the design report as PDF")
+    p = sub.add_parser("report", parents=[common, model, lines], help="the design report as PDF")
     p.add_argument("--out", metavar="FILE.pdf", default=None,
                    help="output PDF (default: <model>_report.pdf)")
     p.set_defaults(func=cmd_report)
 
-    parents = {"common": common, "model": model, "at": at}
+    parents = {"common": common, "model": model, "at": at, "lines": lines}
     for module in _command_modules():
         module.register(sub, parents)
     return parser
@@ -149,9 +161,9 @@ def _parser() -> argparse.ArgumentParser:
 def _command_modules() -> list:
     """Further sub-commands: every module in ``hydrodesign/commands/`` with
     ``register(subparsers, parents)``, where ``parents`` holds the shared argument groups
-    ``common`` (--debug), ``model`` (MODEL) and ``at`` (--at). Each sets ``func`` on its parser;
-    the helpers of this module (``_load``, ``_operating_point``, ``_Progress``, ``_wrote``) are
-    theirs to use."""
+    ``common`` (--debug), ``model`` (MODEL), ``at`` (--at) and ``lines`` (--lines). Each sets
+    ``func`` on its parser; the helpers of this module (``_load``, ``_operating_point``,
+    ``_Progress``, ``_wrote``) are theirs to use."""
     import importlib
     import pkgutil
 
@@ -226,9 +238,22 @@ class _Progress:
 
 
 def _load(args: argparse.Namespace):
+    """The model of ``args.model``, with ``--lines`` (if the command has it) applied."""
     from .modelfile import load_model
 
     system, info = load_model(args.model)
+    spec = getattr(args, "lines", None)
+    if spec is not None:
+        from .lines import parse_representation
+
+        rep = parse_representation(spec, "--lines")
+        if not rep.time_domain:
+            raise InputError(f"--lines {spec}: the exact line model is frequency-domain only; "
+                             f"use it with `hydrodesign bode`, or give modal:N, lumped:N or "
+                             f"volume")
+        if not info.lines:
+            raise InputError(f"--lines {spec}: {info.path} states no [lines] to represent")
+        system, info = load_model(args.model, lines=spec)
     return system, info, info.dae
 
 
@@ -245,9 +270,9 @@ def _parse_at(dae, items: Sequence[str]) -> dict[str, Any]:
     return raw
 
 
-def _operating_point(args: argparse.Namespace, info, dae, progress: _Progress | None = None):
-    """Trim at the model's [operating_point] overridden by ``--at``."""
-    from .core.trim import trim
+def _trim_problem(args: argparse.Namespace, info, dae) -> tuple[dict[str, float],
+                                                                  list[str] | None]:
+    """(at, free) of the trim: the model's [operating_point] overridden by ``--at``, ``--free``."""
     from .modelfile import resolve_values
 
     at = dict(info.operating_point)
@@ -255,6 +280,14 @@ def _operating_point(args: argparse.Namespace, info, dae, progress: _Progress | 
     free = None
     if getattr(args, "free", None) is not None:
         free = [_name_of_kind(dae, n, ("input",), "--free") for n in args.free]
+    return at, free
+
+
+def _operating_point(args: argparse.Namespace, info, dae, progress: _Progress | None = None):
+    """Trim at the model's [operating_point] overridden by ``--at``."""
+    from .core.trim import trim
+
+    at, free = _trim_problem(args, info, dae)
     op = trim(dae, at=at, free=free)
     if progress:
         progress.step("trimmed")
@@ -429,17 +462,46 @@ def cmd_bode(args: argparse.Namespace) -> int:
         raise InputError(f"--fmin {args.fmin} / --fmax {args.fmax}: need 0 < fmin < fmax")
     if args.points < 2:
         raise InputError(f"--points {args.points}: need at least 2")
+    exact = None
+    if args.lines is not None:
+        from .lines import parse_representation
+
+        rep = parse_representation(args.lines, "--lines")
+        exact = None if rep.time_domain else rep
+    f_hz = np.logspace(np.log10(fmin), np.log10(fmax), args.points)
     progress = _Progress(4, "bode")
     try:
-        _, info, dae = _load(args)
+        if exact is None:
+            _, info, dae = _load(args)
+        else:  # the file's own representations give the names; the cut is built from base
+            from .modelfile import load_model
+
+            _, info = load_model(args.model)
+            dae = info.dae
+            if not info.lines:
+                raise InputError(f"--lines {args.lines}: {info.path} states no [lines] to "
+                                 f"represent")
         progress.step("loaded")
         u = _name_of_kind(dae, args.input, ("input",), "--input")
         y = _name_of_kind(dae, args.output, None, "--output")
-        op = _operating_point(args, info, dae, progress)
-        ss = linearise(dae, op, inputs=[u], outputs=[y])
-        progress.step("linearised")
-        fr = bode(ss, u, y, f_hz=np.logspace(np.log10(fmin), np.log10(fmax), args.points),
-                  label=info.name)
+        if exact is None:
+            op = _operating_point(args, info, dae, progress)
+            ss = linearise(dae, op, inputs=[u], outputs=[y])
+            progress.step("linearised")
+            fr = bode(ss, u, y, f_hz=f_hz, label=info.name)
+        else:
+            from .lines import exact_frequency_response
+
+            line_names = {line.name for line in info.lines}
+            if y.partition(".")[0] in line_names:
+                raise InputError(f"--output {args.output}: a variable of a line model; with "
+                                 f"--lines exact name a valve or actuator variable")
+            at, free = _trim_problem(args, info, dae)
+            progress.step("trim problem")
+            fr = exact_frequency_response(info.base, info.lines, u, y, f_hz, at=at, free=free,
+                                          friction=exact.friction,
+                                          label=f"{info.name}, lines {exact}").response
+            progress.step("linearised, lines closed")
         progress.step("response")
     finally:
         progress.close()
@@ -612,7 +674,13 @@ def cmd_report(args: argparse.Namespace) -> int:
         bar.refresh()
 
     try:
-        path = build_report(args.model, out, progress=progress)
+        if args.lines is None:
+            path = build_report(args.model, out, progress=progress)
+        else:
+            from .report.document import render_report
+
+            system, info, _ = _load(args)
+            path = render_report(system, info, out, progress=progress)
     finally:
         bar.close()
     _wrote(str(path))

@@ -28,6 +28,14 @@ a default operating point. Example (``models/simona_actuator.toml`` is the embed
     stroke = { value = "1.15 m", source = "SIMONA-like, PHYSICS.md §3" }
     M = "1000 kg"                       # just the value: source "model file (no source given)"
 
+    [lines.line_1]                      # a transmission line (hydrodesign.lines, PHYSICS.md §4)
+    from = "valve.A"                    # valve-side port; the line makes this connection
+    to = "actuator.A"                   # an actuator chamber port (A or B)
+    length = "1.6 m"
+    inner_diameter = "12 mm"
+    representation = "volume"           # volume | lumped:N | modal:N (default volume)
+                                        # density/bulk_modulus/kinematic_viscosity: as [fluid]
+
     [signals]                           # aliases: short name = qualified name
     u = "valve.u"
     x = "actuator.x"
@@ -58,7 +66,9 @@ Rules
   known ones listed), wrong unit dimension, impossible value (``Parameter.check``: a negative
   volume, a zero stroke), a bad connection end, a component or table defined twice, a repeated
   connection, an alias or trim input or operating-point name that does not exist, and a model that
-  cannot be composed (an unconnected port).
+  cannot be composed (an unconnected port); for ``[lines]``: an unknown or missing key, an end
+  that is not a port, a ``to`` that is not an actuator chamber, ends also joined in
+  ``connections``, a bad or frequency-domain-only ``representation``.
 
 The embedded default is ``hydrodesign/data/default.toml``, a byte-for-byte copy of
 ``models/simona_actuator.toml`` (the source of truth; ``tests/test_modelfile.py`` checks the copy).
@@ -107,12 +117,14 @@ def _fluid_value(pname: str, fluid: Mapping[str, float], rho: float) -> float:
     return fluid[FLUID_PARAMETERS[pname][0]]
 
 
-TOP_LEVEL_KEYS = ("components", "connections", "fluid", "model", "operating_point", "signals",
-                  "trim")
+TOP_LEVEL_KEYS = ("components", "connections", "fluid", "lines", "model", "operating_point",
+                  "signals", "trim")
 MODEL_KEYS = ("name", "description")
 COMPONENT_KEYS = ("type", "effects", "parameters")
 TRIM_KEYS = ("free",)
 PARAMETER_ENTRY_KEYS = ("value", "source")
+LINE_KEYS = ("from", "to", "length", "inner_diameter", "representation", *FLUID_PROPERTIES)
+LINE_REQUIRED = ("from", "to", "length", "inner_diameter")
 NO_SOURCE = "model file (no source given)"
 DEFAULT_RESOURCE = "default.toml"
 
@@ -121,7 +133,11 @@ DEFAULT_RESOURCE = "default.toml"
 class ModelInfo:
     """What was loaded: name, path (as given), sha256 of the file text, description, and the
     file's trim set-up. ``operating_point`` is the ``[operating_point]`` table in SI by qualified
-    name; ``dae`` is the flattened system (checked at load, reusable by the caller)."""
+    name; ``dae`` is the flattened system (checked at load, reusable by the caller). ``lines``
+    are the ``[lines]`` (:class:`hydrodesign.lines.LineSpec`, with the file's representations),
+    ``lines_override`` the representation that replaced them all (``--lines``), ``base`` the
+    system before the lines were inserted (for :func:`hydrodesign.lines.insert_lines` and the
+    exact composition)."""
 
     name: str
     path: str
@@ -132,6 +148,9 @@ class ModelInfo:
     trim_free: list[str] = field(default_factory=list)
     aliases: dict[str, str] = field(default_factory=dict)
     dae: Dae | None = field(default=None, repr=False)
+    lines: list = field(default_factory=list)
+    lines_override: str | None = None
+    base: System | None = field(default=None, repr=False)
 
 
 def default_model_text() -> tuple[str, str]:
@@ -142,13 +161,17 @@ def default_model_text() -> tuple[str, str]:
 
 def load_model(path: str | Path | None = None,
                registry: Mapping[str, type[Component]] | None = None,
-               flatten: bool = True) -> tuple[System, ModelInfo]:
+               flatten: bool = True, lines: str | None = None) -> tuple[System, ModelInfo]:
     """Read a TOML model file (``None``: the embedded default) into a System.
 
     ``registry`` maps type names to component classes (default
     :data:`hydrodesign.components.COMPONENTS`). With ``flatten`` (default) the system is also
     flattened, so that an uncomposable model is refused here, naming the file; the Dae is kept in
-    ``ModelInfo.dae``. Raises :class:`~hydrodesign.errors.InputError`.
+    ``ModelInfo.dae``. ``lines`` (``"modal:4"``, ``"lumped:16"``, ``"volume"``,
+    :mod:`hydrodesign.lines`) replaces the representation of every ``[lines]`` entry (``exact``
+    is refused: it is frequency-domain only, see
+    :func:`hydrodesign.lines.exact_frequency_response`). Raises
+    :class:`~hydrodesign.errors.InputError`.
     """
     if path is None:
         text, shown = default_model_text()
@@ -165,12 +188,13 @@ def load_model(path: str | Path | None = None,
         except (OSError, UnicodeDecodeError) as err:
             raise InputError(f"{shown}: cannot read the model file ({err})") from None
         embedded = False
-    return loads_model(text, shown, registry=registry, flatten=flatten, embedded=embedded)
+    return loads_model(text, shown, registry=registry, flatten=flatten, embedded=embedded,
+                       lines=lines)
 
 
 def loads_model(text: str, where: str = "<model>",
                 registry: Mapping[str, type[Component]] | None = None, flatten: bool = True,
-                embedded: bool = False) -> tuple[System, ModelInfo]:
+                embedded: bool = False, lines: str | None = None) -> tuple[System, ModelInfo]:
     """:func:`load_model` on model text; ``where`` is the file name shown in messages."""
     if registry is None:
         from .components import COMPONENTS as registry  # noqa: N811 - lazy: avoids a cycle
@@ -205,6 +229,25 @@ def loads_model(text: str, where: str = "<model>",
     except ModelError as err:
         raise InputError(f"{where}: components: {err}") from None
     _connections(system, data.get("connections", []), where)
+    line_specs = _lines(_table(data, "lines", where), fluid, system, where)
+    base = system
+    override = None
+    if lines is not None:
+        from .lines import parse_representation
+
+        rep = parse_representation(lines, "--lines")
+        if not rep.time_domain:
+            raise InputError(f"--lines {lines}: the exact line model is frequency-domain only "
+                             f"(`hydrodesign bode --lines exact`); use modal:N, lumped:N or "
+                             f"volume")
+        override = str(rep)
+    if line_specs:
+        from .lines import insert_lines
+
+        try:
+            system = insert_lines(base, line_specs, override)
+        except ModelError as err:
+            raise InputError(f"{where}: lines: {err}") from None
     for alias, target in aliases.items():
         if not alias.isidentifier():
             raise InputError(f"{where}: signals.{alias}: an alias must be a plain name "
@@ -216,7 +259,8 @@ def loads_model(text: str, where: str = "<model>",
     info = ModelInfo(name=name, path=where,
                      sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
                      description=description, embedded=embedded,
-                     trim_free=list(system.trim_free), aliases=dict(aliases))
+                     trim_free=list(system.trim_free), aliases=dict(aliases),
+                     lines=line_specs, lines_override=override, base=base)
     op_raw = _table(data, "operating_point", where)
     if flatten:
         try:
@@ -500,3 +544,83 @@ def _connections(system: System, conns: Any, where: str) -> None:
             system.connect(pair[0], pair[1])
         except ModelError as err:
             raise InputError(f"{where}: {fieldname}: {err}") from None
+
+
+def _lines(table: Mapping[str, Any], fluid: Mapping[str, tuple[float, str]], system: System,
+           where: str) -> list:
+    """``[lines.NAME]`` tables -> :class:`hydrodesign.lines.LineSpec` list (validated; the
+    joined ends must not also be in ``connections``). Fluid keys default to ``[fluid]``, then
+    to ISO VG32 (PHYSICS.md §1)."""
+    from .components.fluid import ISO_VG32
+    from .lines import TIME_DOMAIN, LineSpec, parse_representation
+
+    defaults = {"density": ISO_VG32.density, "bulk_modulus": ISO_VG32.bulk_modulus,
+                "kinematic_viscosity": ISO_VG32.kinematic_viscosity}
+    joined = {frozenset(pair) for pair in system.hydraulic}
+    out = []
+    for lname, spec in table.items():
+        at = f"lines.{lname}"
+        if not lname.isidentifier():
+            raise InputError(f"{where}: {at}: a line name must be a plain name (letters, "
+                             f"digits, _; not starting with a digit)")
+        if not isinstance(spec, dict):
+            raise InputError(f"{where}: {at}: expected a table [lines.{lname}]")
+        if lname in system.components:
+            raise InputError(f"{where}: {at}: a component is called {lname} already")
+        _only(spec, LINE_KEYS, where, f"{at}.", "key of a line")
+        for key in LINE_REQUIRED:
+            if key not in spec:
+                raise InputError(f"{where}: {at}.{key}: missing (a line needs "
+                                 f"{', '.join(LINE_REQUIRED)})")
+        ends = {}
+        for key in ("from", "to"):
+            ref = _string(spec[key], where, f"{at}.{key}")
+            cname, _, port = ref.partition(".")
+            comp = system.components.get(cname)
+            if comp is None or port not in comp.ports:
+                ports = (f" (ports of {cname}: {', '.join(comp.ports)})" if comp is not None
+                         else f" (components: {', '.join(system.components)})")
+                raise InputError(f"{where}: {at}.{key}: '{ref}' is not a hydraulic port "
+                                 f"'component.port'{ports}")
+            ends[key] = ref
+        if frozenset(ends.values()) in joined:
+            raise InputError(f"{where}: {at}: connections joins {ends['from']} and "
+                             f"{ends['to']} directly too; the line makes that connection, "
+                             f"remove it from connections")
+        cname, _, port = ends["to"].partition(".")
+        if system.components[cname].KIND != "actuator" or port not in ("A", "B"):
+            raise InputError(f"{where}: {at}.to: '{ends['to']}' must be a chamber port (A or "
+                             f"B) of an actuator")
+        values: dict[str, float] = {}
+        sources: dict[str, str] = {}
+        for key, unit in (("length", "m"), ("inner_diameter", "m"), *FLUID_PROPERTIES.items()):
+            if key not in spec:
+                continue
+            value, source = _value_and_source(spec[key], where, f"{at}.{key}")
+            si = to_si(value, unit, f"{where}: {at}.{key}")
+            if key == "kinematic_viscosity" and si == 0.0:
+                pass  # a lossless line
+            elif not si > 0:
+                raise InputError(f"{where}: {at}.{key}: must be positive, got {si:g} {unit}")
+            values[key] = si
+            sources[key] = source or NO_SOURCE
+        for key, default in defaults.items():
+            if key not in values:
+                values[key] = fluid[key][0] if key in fluid else default
+                sources[key] = fluid[key][1] if key in fluid else "PHYSICS.md §1 (ISO VG32)"
+        rep_text = _string(spec.get("representation", "volume"), where,
+                           f"{at}.representation")
+        rep = parse_representation(rep_text, f"{where}: {at}.representation")
+        if rep.kind not in TIME_DOMAIN:
+            raise InputError(f"{where}: {at}.representation: '{rep_text}' is frequency-domain "
+                             f"only; a model file states modal:N, lumped:N or volume (use "
+                             f"`hydrodesign bode --lines exact` for the exact line)")
+        out.append(LineSpec(
+            name=lname, from_=ends["from"], to=ends["to"], length=values["length"],
+            inner_diameter=values["inner_diameter"], representation=rep,
+            rho=values["density"], E=values["bulk_modulus"],
+            nu=values["kinematic_viscosity"],
+            sources={"length": sources["length"], "inner_diameter": sources["inner_diameter"],
+                     "rho": sources["density"], "E": sources["bulk_modulus"],
+                     "nu": sources["kinematic_viscosity"]}))
+    return out

@@ -14,13 +14,14 @@ from hydrodesign.core import Component
 
 from .actuator import Actuator
 from .fluid import ISO_VG32, Fluid, effective_bulk_modulus
+from .line import LumpedLine, ModalLine
 from .plug import Orifice, Plug
 from .supply import Accumulator, FlowSource, PressureSource, Tank
 
 
 def _registry() -> dict[str, type[Component]]:
     classes: list[type[Component]] = [Actuator, PressureSource, Tank, FlowSource, Accumulator,
-                                      Plug, Orifice]
+                                      Plug, Orifice, LumpedLine, ModalLine]
     table: dict[str, type[Component]] = {}
     # The valve package is optional while it is being written; an error *inside* it is not
     # hidden (only a missing package or a missing VALVES table is).
@@ -37,5 +38,5 @@ def _registry() -> dict[str, type[Component]]:
 
 COMPONENTS: dict[str, type[Component]] = _registry()
 
-__all__ = ["COMPONENTS", "ISO_VG32", "Accumulator", "Actuator", "FlowSource", "Fluid", "Orifice",
-           "Plug", "PressureSource", "Tank", "effective_bulk_modulus"]
+__all__ = ["COMPONENTS", "ISO_VG32", "Accumulator", "Actuator", "FlowSource", "Fluid", "LumpedLine",
+           "ModalLine", "Orifice", "Plug", "PressureSource", "Tank", "effective_bulk_modulus"]

@@ -59,6 +59,13 @@ class Actuator(Component):
     is below k_stop·w²/(4·distance) (< 0.01 N at 1 mm from the end for the defaults), so it does
     not disturb the hydraulics. The damper may pull on rebound.
 
+    Chamber compliance (effect ``chamber_compliance``, on by default): the pressures p₁, p₂ are
+    states as above. Off, the actuator stores no oil: it reads p₁ = p_A, p₂ = p_B from its ports
+    and writes continuity as residuals Q_A = A₁ẋ + Q_lb1 + Q_li, Q_B = −A₂ẋ + Q_lb2 − Q_li; the
+    ports must then connect to components that hold the chamber pressures as states, e.g.
+    :class:`~hydrodesign.components.line.ModalLine`, which takes the chamber volumes from the
+    outputs ``V_1``, ``V_2`` (always present) into its modes (seed Appendix D).
+
     Entrained air (effect ``entrained_air``): E_i = E_eff(p_i) from
     :func:`~hydrodesign.components.fluid.effective_bulk_modulus` (isothermal air fraction
     ``alpha_air`` at ``p_air``), otherwise E_i = E.
@@ -116,6 +123,8 @@ class Actuator(Component):
         Effect("stribeck_friction", False, "Stribeck peak of the friction at low speed"),
         Effect("end_stops", True, "stiff spring-damper beyond [0, stroke]"),
         Effect("entrained_air", False, "pressure-dependent bulk modulus from free air"),
+        Effect("chamber_compliance", True, "chamber pressures as states (oil compliance V_i/E_i "
+               "in the actuator); off when a line model holds the chambers (ModalLine)"),
     )
 
     # ---- type presets ---------------------------------------------------------------------
@@ -151,10 +160,16 @@ class Actuator(Component):
         x = self.state("x", "m", "piston position from the chamber-1 end", nominal=stroke,
                        start=0.5 * stroke)
         v = self.state("v", "m/s", "piston velocity", nominal=0.5, start=0.0)
-        p1 = self.state("p_1", "Pa", "chamber-1 pressure (absolute)", nominal=1e7, start=1e7)
-        p2 = self.state("p_2", "Pa", "chamber-2 pressure (absolute)", nominal=1e7, start=1e7)
+        compliant = self.on("chamber_compliance")
+        if compliant:
+            p1 = self.state("p_1", "Pa", "chamber-1 pressure (absolute)", nominal=1e7,
+                            start=1e7)
+            p2 = self.state("p_2", "Pa", "chamber-2 pressure (absolute)", nominal=1e7,
+                            start=1e7)
         a = self.port("A", "chamber 1", p_nominal=1e7, q_nominal=1e-3, p_start=1e7)
         b = self.port("B", "chamber 2", p_nominal=1e7, q_nominal=1e-3, p_start=1e7)
+        if not compliant:  # the chamber pressures are held by what A and B connect to
+            p1, p2 = a.p, b.p
         d = self.port("D", "drain (bearing leakage)", p_nominal=1e5, q_nominal=1e-5,
                       p_start=1e5)
         F_ext = self.input("F_ext", "N", "external force on the piston, + towards +x",
@@ -194,10 +209,14 @@ class Actuator(Component):
 
         self.ode(x, v)
         self.ode(v, acc)
-        self.ode(p1, E1 / V1 * (a.q - A1 * v - q_lb1 - q_li))
-        self.ode(p2, E2 / V2 * (b.q + A2 * v - q_lb2 + q_li))
-        self.residual("port A pressure is chamber-1 pressure", a.p - p1)
-        self.residual("port B pressure is chamber-2 pressure", b.p - p2)
+        if compliant:
+            self.ode(p1, E1 / V1 * (a.q - A1 * v - q_lb1 - q_li))
+            self.ode(p2, E2 / V2 * (b.q + A2 * v - q_lb2 + q_li))
+            self.residual("port A pressure is chamber-1 pressure", a.p - p1)
+            self.residual("port B pressure is chamber-2 pressure", b.p - p2)
+        else:  # continuity without storage: the port flows are what the piston and leaks take
+            self.residual("port A flow is piston flow plus leakage", a.q - (A1 * v + q_lb1 + q_li))
+            self.residual("port B flow is piston flow plus leakage", b.q - (-A2 * v + q_lb2 - q_li))
         self.residual("drain flow is the bearing leakage", d.q + q_lb1 + q_lb2)
 
         omega_h = ca.sqrt((E1 * A1**2 / V1 + E2 * A2**2 / V2) / M)
@@ -206,6 +225,8 @@ class Actuator(Component):
         self.output("a", "m/s^2", "piston acceleration", acc, nominal=10.0)
         self.output("p_1", "Pa", "chamber-1 pressure", p1, nominal=1e7)
         self.output("p_2", "Pa", "chamber-2 pressure", p2, nominal=1e7)
+        self.output("V_1", "m^3", "chamber-1 volume V_10 + A_1 x", V1, nominal=1e-3)
+        self.output("V_2", "m^3", "chamber-2 volume V_20 + A_2 (s − x)", V2, nominal=1e-3)
         self.output("dp", "Pa", "load pressure p_1 − p_2", p1 - p2, nominal=1e7)
         self.output("F_hyd", "N", "hydraulic force A_1 p_1 − A_2 p_2", F_hyd, nominal=1e4)
         self.output("omega_h", "rad/s", "hydraulic natural frequency at the current x, "

@@ -1,0 +1,80 @@
+"""``hydrodesign control compare|dp-loop`` — the control strategies of PHYSICS.md §6 on a model
+(:mod:`hydrodesign.control`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
+    p = subparsers.add_parser("control", parents=[parents["common"]],
+                              help="control design: compare strategies, robust ΔP loop")
+    sub = p.add_subparsers(dest="control_command", metavar="ACTION", parser_class=type(p))
+    sub.required = True
+    q = sub.add_parser("compare", parents=[parents["common"], parents["model"], parents["lines"]],
+                       help="the strategies on one plant: margins, bandwidths, tracking")
+    q.add_argument("--json", metavar="FILE", help="write the comparison here")
+    q.add_argument("--positions", type=int, default=5, metavar="N",
+                   help="piston positions analysed across the stroke (default 5)")
+    q.add_argument("--no-simulation", action="store_true",
+                   help="skip the non-linear tracking simulations")
+    q.set_defaults(func=cmd_compare)
+    q = sub.add_parser("dp-loop", parents=[parents["common"], parents["model"], parents["lines"]],
+                       help="robust fixed-structure ΔP loop (Ipopt) vs the best proportional gain")
+    q.add_argument("--json", metavar="FILE", help="write the design here")
+    q.add_argument("--positions", type=int, default=3, metavar="N",
+                   help="piston positions in the plant set (default 3)")
+    q.add_argument("--valve-tolerance", type=float, default=0.2, metavar="FRACTION",
+                   help="valve bandwidth ± this fraction in the plant set (default 0.2)")
+    q.set_defaults(func=cmd_dp_loop)
+
+
+def _write(path: str | None, data: dict) -> None:
+    from hydrodesign.cli import _wrote
+    from hydrodesign.io import atomic_write
+
+    text = json.dumps(data, indent=1, default=float)
+    if path:
+        with atomic_write(path) as fh:
+            fh.write(text)
+        _wrote(path)
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from hydrodesign.cli import _load
+    from hydrodesign.control.compare import compare
+
+    system, _, _ = _load(args)
+    data = compare(system, n_positions=args.positions, simulate=not args.no_simulation)
+    for row in data["strategies"]:
+        stable = all(p["stable"] for p in row["positions"])
+        bw = min((p["position_bw_3db_hz"] or 0.0) for p in row["positions"])
+        print(f"{row['name']:28s} stable at all positions: {str(stable):5s}  "
+              f"worst −3 dB position bandwidth {bw:7.2f} Hz")
+    _write(args.json, data)
+    return 0
+
+
+def cmd_dp_loop(args: argparse.Namespace) -> int:
+    from hydrodesign.cli import _load
+    from hydrodesign.control.compare import dp_loop_json
+    from hydrodesign.control.dp_loop import robust_dp_loop
+    from hydrodesign.control.plant import plant_cases, stroke_positions
+    from hydrodesign.errors import InputError
+
+    if not 0 <= args.valve_tolerance < 1:
+        raise InputError(f"--valve-tolerance {args.valve_tolerance}: give a fraction in [0, 1)")
+    if args.positions < 1:
+        raise InputError(f"--positions {args.positions}: give at least 1")
+    system, _, dae = _load(args)
+    tol = args.valve_tolerance
+    scales = (1 - tol, 1 + tol) if tol > 0 else (1.0,)
+    cases = plant_cases(dae, stroke_positions(dae, args.positions), valve_scales=scales)
+    design = robust_dp_loop(cases)
+    print(f"robust ΔP loop: worst-case bandwidth {design.bandwidth_hz:.1f} Hz "
+          f"(best proportional gain {design.K_proportional:.3g} 1/Pa: "
+          f"{design.bandwidth_proportional_hz:.1f} Hz), stable: {design.stable}, "
+          f"Ipopt: {design.status}")
+    _write(args.json, dp_loop_json(design))
+    return 0

@@ -1,0 +1,114 @@
+"""``hydrodesign cushion optimise|simulate``: model-based cushion design (PHYSICS.md §7).
+
+- ``cushion optimise [MODEL] --type pih|cdh [--end 1|2] [--json FILE] [--out DESIGN.toml]
+  [--intervals N]`` — the design NLP over the failure scenarios, validated by full non-linear
+  simulation on the design and unseen scenarios, with the naive design (straight-taper peg or
+  equally spaced equal holes of the same total area) as baseline. JSON: ``design`` (geometry,
+  SI), ``scenarios`` and ``unseen`` (per scenario ``peak_deceleration`` [m/s²],
+  ``peak_pressure`` [Pa], ``final_speed`` [m/s]), ``baselines`` (the same for the naive design);
+- ``cushion simulate [MODEL] --design DESIGN.toml [--json FILE]`` — the validation figures of a
+  design file on the design and unseen scenarios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from hydrodesign.errors import InputError
+from hydrodesign.io import atomic_write
+
+
+def register(subparsers, parents) -> None:
+    p = subparsers.add_parser("cushion", parents=[parents["common"]],
+                              help="design and simulate end-of-stroke cushions")
+    sub = p.add_subparsers(dest="cushion_command", metavar="ACTION",
+                           parser_class=type(p))
+    sub.required = True
+    o = sub.add_parser("optimise", aliases=["optimize"],
+                       parents=[parents["common"], parents["model"]],
+                       help="optimise a PIH or CDH cushion geometry")
+    o.add_argument("--type", required=True, choices=["pih", "cdh"])
+    o.add_argument("--end", type=int, choices=[1, 2], default=2)
+    o.add_argument("--intervals", type=int, default=40, help="collocation intervals per "
+                   "scenario (default 40)")
+    o.add_argument("--json", metavar="FILE", help="write design and validation figures")
+    o.add_argument("--out", metavar="DESIGN.toml", help="write the design file")
+    o.set_defaults(func=cmd_optimise)
+    s = sub.add_parser("simulate", parents=[parents["common"], parents["model"]],
+                       help="validate a cushion design file by full simulation")
+    s.add_argument("--design", required=True, metavar="DESIGN.toml")
+    s.add_argument("--json", metavar="FILE", help="write the validation figures")
+    s.set_defaults(func=cmd_simulate)
+
+
+def _figures(vals) -> list[dict]:
+    return [v.as_dict() for v in vals]
+
+
+def _print(title: str, vals) -> None:
+    print(title)
+    for v in vals:
+        print(f"  {v.scenario.name:22s} peak deceleration {v.peak_deceleration:7.2f} m/s^2  "
+              f"peak pressure {v.peak_pressure / 1e5:6.1f} bar  final speed "
+              f"{v.final_speed:6.3f} m/s")
+
+
+def cmd_optimise(args: argparse.Namespace) -> int:
+    from hydrodesign.cli import _load, _Progress, _wrote
+    from hydrodesign.cushion import CushionSpec, optimise, write_design
+
+    if args.intervals < 5:
+        raise InputError("cushion optimise: --intervals must be at least 5")
+    system, info, dae = _load(args)
+    bar = _Progress(12, "cushion")
+    try:
+        run = optimise(system, dae, args.type, CushionSpec(end=args.end), args.intervals,
+                       progress=bar.step)
+    finally:
+        bar.close()
+    print(f"NLP: {run.design.status} in {run.design.seconds:.1f} s")
+    print("design:", json.dumps(run.design.geometry.describe()))
+    _print("validation (design scenarios):", run.validations)
+    _print("validation (unseen scenarios):", run.unseen)
+    _print("naive baseline:", run.baseline_validations)
+    if args.json:
+        with atomic_write(args.json) as fh:
+            json.dump({"design": {**run.design.geometry.describe(), "end": args.end},
+                       "nlp": {"status": run.design.status, "seconds": run.design.seconds},
+                       "scenarios": _figures(run.validations), "unseen": _figures(run.unseen),
+                       "baselines": {"design": run.baseline.describe(),
+                                     "scenarios": _figures(run.baseline_validations)}},
+                      fh, indent=2)
+        _wrote(args.json)
+    if args.out:
+        write_design(args.out, run.design.geometry, args.end)
+        _wrote(args.out)
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from hydrodesign.cli import _load, _wrote
+    from hydrodesign.cushion import (
+        CushionSpec,
+        design_scenarios,
+        find_actuator,
+        read_design,
+        unseen_scenarios,
+        validate,
+    )
+
+    geometry, end = read_design(args.design)
+    system, info, dae = _load(args)
+    spec = CushionSpec(end=end, length=geometry.length)
+    m = find_actuator(system).values["M"]
+    vals = [validate(system, geometry, spec, sc) for sc in design_scenarios(m)]
+    unseen = [validate(system, geometry, spec, sc) for sc in unseen_scenarios(m)]
+    _print("design scenarios:", vals)
+    _print("unseen scenarios:", unseen)
+    if args.json:
+        with atomic_write(args.json) as fh:
+            json.dump({"design": geometry.describe(), "scenarios": _figures(vals),
+                       "unseen": _figures(unseen)}, fh, indent=2)
+        _wrote(args.json)
+    return 0

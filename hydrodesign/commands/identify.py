@@ -1,0 +1,214 @@
+"""``hydrodesign identify CAMPAIGN [--model MODEL] [--json FILE] [--out FITTED.toml]``.
+
+Grey-box identification of a campaign (:mod:`hydrodesign.identification.fit`): SIDF of the
+stepped-sine runs, then the fit in two stages as the thesis does (PHYSICS.md §5): the valve
+parameters on the valve-alone runs, then the actuator parameters (and the valve's flow gain) on
+the actuator runs, the valve fixed. Then cross-validation
+(:mod:`hydrodesign.identification.validate`) of the fitted non-linear model on the runs not
+used for fitting, and the physical reconstruction
+(:mod:`hydrodesign.identification.reconstruct`).
+
+Runs used for fitting (default): per setup (valve alone; actuator at its most frequent piston
+position) the stepped-sine runs except the one with the largest excitation; every other run
+(steps, other positions, the largest amplitudes) is held out for cross-validation. ``--fit-runs``
+overrides (file names as in ``campaign.toml``).
+
+JSON: ``params`` (qualified name → SI value), ``uncertainty`` (standard deviations, SI),
+``fit`` (per run: weighted RMS residual, largest dB / degree error, points; per stage:
+converged, status), ``validation`` (per held-out run and signal: NRMSE), ``reconstruction``.
+``--out`` writes the model file with the fitted values (sources say "identified from ...").
+A stage that does not converge is reported (``converged = false``, exit status 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from collections import Counter
+
+from ..errors import InputError
+from ..io import write_text
+
+VALVE_PARAMETERS = ("valve.f_p1", "valve.zeta_p1", "valve.f_p2", "valve.zeta_p2", "valve.K_i")
+ACTUATOR_PARAMETERS = ("valve.h_m", "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb")
+
+
+def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
+    p = subparsers.add_parser("identify", parents=[parents["common"]],
+                              help="grey-box fit of a model to a campaign, cross-validation")
+    p.add_argument("campaign", metavar="CAMPAIGN", help="campaign folder or campaign.toml")
+    p.add_argument("--model", metavar="MODEL",
+                   help="model file to fit (default: the nominal model of the campaign's [rig])")
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    p.add_argument("--out", metavar="FITTED.toml", help="write the fitted model file")
+    p.add_argument("--fit-runs", nargs="+", metavar="RUN", help="run files used for fitting")
+    p.add_argument("--png", metavar="PREFIX", help="write PREFIX_fit.png and one "
+                   "PREFIX_<run>.png overlay per validated run")
+    p.add_argument("--no-validation", action="store_true", help="skip cross-validation")
+    p.set_defaults(func=cmd_identify)
+
+
+def default_fit_runs(campaign) -> list[str]:
+    """Per setup (valve alone; actuator at its most frequent piston position) the stepped-sine
+    runs except the one with the largest excitation (held out with every other run)."""
+    def size(r) -> float:
+        return max((s.amplitude for s in r.segments), default=r.amplitude or 0.0)
+
+    out: list[str] = []
+    for setup in ("valve", "actuator"):
+        runs = campaign.runs_of(setup, "stepped-sine")
+        if setup == "actuator" and runs:
+            pos = Counter(round(r.piston_position or 0.0, 4) for r in runs).most_common(1)[0][0]
+            runs = [r for r in runs if round(r.piston_position or 0.0, 4) == pos]
+        if len(runs) > 1:
+            runs.remove(max(runs, key=size))
+        out += [r.file for r in runs]
+    return out
+
+
+def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None = None,
+             validation: bool = True) -> dict:
+    """The whole procedure; returns the JSON-able result and keeps the objects under
+    ``"_objects"`` (fits, validations, fitted DAE)."""
+    from ..identification.fit import GreyBoxFit, fit_points
+    from ..identification.reconstruct import reconstruct
+    from ..identification.sidf import estimate_sidf
+    from ..identification.validate import cross_validate
+    from ..modelfile import loads_model
+
+    _, info = loads_model(model_text, where)
+    dae = info.dae
+    assert dae is not None
+    known = {r.file for r in campaign.runs}
+    runs = list(fit_runs) if fit_runs else default_fit_runs(campaign)
+    for r in runs:
+        if r not in known:
+            raise InputError(f"--fit-runs: {r!r} is not a run of the campaign "
+                             f"({', '.join(sorted(known))})")
+    table = estimate_sidf(campaign)
+    by_file = {r.file: r for r in campaign.runs}
+    stages = []
+    current = dae
+    params: dict[str, float] = {}
+    unc: dict[str, float] = {}
+    fit_rows: dict[str, dict] = {}
+    for label, setup, names in (("valve", "valve", VALVE_PARAMETERS),
+                                ("actuator", "actuator", ACTUATOR_PARAMETERS)):
+        chosen = [r for r in runs if by_file[r].setup == setup]
+        names = [n for n in names if n in current.parameter_names]
+        if not chosen or not names:
+            continue
+        pts = fit_points(campaign, table, runs=chosen)
+        if not pts:
+            continue
+        res = GreyBoxFit(current, pts, names).solve()
+        stages.append((label, res))
+        params.update(res.params)
+        unc.update(res.uncertainty)
+        for k, v in res.residuals.items():
+            fit_rows[k] = v.as_dict()
+        current = current.with_parameters(**res.params)
+    if not stages:
+        raise InputError(f"{where}: no SIDF points to fit in the runs {runs}")
+    out: dict = {
+        "campaign": campaign.path or campaign.name, "model": where,
+        "fit_runs": runs, "params": params, "uncertainty": unc,
+        "start": {k: float(dae.parameter_value(k)) for k in params},
+        "fit": {"runs": fit_rows, "stages": {lab: {
+            "converged": r.converged, "status": r.status, "iterations": r.iterations,
+            "cost": r.cost, "sigma2": r.sigma2, "at_bound": r.at_bound,
+            "seconds": r.seconds} for lab, r in stages}},
+        "converged": all(r.converged for _, r in stages),
+    }
+    vals = {}
+    if validation:
+        held = [r.file for r in campaign.runs if r.file not in runs]
+        vals = cross_validate(current, campaign, held)
+        out["validation"] = {k: v.nrmse for k, v in vals.items()}
+    act = campaign.runs_of("actuator")
+    if act and "actuator.E" in current.parameter_names:
+        pos = float(act[0].piston_position or 0.5 * current.parameter_value("actuator.stroke"))
+        out["reconstruction"] = reconstruct(current, pos, nominal=dae)
+    out["_objects"] = {"stages": stages, "validations": vals, "dae": current, "table": table}
+    return out
+
+
+def fitted_model_text(text: str, params: dict[str, float], units: dict[str, str],
+                      source: str) -> str:
+    """``text`` (a model file) with the parameters ``params`` (qualified names, SI) set to the
+    fitted values: the line ``name = ...`` of ``[components.C.parameters]`` is replaced, or
+    added under that header."""
+    from ..units import format_quantity
+
+    lines = text.splitlines()
+    for qname, value in params.items():
+        comp, local = qname.split(".", 1)
+        entry = (f'{local} = {{ value = "{format_quantity(value, units[qname])}", '
+                 f'source = {json.dumps(source)} }}')
+        header = f"[components.{comp}.parameters]"
+        try:
+            h = next(i for i, ln in enumerate(lines) if ln.strip() == header)
+        except StopIteration:
+            raise InputError(f"--out: the model has no {header} table for {qname}") from None
+        end = next((i for i in range(h + 1, len(lines)) if lines[i].lstrip().startswith("[")),
+                   len(lines))
+        pat = re.compile(rf"^\s*{re.escape(local)}\s*=")
+        hit = next((i for i in range(h + 1, end) if pat.match(lines[i])), None)
+        if hit is None:
+            lines.insert(h + 1, entry)
+        else:
+            lines[hit] = entry
+    return "\n".join(lines) + "\n"
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    """``hydrodesign identify``."""
+    from ..identification.campaign import read_campaign
+    from ..identification.rig_model import model_from_campaign
+    from ..modelfile import loads_model
+
+    campaign = read_campaign(args.campaign)
+    if args.model:
+        try:
+            with open(args.model, encoding="utf-8") as fh:
+                text = fh.read()
+        except OSError as err:
+            raise InputError(f"--model {args.model}: cannot read ({err})") from None
+        where = args.model
+    else:
+        text, where = model_from_campaign(campaign), f"nominal model of {args.campaign}"
+    result = identify(campaign, text, where, args.fit_runs, not args.no_validation)
+    objs = result.pop("_objects")
+    for label, res in objs["stages"]:
+        state = "converged" if res.converged else f"DID NOT CONVERGE ({res.status})"
+        print(f"{label} fit: {state}, {res.iterations} iterations, s² = {res.sigma2:.3g}")
+    width = max(len(k) for k in result["params"])
+    for k, v in result["params"].items():
+        print(f"  {k:<{width}}  {v:12.6g} ± {result['uncertainty'][k]:.3g}  "
+              f"(start {result['start'][k]:.6g})")
+    for run, row in result.get("validation", {}).items():
+        print(f"  validation {run}: " + ", ".join(f"{s} {100 * v:.1f} %"
+                                                 for s, v in row.items()))
+    if args.json:
+        write_text(args.json, json.dumps(result, indent=2, default=float) + "\n")
+        print(f"wrote {args.json}")
+    if args.out:
+        _, info = loads_model(text, where)
+        units = {s.name: s.unit for s in info.dae.parameters}
+        fitted = fitted_model_text(text, result["params"], units,
+                                   f"identified from {args.campaign} (hydrodesign identify)")
+        loads_model(fitted, args.out)  # refuse to write a model that does not load
+        write_text(args.out, fitted)
+        print(f"wrote {args.out}")
+    if args.png:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        for label, res in objs["stages"]:
+            res.plot(f"{args.png}_{label}_fit.png")
+        for run, v in objs["validations"].items():
+            stem = run.rsplit("/", 1)[-1].split(".")[0]
+            v.plot(f"{args.png}_{stem}.png")
+        print(f"wrote {args.png}_*.png")
+    return 0 if result["converged"] else 1

@@ -1,0 +1,269 @@
+"""Control strategies of PHYSICS.md §6 as controller objects: a linear controller (python-control
+StateSpace) whose inputs are named among the references ``x_ref, v_ref, a_ref`` and the
+measurements ``x, v, dp``, output the valve command u. Each works in closed-loop linear analysis
+(:func:`analyse`) and, as a :class:`~hydrodesign.components.controllers.LinearController`
+component, in non-linear simulation (:func:`track`).
+
+- :func:`cascade` — inner ΔP loop C_dp(s), outer loop giving the ΔP reference from the desired
+  motion, ΔP_ref = (M/A)(a_ref + K_v(v_ref − v) + K_p(x_ref − x)), plus velocity feedforward
+  u_ff = v_ref/g_v (the flow A·v_ref through the valve's flow gain, g_v = steady piston speed
+  per unit command) or positive velocity feedback u_pv = v/g_v (PHYSICS.md §6);
+- :func:`state_feedback` — u = g_v v_ref·[ff] − k·(y − y_ref) on y = (x, v, ΔP);
+  gains from :func:`lqr_gains` (design model at one position) or :func:`lmi_gains` (robust over
+  a set of design models, cvxpy), velocity optionally from an observer
+  (:func:`with_estimated_velocity`);
+- :func:`position_servo` — u = K_x(x_ref − x) − K_dp ΔP (static ΔP feedback).
+
+The design model (:func:`design_model`) is the exact linearisation with the valve (and line)
+states residualised (their derivatives set to zero, singular perturbation), projected onto
+(x, v, ΔP) by least squares on the actuator states.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import control
+import cvxpy as cp
+import numpy as np
+
+from .loops import bandwidth_3db, freq_grid, is_stable, loop_metrics, phase_bandwidth
+from .plant import NAMES, PlantCase, PlantNames
+
+REFS = ("x_ref", "v_ref", "a_ref")
+MEAS = ("x", "v", "dp")
+
+
+@dataclass
+class Strategy:
+    """A controller with named inputs; ``dp_loop`` the inner ΔP controller if it has one."""
+
+    name: str
+    ctrl: control.StateSpace
+    inputs: list[str]
+    description: str = ""
+    dp_loop: control.StateSpace | None = None
+
+    def column(self, name: str) -> int:
+        return self.inputs.index(name)
+
+
+def _ss(A, B, C, D) -> control.StateSpace:
+    A = np.asarray(A, dtype=float).reshape(-1, np.asarray(A).shape[-1] if np.size(A) else 0)
+    return control.ss(A, np.asarray(B, float), np.asarray(C, float), np.asarray(D, float))
+
+
+def velocity_gain(case: PlantCase, names: PlantNames = NAMES,
+                  f_hz: float = 0.02) -> float:
+    """g_v: steady piston speed per unit valve command, Re G_uv(jω) at ``f_hz`` (the u → v
+    response is flat below the load and valve dynamics; a literal DC gain would go through the
+    position integrator's near-zero end-stop stiffness)."""
+    return float(np.real(case.frf(names.v, np.array([2 * np.pi * f_hz]), names=names)[0]))
+
+
+def cascade(dp_ctrl: control.StateSpace, M: float, A: float, g_v: float, Kp: float,
+            Kv: float, feedforward: bool = True, positive_velocity: bool = False
+            ) -> Strategy:
+    """Cascade ΔP control (module docstring)."""
+    m = M / A
+    inputs = ["x_ref", "v_ref", "a_ref", "x", "v", "dp"]
+    W = np.array([[m * Kp, m * Kv, m, -m * Kp, -m * Kv, -1.0]])
+    Ac, Bc, Cc, Dc = (np.asarray(dp_ctrl.A), np.asarray(dp_ctrl.B), np.asarray(dp_ctrl.C),
+                      np.asarray(dp_ctrl.D))
+    extra = np.zeros((1, 6))
+    if feedforward:
+        extra[0, 1] = 1.0 / g_v
+    if positive_velocity:
+        extra[0, 4] = 1.0 / g_v
+    n = Ac.shape[0]
+    ctrl = control.ss(Ac, Bc @ W, Cc, Dc @ W + extra) if n else \
+        control.ss([], np.zeros((0, 6)), np.zeros((1, 0)), Dc @ W + extra)
+    what = ("velocity feedforward" if feedforward else "") + \
+        (" + positive velocity feedback" if positive_velocity else "")
+    return Strategy(f"cascade{'-ff' if feedforward else ''}{'-pvf' if positive_velocity else ''}",
+                    ctrl, inputs, f"cascade ΔP control {what}".strip(), dp_ctrl)
+
+
+def position_servo(Kx: float, Kdp: float) -> Strategy:
+    inputs = ["x_ref", "x", "dp"]
+    ctrl = control.ss([], np.zeros((0, 3)), np.zeros((1, 0)), [[Kx, -Kx, -Kdp]])
+    return Strategy("position+static-dp", ctrl, inputs, "position servo with static ΔP feedback")
+
+
+def state_feedback(k: np.ndarray, g_v: float, name: str, feedforward: bool = True) -> Strategy:
+    """u = v_ref/g_v − k·([x, v, ΔP] − [x_ref, v_ref, 0]) (static, measured velocity)."""
+    k = np.asarray(k, float).ravel()
+    inputs = ["x_ref", "v_ref", "x", "v", "dp"]
+    D = np.array([[k[0], k[1] + (1.0 / g_v if feedforward else 0.0), -k[0], -k[1], -k[2]]])
+    ctrl = control.ss([], np.zeros((0, 5)), np.zeros((1, 0)), D)
+    return Strategy(name, ctrl, inputs, f"state feedback on x, v, ΔP ({name})")
+
+
+def with_estimated_velocity(strategy: Strategy, observer: control.StateSpace) -> Strategy:
+    """Replace the measured ``v`` input by the observer output v̂(x, ΔP)."""
+    ins = strategy.inputs
+    iv = ins.index("v")
+    rest = [n for n in ins if n != "v"]
+    for need in ("x", "dp"):
+        if need not in rest:
+            rest.append(need)
+    c = strategy.ctrl
+    Ac, Bc, Cc, Dc = (np.asarray(c.A).reshape(c.nstates, c.nstates), np.asarray(c.B),
+                      np.asarray(c.C), np.asarray(c.D))
+    Ao, Bo, Co = np.asarray(observer.A), np.asarray(observer.B), np.asarray(observer.C)
+    nc, no = Ac.shape[0], Ao.shape[0]
+
+    def cols(Mat: np.ndarray) -> np.ndarray:  # columns of Mat (over ins) placed over rest
+        out = np.zeros((Mat.shape[0], len(rest)))
+        for j, n in enumerate(ins):
+            if n != "v":
+                out[:, rest.index(n)] += Mat[:, j]
+        return out
+    Bo_r = np.zeros((no, len(rest)))
+    Bo_r[:, rest.index("x")] = Bo[:, 0]
+    Bo_r[:, rest.index("dp")] = Bo[:, 1]
+    A = np.block([[Ac, Bc[:, [iv]] @ Co], [np.zeros((no, nc)), Ao]])
+    B = np.vstack([cols(Bc), Bo_r]) if nc else Bo_r
+    C = np.hstack([Cc, Dc[:, [iv]] @ Co])
+    D = cols(Dc)
+    return Strategy(strategy.name + "+observer", control.ss(A, B, C, D), rest,
+                    strategy.description + ", velocity from an observer on x and ΔP",
+                    strategy.dp_loop)
+
+
+# ---- design models and gains ---------------------------------------------------------------
+def design_model(case: PlantCase, names: PlantNames = NAMES
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(F, G) of ẏ = F y + G u, y = (x, v, ΔP) (module docstring)."""
+    ss = case.ss
+    slow = [i for i, n in enumerate(ss.state_labels) if n.split(":")[0] == names.actuator]
+    fast = [i for i in range(ss.nstates) if i not in slow]
+    A, B, C = np.asarray(ss.A), np.asarray(ss.B), np.asarray(ss.C)
+    iu = ss.input_labels.index(names.u.replace(".", ":"))
+    B = B[:, [iu]]
+    A11, A12, A21, A22 = A[np.ix_(slow, slow)], A[np.ix_(slow, fast)], \
+        A[np.ix_(fast, slow)], A[np.ix_(fast, fast)]
+    Ar = A11 - A12 @ np.linalg.solve(A22, A21)
+    Br = B[slow] - A12 @ np.linalg.solve(A22, B[fast])
+    rows = [ss.output_labels.index(n.replace(".", ":")) for n in (names.x, names.v, names.dp)]
+    Cy = C[np.ix_(rows, slow)]
+    pinv = np.linalg.pinv(Cy)
+    return Cy @ Ar @ pinv, Cy @ Br
+
+
+SCALE = np.array([0.1, 0.1, 1e7])  # m, m/s, Pa: typical excursions for weighting and scaling
+
+
+def lqr_gains(F: np.ndarray, G: np.ndarray, q: Sequence[float] = (1.0, 0.1, 0.01),
+              r: float = 1.0) -> np.ndarray:
+    """LQR gains on (x, v, ΔP); weights relative to :data:`SCALE` and full valve command
+    (solved in the scaled coordinates y/SCALE for conditioning)."""
+    Ti = np.diag(1.0 / SCALE)
+    K, _, _ = control.lqr(Ti @ F @ np.diag(SCALE), Ti @ G, np.diag(q), np.array([[r]]))
+    return (np.asarray(K) @ Ti).ravel()
+
+
+def lmi_gains(models: Sequence[tuple[np.ndarray, np.ndarray]], decay: float = 2 * np.pi * 1.0,
+              gain_bound: float = 30.0) -> np.ndarray:
+    """Robust state feedback u = −k y for every (F_i, G_i) (quadratic stability with a common
+    Lyapunov matrix and decay rate ``decay`` [1/s]; Boyd et al., *LMIs in System and Control
+    Theory*, §7.2.1): find Q ≻ 0, Y with F_i Q + Q F_iᵀ − G_i Y − Yᵀ G_iᵀ + 2·decay·Q ≺ 0,
+    k = Y Q⁻¹; ‖k‖ is limited by [[μ I, Y], [Yᵀ, Q]] ⪰ 0, Q ⪰ I with μ = gain_bound² (in the
+    scaled coordinates y/SCALE, so the valve dynamics the design models omit are not excited by
+    unbounded gains). Solved with cvxpy (CLARABEL or SCS)."""
+    Ts = np.diag(SCALE)
+    Ti = np.diag(1.0 / SCALE)
+    n = 3
+    Q = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((1, n))
+    cons = [Q >> np.eye(n), cp.bmat([[gain_bound ** 2 * np.eye(1), Y], [Y.T, Q]]) >> 0]
+    for F, G in models:
+        Fs, Gs = Ti @ F @ Ts, Ti @ G
+        M = Fs @ Q + Q @ Fs.T - Gs @ Y - Y.T @ Gs.T + 2 * decay * Q
+        cons.append((M + M.T) / 2 << -1e-6 * np.eye(n))
+    prob = cp.Problem(cp.Minimize(cp.trace(Q) * 0 + cp.norm(Y)), cons)
+    prob.solve(solver="CLARABEL" if "CLARABEL" in cp.installed_solvers() else "SCS")
+    if Y.value is None:
+        raise RuntimeError(f"LMI state feedback infeasible ({prob.status})")
+    ks = Y.value @ np.linalg.inv(Q.value)
+    return (ks @ Ti).ravel()
+
+
+# ---- analysis ------------------------------------------------------------------------------
+def _ctrl_frf(ctrl: control.StateSpace, w: np.ndarray) -> np.ndarray:
+    """K(jω) as (len(w), 1, n_inputs)."""
+    A, B, C, D = (np.asarray(ctrl.A).reshape(ctrl.nstates, ctrl.nstates), np.asarray(ctrl.B),
+                  np.asarray(ctrl.C), np.asarray(ctrl.D))
+    out = np.empty((w.size, 1, D.shape[1]), dtype=complex)
+    for k, wk in enumerate(w):
+        out[k] = D + (C @ np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, B) if A.size else 0)
+    return out
+
+
+def closed_loop_matrix(strategy: Strategy, case: PlantCase,
+                       names: PlantNames = NAMES) -> np.ndarray:
+    ss = case.ss
+    iu = ss.input_labels.index(names.u.replace(".", ":"))
+    A, B = np.asarray(ss.A), np.asarray(ss.B)[:, [iu]]
+    meas = {"x": names.x, "v": names.v, "dp": names.dp}
+    c = strategy.ctrl
+    Ac = np.asarray(c.A).reshape(c.nstates, c.nstates)
+    Bc, Cc, Dc = np.asarray(c.B), np.asarray(c.C), np.asarray(c.D)
+    Cy = np.zeros((len(strategy.inputs), ss.nstates))
+    for j, n in enumerate(strategy.inputs):
+        if n in meas:
+            Cy[j] = np.asarray(ss.C)[ss.output_labels.index(meas[n].replace(".", ":"))]
+    return np.block([[A + B @ Dc @ Cy, B @ Cc], [Bc @ Cy, Ac]])
+
+
+def analyse(strategy: Strategy, case: PlantCase, w: np.ndarray | None = None,
+            names: PlantNames = NAMES) -> dict:
+    """Stability, the margins of the loop broken at the valve command (and of the inner ΔP loop
+    if any), −3 dB and −90° bandwidths [Hz] of x/x_ref and of specific force a/a_ref."""
+    w = freq_grid(0.05, 3000.0, 1500) if w is None else w
+    stable = is_stable(closed_loop_matrix(strategy, case, names))
+    G = {n: case.frf(getattr(names, n), w, names=names) for n in ("x", "v", "dp", "a")}
+    K = _ctrl_frf(strategy.ctrl, w)[:, 0, :]
+    s = 1j * w
+    ref = {"x_ref": np.ones_like(s), "v_ref": s, "a_ref": s ** 2}
+    Ky = sum(K[:, j] * G[n] for j, n in enumerate(strategy.inputs) if n in MEAS)
+    Kr = sum(K[:, j] * ref[n] for j, n in enumerate(strategy.inputs) if n in REFS)
+    u = Kr / (1 - Ky)
+    Tx = G["x"] * u
+    Ta = G["a"] * u / s ** 2
+    out = {"stable": stable,
+           "loop_u": loop_metrics(-Ky, w, stable).as_dict(),
+           "position_bw_3db_hz": bandwidth_3db(w, Tx, 1.0) / (2 * np.pi),
+           "position_bw_90deg_hz": phase_bandwidth(w, Tx) / (2 * np.pi),
+           "specific_force_bw_3db_hz": bandwidth_3db(w, Ta, 1.0) / (2 * np.pi),
+           "specific_force_bw_90deg_hz": phase_bandwidth(w, Ta) / (2 * np.pi)}
+    if strategy.dp_loop is not None:
+        Cdp = _ctrl_frf(strategy.dp_loop, w)[:, 0, 0]
+        out["loop_dp"] = loop_metrics(Cdp * G["dp"], w, stable).as_dict()
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+            for k, v in out.items()}
+
+
+def track(system, strategy: Strategy, case: PlantCase, reference, t: np.ndarray,
+          names: PlantNames = NAMES, saturation: bool = True) -> dict:
+    """Non-linear closed-loop simulation of ``reference`` (:mod:`hydrodesign.control.task`)
+    from the rest state of ``case``; RMS and peak position error after ``reference.settle()``."""
+    from hydrodesign.core.simulate import simulate
+
+    from .closedloop import controller_component, initial_state, with_controller
+    comp = controller_component(strategy.ctrl, strategy.inputs,
+                                effects={"saturation": saturation})
+    plant = system.flatten()
+    cl = with_controller(system, comp, names).flatten()
+    fns = reference.functions(case.x)
+    inputs = {f"ctrl.{k}": fn for k, fn in fns.items() if k in strategy.inputs}
+    res = simulate(cl, t, inputs=inputs, x0=initial_state(cl, case.op, plant))
+    x = res[names.x]
+    import casadi as ca
+    xr_fun = ca.Function("xr", [cl.t], [fns["x_ref"](cl.t)])
+    xr = np.array(xr_fun(t[None, :])).ravel()
+    keep = t >= t[0] + reference.settle()
+    e = x[keep] - xr[keep]
+    return {"reference": reference.label, "rms_error": float(np.sqrt(np.mean(e ** 2))),
+            "max_error": float(np.max(np.abs(e))), "result": res}

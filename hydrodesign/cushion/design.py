@@ -1,0 +1,351 @@
+"""The cushion design NLP: geometry that minimises the peak deceleration over all scenarios.
+
+PHYSICS.md §7. The ideal stop from v₀ to v_f over the cushion length s_c has the constant
+deceleration a* = (v₀² − v_f²)/(2 s_c), v(ξ) = √(v₀² − 2a*ξ) (for v_f = 0: v₀√(1 − ξ/s_c));
+for a turbulent drain at constant pressure the open area follows A(ξ) ∝ v(ξ). Compressibility
+of the trapped volume delays the pressure rise at entry, so the practical profile has a
+bounded-jerk entry (:func:`desired_deceleration`).
+
+NLP (CasADi Opti + Ipopt), all scenarios at once: per scenario the design model's ODE
+(:func:`~hydrodesign.cushion.model.design_system`: actuator, cushion, the saturated valve as
+orifices) by direct collocation (Radau IIA, degree 3) on N intervals of a free duration T_j,
+from the steady full-speed run ``spec.entry`` before the cushion to ξ(T_j) = s_c − 1 mm. The
+decision variables are the geometry (PIH: peg diameters at the knots, monotone, bounded by the
+bore and a minimum radial gap; CDH: hole positions and diameters, bounded, with a minimum web
+between holes) shared by all scenarios; the objective is Σ_j â_j / a*_j with â_j ≥ the
+deceleration at every collocation point; constraints: cushion pressure ≤ p_max, no rebound,
+speed at the end ≤ v_final. The initial guess comes from a forward simulation of the guess
+geometry (CVODES).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from hydrodesign.components.cushion import HoleGeometry, PegGeometry
+from hydrodesign.core.simulate import simulate
+from hydrodesign.core.system import System
+
+from .model import (
+    CushionSpec,
+    Scenario,
+    ValveEquivalent,
+    design_parameter_names,
+    design_system,
+    design_vector,
+    find_actuator,
+    scenario_params,
+    steady_motion,
+    with_geometry,
+)
+
+#: minimum radial gap of the peg [m], hole diameter range [m], web between holes [m]
+H_MIN = 1.5e-5
+HOLE_MIN, HOLE_MAX, WEB = 2e-3, 2.0e-2, 2e-3
+CD = 0.7
+RHO = 870.0
+
+
+def ideal_deceleration(v0: float, spec: CushionSpec) -> float:
+    """a* = (v₀² − v_f²)/(2 s_c)."""
+    return (v0**2 - spec.v_final**2) / (2.0 * spec.length)
+
+
+def desired_deceleration(xi: np.ndarray, v0: float, spec: CushionSpec,
+                         entry: float = 0.1) -> np.ndarray:
+    """Target deceleration against penetration: a smooth (cubic, bounded-jerk) rise over the
+    first ``entry``·s_c, then constant, scaled so that v reaches v_f at ξ = s_c."""
+    xi = np.asarray(xi, dtype=float)
+    r = np.clip(xi / (entry * spec.length), 0.0, 1.0)
+    shape = r * r * (3.0 - 2.0 * r)
+    mean = 1.0 - 0.5 * entry   # ∫ shape dξ / s_c
+    return ideal_deceleration(v0, spec) / mean * shape * (xi <= spec.length)
+
+
+def ideal_area(xi: np.ndarray, v0: float, dp: float, area_piston: float,
+               spec: CushionSpec) -> np.ndarray:
+    """Turbulent open area for the ideal stop at constant pressure drop ``dp``."""
+    v = np.sqrt(np.maximum(v0**2 - 2 * ideal_deceleration(v0, spec) * np.asarray(xi), 0.0))
+    return area_piston * v / (CD * math.sqrt(2 * dp / RHO))
+
+
+def throttle_area(spec: CushionSpec, area_piston: float, dp_hold: float) -> float:
+    """Final CDH throttle: creep at v_f/2 under the holding pressure drop."""
+    return 0.5 * spec.v_final * area_piston / (CD * math.sqrt(2 * dp_hold / RHO))
+
+
+def _hold(system: System, spec: CushionSpec, valve: ValveEquivalent, masses: list[float]
+          ) -> tuple[float, float, float]:
+    act = find_actuator(system)
+    a_c = act.values["area_2" if spec.end == 2 else "area_1"]
+    a_d = act.values["area_1" if spec.end == 2 else "area_2"]
+    return a_c, a_d, (a_d * valve.p_s) / a_c
+
+
+def initial_geometry(kind: str, system: System, spec: CushionSpec, valve: ValveEquivalent,
+                     mass: float) -> PegGeometry | HoleGeometry:
+    """Guess from the ideal area at the constant-deceleration pressure (module docstring)."""
+    a_c, a_d, p_hold = _hold(system, spec, valve, [mass])
+    a_star = ideal_deceleration(valve.v_max, spec)
+    dp = mass * a_star / a_c + 0.8 * p_hold
+    if kind == "pih":
+        xi = np.linspace(0, spec.length, spec.knots)
+        area = ideal_area(xi, valve.v_max, dp, a_c, spec)
+        d = np.sqrt(np.clip(spec.bore**2 - 4 * area / math.pi, (0.3 * spec.bore)**2,
+                            (spec.bore - 2 * H_MIN)**2))
+        return PegGeometry(spec.length, spec.bore, tuple(np.maximum.accumulate(d)))
+    total = 1.2 * float(ideal_area(np.array([0.0]), valve.v_max, dp, a_c, spec)[0])
+    return equal_holes(spec, total, throttle_area(spec, a_c, p_hold))
+
+
+def equal_holes(spec: CushionSpec, total_area: float, throttle: float) -> HoleGeometry:
+    """Naive CDH: ``spec.holes`` equal holes of ``total_area`` together, equally spaced."""
+    n = spec.holes
+    d = math.sqrt(4 * total_area / (math.pi * n))
+    y = tuple((k + 0.5) * spec.length / n for k in range(n))
+    return HoleGeometry(spec.length, y, (d,) * n, throttle)
+
+
+def straight_taper(g: PegGeometry) -> PegGeometry:
+    """Naive PIH: a straight taper between the nose and the root diameter of ``g``."""
+    return replace(g, diameters=tuple(np.linspace(g.diameters[0], g.diameters[-1],
+                                                  len(g.diameters))))
+
+
+def naive_of(g: PegGeometry | HoleGeometry, spec: CushionSpec) -> PegGeometry | HoleGeometry:
+    if isinstance(g, PegGeometry):
+        return straight_taper(g)
+    return equal_holes(spec, float(sum(math.pi * d * d / 4 for d in g.diameters)), g.throttle)
+
+
+@dataclass
+class DesignResult:
+    """The optimised geometry, the NLP's per-scenario figures and the solver statistics."""
+
+    geometry: PegGeometry | HoleGeometry
+    initial: PegGeometry | HoleGeometry
+    scenarios: list[Scenario]
+    peak_deceleration: list[float]
+    durations: list[float]
+    objective: float
+    status: str
+    seconds: float
+    trajectories: list[dict[str, np.ndarray]] = field(default_factory=list)
+
+
+class CushionProblem:
+    """The design model, scenarios and discretisation; :meth:`solve` runs the NLP and
+    :meth:`evaluate` the same objective by forward simulation (for derivative-free search)."""
+
+    def __init__(self, system: System, kind: str, spec: CushionSpec, scenarios: list[Scenario],
+                 valve: ValveEquivalent, intervals: int = 50, guess=None):
+        self.system, self.kind, self.spec, self.scenarios = system, kind, spec, scenarios
+        self.valve, self.N = valve, intervals
+        self.act = find_actuator(system)
+        self.sign = 1.0 if spec.end == 2 else -1.0
+        s = self.act.values["stroke"]
+        self.x_start = s - spec.length - spec.entry if spec.end == 2 else spec.length + spec.entry
+        self.x_end = s - 1e-3 if spec.end == 2 else 1e-3
+        self.guess = guess or initial_geometry(kind, system, spec, valve,
+                                               max(sc.mass for sc in scenarios))
+        self.dae = design_system(system, self.guess, spec, valve).flatten()
+        self.names = design_parameter_names(self.guess)
+        self.geo_idx = [self.dae.parameter_names.index(n) for n in self.names]
+        a = self.act.name
+        self.ix = self.dae.kind_of(f"{a}.x")[1]
+        self.iv = self.dae.kind_of(f"{a}.v")[1]
+        self.ipc = self.dae.kind_of(f"{a}.p_2" if spec.end == 2 else f"{a}.p_1")[1]
+        self.f = ca.Function("f", [self.dae.x, self.dae.p], [ca.substitute(
+            self.dae.f, self.dae.u, ca.DM(self.dae.u_default()))])
+        acc = ca.substitute(self.dae.expr(f"{a}.a"), self.dae.u, ca.DM(self.dae.u_default()))
+        self.acc = ca.Function("acc", [self.dae.x, self.dae.p], [acc])
+
+    # ---- scenario data -----------------------------------------------------------------------
+    def params(self, sc: Scenario, theta) -> ca.MX | np.ndarray:
+        base = self.dae.with_parameters(**scenario_params(self.act.name, sc)).p_values
+        if isinstance(theta, np.ndarray):
+            p = np.array(base, dtype=float)
+            p[self.geo_idx] = theta
+            return p
+        parts = [ca.MX(ca.DM(base[i])) for i in range(len(base))]
+        for j, i in enumerate(self.geo_idx):
+            parts[i] = theta[j]
+        return ca.vertcat(*parts)
+
+    def start(self, sc: Scenario, geometry) -> np.ndarray:
+        p = scenario_params(self.act.name, sc)
+        p.update(dict(zip(self.names, design_vector(geometry), strict=True)))
+        x0 = steady_motion(self.dae, f"{self.act.name}.x", self.x_start, {}, p,
+                           self.sign * self.valve.v_max)[: self.dae.x.numel()]
+        x0[self.iv] *= sc.speed_factor
+        return x0
+
+    def simulate(self, sc: Scenario, theta: np.ndarray, horizon: float | None = None,
+                 points: int = 600):
+        """Forward simulation (CVODES) of the design model; returns (t, X, T_reach)."""
+        geometry = with_geometry(self.guess, theta)
+        x0 = self.start(sc, geometry)
+        dae = self.dae.with_parameters(**dict(zip(self.names, theta, strict=True)),
+                                       **scenario_params(self.act.name, sc))
+        v0 = abs(x0[self.iv])
+        horizon = horizon or 6.0 * self.spec.length / max(v0, 1e-3) + 0.3
+        t = np.linspace(0.0, horizon, points)
+        res = simulate(dae, t, x0=x0, rtol=1e-7, atol=1e-9)
+        X = np.vstack([res[n] for n in dae.state_names]).T
+        xs = X[:, self.ix]
+        past = np.nonzero(self.sign * (xs - self.x_end) >= 0)[0]
+        T = float(t[past[0]]) if past.size else horizon
+        return t, X, T
+
+    def evaluate(self, theta: np.ndarray) -> float:
+        """The NLP objective Σ â_j/a*_j by forward simulation, with penalties for the
+        constraints (for derivative-free optimisers)."""
+        total = 0.0
+        for sc in self.scenarios:
+            try:
+                t, X, T = self.simulate(sc, theta, points=400)
+            except Exception:  # noqa: BLE001 - a failed simulation is a bad point
+                return 1e3
+            p = self.params(sc, theta)
+            keep = t <= T
+            acc = np.array([float(self.acc(X[k], p)) for k in np.nonzero(keep)[0]])
+            v0 = abs(X[0, self.iv])
+            total += max(float(np.max(-self.sign * acc)), 0.0) / ideal_deceleration(v0, self.spec)
+            pc = X[keep, self.ipc].max()
+            v_end = abs(np.interp(T, t, X[:, self.iv]))
+            total += 10.0 * max(0.0, pc / self.spec.p_max - 1.0) \
+                + 10.0 * max(0.0, v_end / self.spec.v_final - 1.0) \
+                + (10.0 if T >= t[-1] else 0.0)
+        return total + self._geometry_penalty(theta)
+
+    def _geometry_penalty(self, th: np.ndarray) -> float:
+        pen = 0.0
+        for g in self._geometry_constraints_np(th):
+            pen += 100.0 * max(0.0, -g)
+        return pen
+
+    # ---- constraints on the geometry: each g ≥ 0 ---------------------------------------
+    def _geometry_constraints(self, th):
+        spec = self.spec
+        n = len(self.guess.diameters)
+        g = []
+        if self.kind == "pih":
+            D = spec.bore
+            for k in range(n):
+                g += [(th[k] - 0.2 * D) / D, (D - 2 * H_MIN - th[k]) / D]
+            for k in range(n - 1):
+                g.append((th[k + 1] - th[k]) / D)
+            return g
+        y, d = th[:n], th[n:]
+        for k in range(n):
+            g += [(d[k] - HOLE_MIN) / HOLE_MAX, (HOLE_MAX - d[k]) / HOLE_MAX]
+        g.append((y[0] - 0.5 * d[0]) / spec.length)
+        g.append((spec.length - 2e-3 - y[n - 1] - 0.5 * d[n - 1]) / spec.length)
+        for k in range(n - 1):
+            g.append((y[k + 1] - y[k] - 0.5 * (d[k] + d[k + 1]) - WEB) / spec.length)
+        return g
+
+    def _geometry_constraints_np(self, th: np.ndarray) -> list[float]:
+        return [float(v) for v in self._geometry_constraints(np.asarray(th, dtype=float))]
+
+    # ---- the NLP --------------------------------------------------------------------------
+    def solve(self, progress: Callable[[str], None] | None = None, max_iter: int = 300,
+              print_level: int = 0) -> DesignResult:
+        t_start = time.perf_counter()
+        dae, N = self.dae, self.N
+        nx = dae.x.numel()
+        xn = dae.x_nominal()
+        tau = np.append(0.0, ca.collocation_points(3, "radau"))
+        d = 3
+        C = np.zeros((d + 1, d + 1))
+        Dend = np.zeros(d + 1)
+        for j in range(d + 1):
+            coeff = np.poly1d([1.0])
+            for r in range(d + 1):
+                if r != j:
+                    coeff *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+            Dend[j] = coeff(1.0)
+            dc = np.polyder(coeff)
+            for r in range(d + 1):
+                C[j, r] = dc(tau[r])
+        opti = ca.Opti()
+        theta0 = design_vector(self.guess)
+        scale = np.full(theta0.size, self.spec.bore if self.kind == "pih" else 0.01)
+        th_s = opti.variable(theta0.size)
+        th = th_s * scale
+        opti.set_initial(th_s, theta0 / scale)
+        for gk in self._geometry_constraints(th):
+            opti.subject_to(gk >= 0)
+        objective = 0
+        records = []
+        for sc in self.scenarios:
+            if progress:
+                progress(f"initial guess {sc.name}")
+            t, Xs, T_guess = self.simulate(sc, theta0)
+            p = self.params(sc, th)
+            x0 = Xs[0]
+            v0 = abs(x0[self.iv])
+            a_ref = ideal_deceleration(v0, self.spec)
+            T = opti.variable()
+            opti.subject_to(opti.bounded(0.2 * T_guess, T, 5.0 * T_guess))
+            opti.set_initial(T, T_guess)
+            a_pk = opti.variable()
+            opti.set_initial(a_pk, 2.0 * a_ref)
+            objective = objective + a_pk / a_ref
+            h = T / N
+            Xk = ca.DM(x0 / xn)
+            Xgrid = [Xk]
+            for k in range(N):
+                Xc = opti.variable(nx, d)
+                for j in range(d):
+                    tj = (k + tau[j + 1]) / N * T_guess
+                    opti.set_initial(Xc[:, j], [np.interp(tj, t, Xs[:, i]) / xn[i]
+                                                for i in range(nx)])
+                Xall = ca.horzcat(Xk, Xc)
+                for j in range(1, d + 1):
+                    xp = ca.mtimes(Xall, C[:, j])
+                    xj = Xall[:, j] * xn
+                    opti.subject_to(xp * xn == h * self.f(xj, p))
+                    acc = self.acc(xj, p)
+                    opti.subject_to(-self.sign * acc <= a_pk)
+                    opti.subject_to(xj[self.ipc] <= self.spec.p_max)
+                    opti.subject_to(self.sign * xj[self.iv] >= 0)
+                Xn = opti.variable(nx)
+                tn = (k + 1) / N * T_guess
+                opti.set_initial(Xn, [np.interp(tn, t, Xs[:, i]) / xn[i] for i in range(nx)])
+                opti.subject_to(ca.mtimes(Xall, Dend) == Xn)
+                Xk = Xn
+                Xgrid.append(Xk)
+            xe = Xk * xn
+            opti.subject_to(xe[self.ix] == self.x_end)
+            opti.subject_to(self.sign * xe[self.iv] <= self.spec.v_final)
+            records.append((T, a_pk, Xgrid))
+        opti.minimize(objective)
+        opti.solver("ipopt", {"print_time": False},
+                    {"print_level": print_level, "max_iter": max_iter, "tol": 1e-6,
+                     "acceptable_tol": 1e-4, "mu_strategy": "adaptive", "sb": "yes"})
+        if progress:
+            progress("Ipopt")
+        try:
+            sol = opti.solve()
+            status = "solved"
+        except RuntimeError:
+            sol = opti.debug
+            status = f"not converged ({opti.stats().get('return_status', '?')})"
+        theta = np.array(sol.value(th)).ravel()
+        geometry = with_geometry(self.guess, theta)
+        trajs = []
+        for T, _, grid in records:
+            X = np.hstack([np.array(sol.value(g)).reshape(-1, 1) for g in grid]).T * xn
+            trajs.append({"t": np.linspace(0, float(sol.value(T)), N + 1), "X": X})
+        return DesignResult(geometry, self.guess, list(self.scenarios),
+                            [float(sol.value(r[1])) for r in records],
+                            [float(sol.value(r[0])) for r in records],
+                            float(sol.value(objective)), status,
+                            time.perf_counter() - t_start, trajs)

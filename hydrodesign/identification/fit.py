@@ -1,0 +1,610 @@
+"""Grey-box identification: physical parameters fitted to SIDF data (PHYSICS.md §5).
+
+The procedure of the thesis (PHYSICS.md §5, seed Chapter 3 as read there): fit the linear
+dynamics of the reduced, physically structured model in the frequency domain. Here:
+
+- the model is any hydrodesign DAE (by default the nominal model of ``rig_model``: reduced
+  three-stage valve, actuator, constant supply); the fitted quantities are some of its physical
+  parameters θ (valve pilot frequencies and damping, main-loop gain, port width; bulk modulus,
+  moving mass, viscous friction, bearing leakage), each scaled by its start value, with bounds;
+- for every operating point (setup ``valve``: the valve alone at zero command; setup
+  ``actuator``: the mean measured piston position) the steady state x₀(θ) is part of the NLP
+  (equality constraints f(x₀, u₀; θ) = 0 with the piston position fixed and the command free,
+  as in :func:`hydrodesign.core.trim.trim`), so the trim moves with θ exactly;
+- A(θ), B(θ), C(θ), D(θ) are exact CasADi Jacobians at (x₀(θ), θ) (algebraic part eliminated
+  as in :mod:`hydrodesign.core.linearise`), and the open-loop plant FRF from the valve command
+  (what the SIDF measures: N = Y₁/U₁ with U₁ the command the valve got, so the run's position
+  loop does not bias it) is G(jω; θ) = C (jωI − A)⁻¹ B + D, from the real 2n system
+  [−A, −ωI; ωI, −A][X_r; X_i] = [B; 0] (states scaled by their nominal values);
+- residual per point: the log-complex error log(G_model/G_meas) = ln|ratio| + j·arg(ratio),
+  i.e. magnitude in nepers (1 Np = 8.69 dB) and phase in radians weighed alike (1 rad ↔ 1 Np),
+  with arg by atan2 of the ratio (no phase unwrapping needed while the error is below 180°),
+  each divided by the SIDF's relative noise ε (module ``sidf``), floored at ``eps_floor``;
+- Ipopt solves min ½Σr² s.t. trim constraints and bounds, with exact gradients and Hessian
+  from CasADi; a run that does not reach Ipopt's "Solve_Succeeded" is reported
+  (``FitResult.converged``, ``status``), never hidden;
+- uncertainty: the Jacobian S = dr/dθ at the optimum with the trim eliminated by the implicit
+  function theorem (dx₀/dθ = −c_x⁻¹ c_θ), covariance (SᵀS)⁻¹ s², s² = Σr²/(N − n) (the
+  residual variance, so that a noise weight that is off by a factor does not bias the
+  uncertainty). Standard deviations are reported in SI.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Iterable, Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+from scipy.sparse import csc_matrix
+from scipy.sparse.linalg import spsolve
+
+from hydrodesign.core.system import Dae
+from hydrodesign.core.trim import trim
+
+from .data import Campaign
+from .rig import COLUMNS, valve_alone
+from .sidf import SidfTable, estimate_sidf
+
+#: parameters fitted by default (those of the nominal model that a rig's facts do not pin down;
+#: dead volumes, areas and stroke are drawing facts and stay fixed, see PHYSICS.md §3)
+#: The pilot dampings stay at their start values: with both sections' frequencies and
+#: dampings free, the four trade off against each other inside the valve bandwidth (seen on
+#: virtual-rig data: standard deviations of 30-60 %); pass them in ``params`` to fit them.
+DEFAULT_PARAMETERS: tuple[str, ...] = (
+    "valve.f_p1", "valve.f_p2", "valve.K_i", "valve.h_m",
+    "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",
+)
+
+NEPER_DB = 20.0 / math.log(10.0)  # 1 Np in dB
+
+
+@dataclasses.dataclass(frozen=True)
+class FitPoint:
+    """One SIDF measurement used in a fit: relative noise ``eps`` (std of log N)."""
+
+    run: str
+    output: str
+    frequency_hz: float
+    gain: complex
+    eps: float
+    setup: str
+    position: float | None
+    spool_amplitude: float = 0.0  # measured first-harmonic amplitude of x_m (normalised)
+    distortion: float = 0.0
+
+
+@dataclasses.dataclass
+class RunResidual:
+    """Per run: weighted RMS residual, largest magnitude (dB) and phase (deg) error, points."""
+
+    run: str
+    rms: float
+    max_db: float
+    max_deg: float
+    points: int
+
+    def as_dict(self) -> dict[str, float | int]:
+        return {"rms": self.rms, "max_db": self.max_db, "max_deg": self.max_deg,
+                "points": self.points}
+
+
+@dataclasses.dataclass
+class FitResult:
+    """A grey-box fit: parameters (SI, by qualified name), their standard deviations, the
+    per-run residuals, the solver status and the model FRF at every fitted point."""
+
+    params: dict[str, float]
+    start: dict[str, float]
+    uncertainty: dict[str, float]
+    correlation: np.ndarray
+    residuals: dict[str, RunResidual]
+    points: list[FitPoint]
+    model_gain: np.ndarray
+    converged: bool
+    status: str
+    iterations: int
+    cost: float
+    sigma2: float
+    seconds: float
+    dae: Dae = dataclasses.field(repr=False)
+    at_bound: list[str] = dataclasses.field(default_factory=list)
+
+    @property
+    def fitted_dae(self) -> Dae:
+        """The model DAE with the fitted parameter values."""
+        return self.dae.with_parameters(**self.params)
+
+    def as_dict(self) -> dict:
+        return {"params": dict(self.params), "start": dict(self.start),
+                "uncertainty": dict(self.uncertainty),
+                "fit": {r: v.as_dict() for r, v in self.residuals.items()},
+                "converged": self.converged, "status": self.status,
+                "iterations": self.iterations, "cost": self.cost, "sigma2": self.sigma2,
+                "at_bound": list(self.at_bound), "seconds": self.seconds}
+
+    def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """(dB, deg) error of the model FRF against each measured point."""
+        g = np.array([p.gain for p in self.points])
+        ratio = self.model_gain / g
+        return NEPER_DB * np.log(np.abs(ratio)), np.degrees(np.angle(ratio))
+
+    def plot(self, path: str | None = None, runs: Sequence[str] | None = None):
+        """Bode overlay per run and output: measured SIDF (markers, ±1σ) and fitted model."""
+        import matplotlib
+
+        if path:
+            matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        from hydrodesign.io import atomic_path
+
+        keys = list(dict.fromkeys((p.run, p.output) for p in self.points
+                                  if runs is None or p.run in runs))
+        outs = list(dict.fromkeys(k[1] for k in keys))
+        fig, axes = plt.subplots(2, len(outs), squeeze=False, sharex="col",
+                                 figsize=(4.2 * len(outs) + 1.0, 5.5))
+        for run, out in keys:
+            j = outs.index(out)
+            idx = [i for i, p in enumerate(self.points) if p.run == run and p.output == out]
+            f = np.array([self.points[i].frequency_hz for i in idx])
+            gm = np.array([self.points[i].gain for i in idx])
+            eps = np.array([self.points[i].eps for i in idx])
+            gf = self.model_gain[idx]
+            label = run.rsplit("/", 1)[-1].split(".")[0]
+            line = axes[0, j].errorbar(f, 20 * np.log10(np.abs(gm)), yerr=NEPER_DB * eps,
+                                       fmt="o", ms=3, capsize=2, label=label)
+            color = line[0].get_color()
+            axes[0, j].plot(f, 20 * np.log10(np.abs(gf)), "-", color=color, lw=1)
+            ph_m = np.degrees(np.unwrap(np.angle(gm)))
+            ph_f = ph_m + np.degrees(np.angle(gf / gm))
+            axes[1, j].errorbar(f, ph_m, yerr=np.degrees(eps), fmt="o", ms=3, capsize=2,
+                                color=color)
+            axes[1, j].plot(f, ph_f, "-", color=color, lw=1)
+            axes[0, j].set_title(f"{out} / u: SIDF (o) and fitted model (—)")
+            axes[0, j].set_ylabel("|G| [dB]")
+            axes[1, j].set_ylabel("phase [deg]")
+            axes[1, j].set_xlabel("frequency [Hz]")
+        for ax in axes.ravel():
+            ax.set_xscale("log")
+            ax.grid(True, which="both", alpha=0.3)
+        for j in range(len(outs)):
+            axes[0, j].legend(fontsize=6)
+        fig.tight_layout()
+        if path:
+            with atomic_path(path) as tmp:
+                fig.savefig(tmp, dpi=150, bbox_inches="tight")
+        return fig
+
+
+# ---- data selection ---------------------------------------------------------------------------
+def fit_points(campaign: Campaign, table: SidfTable | None = None,
+               runs: Iterable[str] | None = None,
+               outputs: Mapping[str, Sequence[str]] | None = None,
+               f_max: float | None = None, eps_max: float = 0.2,
+               distortion_max: float = 0.1) -> list[FitPoint]:
+    """The SIDF points a fit uses: stepped-sine runs ``runs`` (default all), the outputs per
+    setup (default ``valve``: x_m; ``actuator``: x_p, dp, a_p, x_m), frequencies up to
+    ``f_max``, points whose relative noise is below ``eps_max`` (a noise-dominated point
+    biases a log error) and whose harmonic distortion (HOSIDF, module ``sidf``) is below
+    ``distortion_max`` (a strongly non-linear point, e.g. a saturated pilot, is not described
+    by the quasi-linear model). Each point carries the measured spool amplitude of its
+    segment (the x_m row of the same run and frequency) for the equivalent linearisation."""
+    outputs = dict(outputs or {"valve": ("x_m",), "actuator": ("x_p", "dp", "a_p", "x_m")})
+    table = table if table is not None else estimate_sidf(campaign, runs)
+    chosen = set(runs) if runs is not None else None
+    by_file = {r.file: r for r in campaign.runs}
+    spool = {(r.run, r.frequency_hz): r.output_amplitude for r in table.rows if r.output == "x_m"}
+    drift = _nonstationarity(campaign, table)
+    pts: list[FitPoint] = []
+    for row in table.rows:
+        run = by_file.get(row.run)
+        if run is None or (chosen is not None and row.run not in chosen):
+            continue
+        if row.output not in outputs.get(run.setup, ()):
+            continue
+        if f_max is not None and row.frequency_hz > f_max:
+            continue
+        eps = max(row.gain_db_std / NEPER_DB, drift.get((row.run, row.output,
+                                                             row.frequency_hz), 0.0))
+        if not np.isfinite(eps) or eps > eps_max or row.gain == 0:
+            continue
+        dist = row.distortion if np.isfinite(row.distortion) else 0.0
+        if dist > distortion_max:
+            continue
+        pos = None
+        if run.setup == "actuator":
+            pos = float(np.mean(run.data["x_p"])) if "x_p" in run.data else run.piston_position
+        x_amp = spool.get((row.run, row.frequency_hz), row.input_amplitude)
+        pts.append(FitPoint(row.run, row.output, row.frequency_hz, complex(row.gain), eps,
+                            run.setup, pos, float(x_amp), float(dist)))
+    return pts
+
+
+def _nonstationarity(campaign: Campaign, table: SidfTable) -> dict[tuple, float]:
+    """Per (run, output, frequency): half the relative difference of N = Y₁/U₁ between the
+    first and the second half of the measured window (whole periods each). A transient left
+    from the previous segment (the lightly damped hydraulic resonance rings for a few tenths
+    of a second) is not in the SIDF's white-noise estimate but shows up here; the fit takes
+    the larger of the two as the point's uncertainty."""
+    from hydrodesign.core.frequency import fourier_coefficient
+
+    by_file = {r.file: r for r in campaign.runs}
+    out: dict[tuple, float] = {}
+    for run_name in table.runs:
+        run = by_file.get(run_name)
+        if run is None:
+            continue
+        t = run.t
+        for seg in run.segments:
+            k = np.flatnonzero((t >= seg.t_measure) & (t < seg.t_end))
+            periods = int(np.floor((t[k[-1]] - t[k[0]]) * seg.frequency + 1e-9)) if k.size else 0
+            if periods < 2:
+                continue
+            t_mid = t[k[-1]] - (periods // 2) * (1.0 / seg.frequency)
+            halves = [k[t[k] <= t_mid], k[t[k] >= t_mid]]
+            for o in run.outputs:
+                if o not in run.data:
+                    continue
+                ns = []
+                for h in halves:
+                    try:
+                        u1 = fourier_coefficient(t[h], run.data[run.input][h], seg.frequency)
+                        y1 = fourier_coefficient(t[h], run.data[o][h], seg.frequency)
+                    except ValueError:
+                        break
+                    ns.append(y1 / u1 if u1 != 0 else np.nan)
+                if len(ns) == 2 and np.all(np.isfinite(ns)) and abs(ns[1]) > 0:
+                    out[(run.file, o, seg.frequency)] = 0.5 * float(abs(ns[0] - ns[1])
+                                                                    / abs(ns[1]))
+    return out
+
+
+# ---- the NLP ----------------------------------------------------------------------------------
+@dataclasses.dataclass
+class _Group:
+    """One operating point: its DAE, trim unknowns (scaled) and FRF expressions."""
+
+    key: tuple
+    dae: Dae
+    x_expr: ca.SX
+    u_expr: ca.SX
+    w: ca.SX
+    w0: np.ndarray
+    cons: ca.SX
+
+
+def _linear_blocks(dae: Dae, outputs: Sequence[str], u_index: int):
+    """A, B, C, D (SX, functions of x, z, u, p) with the algebraic part eliminated."""
+    h = ca.vertcat(*[dae.expr(o) for o in outputs])
+    fx, fu = ca.jacobian(dae.f, dae.x), ca.jacobian(dae.f, dae.u)[:, u_index]
+    hx, hu = ca.jacobian(h, dae.x), ca.jacobian(h, dae.u)[:, u_index]
+    if dae.z.numel():
+        gz = ca.jacobian(dae.g, dae.z)
+        fz, hz = ca.jacobian(dae.f, dae.z), ca.jacobian(h, dae.z)
+        gx, gu = ca.jacobian(dae.g, dae.x), ca.jacobian(dae.g, dae.u)[:, u_index]
+        sx, su = ca.solve(gz, gx), ca.solve(gz, gu)
+        fx, fu, hx, hu = fx - fz @ sx, fu - fz @ su, hx - hz @ sx, hu - hz @ su
+    return fx, fu, hx, hu
+
+
+#: nodes of the describing-function quadrature over one period of the spool motion
+DF_NODES = 12
+
+
+def _equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float) -> list:
+    """A, B, C, D of the equivalent (describing-function) linearisation for a sinusoidal spool
+    motion of amplitude ``amp`` about the operating point (Gelb & Vander Velde 1968): the
+    Jacobians are averaged over the phase θ of x_m = x_m0 + amp·sin θ, the spool column with
+    the weight 2cos²θ (the exact first-harmonic gain of a static non-linearity,
+    N = (1/π)∫q'(a sin θ)cos²θ dθ), every other column with the mean (the cycle-averaged
+    slope, e.g. the valve's pressure-flow coefficient K_c, which grows with the opening).
+    ``amp = 0``: the plain Jacobians at the operating point."""
+    if im is None or amp <= 0.0:
+        return list(lin(X, Z, U, p))
+    acc = None
+    col = None
+    for k in range(DF_NODES):
+        th = 2 * math.pi * (k + 0.5) / DF_NODES
+        Xk = ca.vertcat(X[:im], X[im] + amp * math.sin(th), X[im + 1:])
+        mats = lin(Xk, Z, U, p)
+        wc = 2 * math.cos(th) ** 2 - 1.0
+        acc = [m / DF_NODES for m in mats] if acc is None else \
+            [a + m / DF_NODES for a, m in zip(acc, mats, strict=True)]
+        cc = [mats[0][:, im] * wc / DF_NODES, mats[2][:, im] * wc / DF_NODES]
+        col = cc if col is None else [col[0] + cc[0], col[1] + cc[1]]
+    A, B, C, D = acc
+    A = ca.horzcat(A[:, :im], A[:, im] + col[0], A[:, im + 1:])
+    C = ca.horzcat(C[:, :im], C[:, im] + col[1], C[:, im + 1:])
+    return [A, B, C, D]
+
+
+def _frf_system(A, B, s: np.ndarray, omega: float):
+    """(M, rhs) of the real 2n system [−A_s, −ωI; ωI, −A_s][X_r; X_i] = [B_s; 0] for
+    (jωI − A)X = B with the states scaled by ``s`` (A_s = S⁻¹AS, B_s = S⁻¹B)."""
+    S, Si = ca.diag(ca.DM(s)), ca.diag(ca.DM(1.0 / s))
+    As, Bs = Si @ A @ S, Si @ B
+    n = A.shape[0]
+    eye = ca.DM.eye(n)
+    M = ca.vertcat(ca.horzcat(-As, -omega * eye), ca.horzcat(omega * eye, -As))
+    return M, ca.vertcat(Bs, ca.DM.zeros(n, 1))
+
+
+class GreyBoxFit:
+    """The SIDF fit of a model's parameters ``params`` (qualified names) to ``points``.
+
+    ``bounds``: (lower, upper) factors on the start values (default 1/4 … 4); ``columns`` maps
+    campaign columns to model quantities (default :data:`~hydrodesign.identification.rig.COLUMNS`).
+    """
+
+    def __init__(self, dae: Dae, points: Sequence[FitPoint],
+                 params: Sequence[str] = DEFAULT_PARAMETERS,
+                 start: Mapping[str, float] | None = None,
+                 bounds: tuple[float, float] = (0.25, 4.0),
+                 columns: Mapping[str, str] | None = None, eps_floor: float = 0.005,
+                 valve: str = "valve", df_spool: bool = True):
+        if not points:
+            raise ValueError("no SIDF points to fit")
+        self.dae = dae
+        self.points = list(points)
+        self.columns = dict(COLUMNS if columns is None else columns)
+        self.names = [dae.canonical(n) for n in params]
+        for n in self.names:
+            if dae.kind_of(n)[0] != "parameter":
+                raise ValueError(f"'{n}' is not a parameter of {dae.name}")
+        self.start = {n: float(dae.parameter_value(n)) for n in self.names}
+        self.start.update({dae.canonical(k): float(v) for k, v in (start or {}).items()})
+        self.bounds = bounds
+        self.eps_floor = eps_floor
+        self.valve = valve
+        self.df_spool = df_spool
+        self._build()
+
+    # -- construction --
+    def _p_of(self, theta: ca.SX) -> ca.SX:
+        idx = {n: self.dae.kind_of(n)[1] for n in self.names}
+        entries = [ca.SX(float(v)) for v in self.dae.p_values]
+        for k, n in enumerate(self.names):
+            entries[idx[n]] = self.start[n] * theta[k]
+        return ca.vertcat(*entries)
+
+    def _group(self, key: tuple, theta: ca.SX, p: ca.SX,
+               p_start: np.ndarray) -> tuple[_Group, ca.SX]:
+        setup, pos = key
+        cols = self.columns
+        if setup == "valve":
+            outs = sorted({self.columns[pt.output] for pt in self.points if pt.setup == "valve"})
+            dae = valve_alone(self.dae, self.valve, outs)
+            fixed_u = {0: 0.0}
+            free_u: list[int] = []
+            fixed_x: dict[int, float] = {}
+        else:
+            dae = self.dae
+            ku, iu = dae.kind_of(cols["u"])
+            kx, ix = dae.kind_of(cols["x_p"])
+            fixed_x = {ix: float(pos)}
+            free_u = [iu]
+            fixed_u = {i: float(v) for i, v in enumerate(dae.u_default()) if i != iu}
+        # numeric start: trim at the start parameters
+        d0 = dataclasses.replace(dae, p_values=p_start)
+        if setup == "valve":
+            x0n, z0n, u0n = np.zeros(dae.x.numel()), np.zeros(dae.z.numel()), \
+                np.zeros(dae.u.numel())
+        else:
+            op = trim(d0, at={cols["x_p"]: float(pos), **{dae.inputs[i].name: v
+                                                          for i, v in fixed_u.items()}},
+                      free=[cols["u"]])
+            x0n, z0n, u0n = op.x, op.z, op.u
+        sx, sz, su = dae.x_nominal(), dae.z_nominal(), dae.u_nominal()
+        nx, nz, nu = dae.x.numel(), dae.z.numel(), dae.u.numel()
+        x_free = [i for i in range(nx) if i not in fixed_x]
+        tag = f"{setup}_{len(self._groups)}"
+        w = ca.SX.sym(f"w_{tag}", len(x_free) + nz + len(free_u))
+        xe = [ca.SX(fixed_x.get(i, 0.0)) for i in range(nx)]
+        for k, i in enumerate(x_free):
+            xe[i] = w[k] * sx[i]
+        ze = [w[len(x_free) + k] * sz[k] for k in range(nz)]
+        ue = [ca.SX(fixed_u.get(i, 0.0)) for i in range(nu)]
+        for k, i in enumerate(free_u):
+            ue[i] = w[len(x_free) + nz + k] * su[i]
+        X, Z, U = ca.vertcat(*xe), (ca.vertcat(*ze) if nz else ca.SX(0, 1)), ca.vertcat(*ue)
+        w0 = np.concatenate([x0n[x_free] / sx[x_free], z0n / sz if nz else [],
+                             u0n[free_u] / su[free_u]]).astype(float)
+        res = ca.vertcat(dae.f, dae.g)
+        res = ca.substitute(res, ca.vertcat(dae.x, dae.z, dae.u, dae.p), ca.vertcat(X, Z, U, p))
+        # equilibrate the rows at the start (as trim does)
+        jac0 = np.array(ca.Function("J", [w, theta], [ca.jacobian(res, w)])(
+            w0, np.ones(len(self.names))))
+        row = np.max(np.abs(jac0), axis=1)
+        row[row == 0] = 1.0
+        return _Group(key, dae, X, U, w, w0, res / ca.DM(row)), Z
+
+    def _build(self) -> None:
+        n = len(self.names)
+        theta = ca.SX.sym("theta", n)
+        p = self._p_of(theta)
+        p_start = np.array(ca.Function("p", [theta], [p])(np.ones(n))).ravel()
+        self._groups: list[_Group] = []
+        keys = list(dict.fromkeys(self._key(pt) for pt in self.points))
+        lifted: list[ca.SX] = []
+        lifted0: list[np.ndarray] = []
+        lcons: list[ca.SX] = []
+        g_re: list[ca.SX] = [ca.SX(0)] * len(self.points)
+        g_im: list[ca.SX] = [ca.SX(0)] * len(self.points)
+        for key in keys:
+            grp, Z = self._group(key, theta, p, p_start)
+            self._groups.append(grp)
+            idx = [i for i, pt in enumerate(self.points) if self._key(pt) == key]
+            outs = list(dict.fromkeys(self.columns[self.points[i].output] for i in idx))
+            dae = grp.dae
+            iu = dae.kind_of(self.columns["u"])[1]
+            A, B, C, D = _linear_blocks(dae, outs, iu)
+            lin = ca.Function("lin", [dae.x, dae.z, dae.u, dae.p], [A, B, C, D])
+            sx = dae.x_nominal()
+            im, xscale = self._df_state(dae)
+            w_num = ca.Function("wn", [grp.w, theta], [grp.x_expr, Z, grp.u_expr])
+            X0, Z0, U0 = (np.array(v) for v in w_num(grp.w0, np.ones(n)))
+            cache: dict[tuple[float, float], tuple[ca.SX, ca.SX]] = {}
+            for i in idx:
+                pt = self.points[i]
+                amp = pt.spool_amplitude * xscale if (im is not None and pt.setup != "valve") \
+                    else 0.0
+                ck = (pt.frequency_hz, round(amp, 12))
+                if ck not in cache:
+                    om = 2 * math.pi * pt.frequency_hz
+                    mats = _equivalent(lin, grp.x_expr, Z, grp.u_expr, p, im, amp)
+                    mats0 = _equivalent(lin, ca.DM(X0), ca.DM(Z0), ca.DM(U0),
+                                        ca.DM(p_start), im, amp)
+                    Mq, rhs = _frf_system(*mats[:2], sx, om)
+                    M0, rhs0 = (np.array(ca.DM(m)) for m in _frf_system(*mats0[:2], sx, om))
+                    v0 = np.linalg.solve(M0, rhs0).ravel()
+                    row = np.max(np.abs(M0), axis=1)
+                    row[row == 0] = 1.0
+                    v = ca.SX.sym(f"v_{len(lifted)}", v0.size)
+                    lifted.append(v)
+                    lifted0.append(v0)
+                    lcons.append((Mq @ v - rhs) / ca.DM(row))
+                    nn = v0.size // 2
+                    Cs = mats[2] @ ca.diag(ca.DM(sx))
+                    cache[ck] = (Cs @ v[:nn] + mats[3], Cs @ v[nn:])
+                gr, gi = cache[ck]
+                k = outs.index(self.columns[pt.output])
+                g_re[i], g_im[i] = gr[k], gi[k]
+        resid: list[ca.SX] = []
+        for i, pt in enumerate(self.points):
+            m = pt.gain
+            m2 = abs(m) ** 2
+            rr = (g_re[i] * m.real + g_im[i] * m.imag) / m2
+            ri = (g_im[i] * m.real - g_re[i] * m.imag) / m2
+            wgt = 1.0 / max(pt.eps, self.eps_floor)
+            resid += [0.5 * ca.log(rr ** 2 + ri ** 2) * wgt, ca.atan2(ri, rr) * wgt]
+        self._theta = theta
+        self._w = ca.vertcat(*[g.w for g in self._groups], *lifted)
+        self._w0 = np.concatenate([g.w0 for g in self._groups] + lifted0)
+        self._cons = ca.vertcat(*[g.cons for g in self._groups], *lcons)
+        self._r = ca.vertcat(*resid)
+        self._gain = ca.vertcat(*[ca.vertcat(a, b) for a, b in zip(g_re, g_im, strict=True)])
+        v = ca.vertcat(theta, self._w)
+        self._funs = ca.Function("fit", [theta, self._w],
+                                 [self._r, self._cons, self._gain,
+                                  ca.jacobian(self._r, v), ca.jacobian(self._cons, v)])
+
+    def _key(self, pt: FitPoint) -> tuple:
+        return (pt.setup, None if pt.position is None else round(pt.position, 4))
+
+    def _df_state(self, dae: Dae) -> tuple[int | None, float]:
+        """Index of the spool state for the equivalent linearisation and the factor from the
+        measured (normalised) spool amplitude to that state's unit."""
+        name = f"{self.valve}.x_m"
+        if self.df_spool and name in dae.state_names and "x_m" in self.columns:
+            i = dae.state_names.index(name)
+            d = ca.Function("d", [dae.x, dae.z, dae.u, dae.p],
+                            [ca.jacobian(dae.expr(self.columns["x_m"]), dae.x[i])])
+            g = float(d(dae.x_start(), dae.z_start(), dae.u_default(), dae.p_values))
+            if g != 0.0:
+                return i, 1.0 / g
+        return None, 0.0
+
+    # -- solving --
+    def residuals(self, theta: np.ndarray, w: np.ndarray) -> np.ndarray:
+        return np.ravel(np.array(self._funs(theta, w)[0]))
+
+    def solve(self, max_iter: int = 200, tol: float = 1e-8, verbose: bool = False,
+              hessian: str = "exact") -> FitResult:
+        """Solve the NLP with Ipopt and return the :class:`FitResult`. Gradients and
+        constraint Jacobians are exact (CasADi); ``hessian``: ``"exact"`` (CasADi) or
+        ``"limited-memory"`` (Ipopt's L-BFGS)."""
+        n = len(self.names)
+        v = ca.vertcat(self._theta, self._w)
+        nlp = {"x": v, "f": 0.5 * ca.sumsqr(self._r), "g": self._cons}
+        opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": False,
+                "ipopt.sb": "yes", "ipopt.max_iter": max_iter, "ipopt.tol": tol,
+                "ipopt.hessian_approximation": hessian}
+        solver = ca.nlpsol("greybox", "ipopt", nlp, opts)
+        lo, hi = self.bounds
+        w0 = self._w0
+        lbx = np.concatenate([np.full(n, lo), np.full(w0.size, -np.inf)])
+        ubx = np.concatenate([np.full(n, hi), np.full(w0.size, np.inf)])
+        t0 = time.perf_counter()
+        sol = solver(x0=np.concatenate([np.ones(n), w0]), lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+        seconds = time.perf_counter() - t0
+        stats = solver.stats()
+        x = np.ravel(np.array(sol["x"]))
+        th, w = x[:n], x[n:]
+        return self._result(th, w, bool(stats.get("success")), str(stats.get("return_status")),
+                            int(stats.get("iter_count", -1)), seconds)
+
+    def _result(self, th: np.ndarray, w: np.ndarray, converged: bool, status: str,
+                iterations: int, seconds: float) -> FitResult:
+        n = len(self.names)
+        r, c, g, jr_dm, jc_dm = self._funs(th, w)
+        r, c, g = (np.ravel(np.array(ca.DM(a))) for a in (r, c, g))
+        jr, jc = csc_matrix(jr_dm.sparse()), csc_matrix(jc_dm.sparse())
+        # total sensitivity: trim and lifted FRF eliminated (implicit function theorem)
+        cw, ct = jc[:, n:], jc[:, :n].toarray()
+        dw = np.asarray(spsolve(cw.tocsc(), ct)).reshape(-1, n) if cw.shape[1] else \
+            np.zeros((0, n))
+        S = jr[:, :n].toarray() + jr[:, n:] @ dw
+        dof = max(r.size - n, 1)
+        sigma2 = float(np.sum(r ** 2) / dof)
+        scale = np.array([self.start[k] for k in self.names])
+        try:
+            cov = np.linalg.inv(S.T @ S) * sigma2
+            std = np.sqrt(np.clip(np.diag(cov), 0, None))
+            corr = cov / np.outer(std, std)
+        except np.linalg.LinAlgError:
+            std = np.full(n, np.inf)
+            corr = np.full((n, n), np.nan)
+        g = np.ravel(g)
+        gains = g[0::2] + 1j * g[1::2]
+        per: dict[str, list[int]] = {}
+        for i, pt in enumerate(self.points):
+            per.setdefault(pt.run, []).append(i)
+        db = NEPER_DB * np.log(np.abs(gains / np.array([p.gain for p in self.points])))
+        deg = np.degrees(np.angle(gains / np.array([p.gain for p in self.points])))
+        residuals = {}
+        for run, idx in per.items():
+            rr = np.concatenate([r[2 * i:2 * i + 2] for i in idx])
+            residuals[run] = RunResidual(run, float(np.sqrt(np.mean(rr ** 2))),
+                                         float(np.max(np.abs(db[idx]))),
+                                         float(np.max(np.abs(deg[idx]))), len(idx))
+        lo, hi = self.bounds
+        at_bound = [k for k, t in zip(self.names, th, strict=True)
+                    if min(t - lo, hi - t) < 1e-4 * t]
+        if np.max(np.abs(np.ravel(c)), initial=0.0) > 1e-6:
+            converged = False
+            status = f"{status} (trim constraints violated)"
+        return FitResult(
+            params={k: float(t * s) for k, t, s in zip(self.names, th, scale, strict=True)},
+            start=dict(self.start),
+            uncertainty={k: float(sd * s) for k, sd, s in zip(self.names, std, scale,
+                                                             strict=True)},
+            correlation=corr, residuals=residuals, points=list(self.points),
+            model_gain=gains, converged=converged, status=status, iterations=iterations,
+            cost=float(0.5 * np.sum(r ** 2)), sigma2=sigma2, seconds=seconds, dae=self.dae,
+            at_bound=at_bound)
+
+    # -- a plain residual function (for the least-squares baseline of the benchmark) --
+    def reduced_residual(self):
+        """r(θ) with the trim solved by Newton inside (a callable for scipy baselines)."""
+        n = len(self.names)
+        rf = ca.rootfinder("trim_w", "newton",
+                           ca.Function("c", [self._w, self._theta], [self._cons]),
+                           {"abstol": 1e-12, "max_iter": 50})
+        rfun = ca.Function("r", [self._theta, self._w], [self._r])
+        w0 = self._w0
+
+        def fun(th: np.ndarray) -> np.ndarray:
+            w = np.ravel(np.array(rf(w0, th[:n])))
+            return np.ravel(np.array(rfun(th[:n], w)))
+        return fun
+
+
+def fit_campaign(campaign: Campaign, dae: Dae, runs: Iterable[str] | None = None,
+                 params: Sequence[str] = DEFAULT_PARAMETERS, f_max: float | None = None,
+                 table: SidfTable | None = None, **kw) -> FitResult:
+    """SIDF estimation, point selection and the grey-box fit in one call."""
+    pts = fit_points(campaign, table, runs, f_max=f_max)
+    return GreyBoxFit(dae, pts, params, **kw).solve()

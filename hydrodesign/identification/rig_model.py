@@ -1,0 +1,182 @@
+"""The nominal model of a campaign's rig: its ``[rig]`` facts as a model file (TOML text).
+
+:func:`model_from_campaign` writes the default nominal structure, the model a designer would
+build from the datasheets before any measurement (seed Chapter 3 starts from it):
+
+- constant supply and return pressure (``pressure-source``, ``tank``);
+- the reduced 5th-order three-stage valve (seed Section 2.5) sized as
+  :meth:`~hydrodesign.components.valve.reduced.ReducedThreeStageValve.from_datasheet` does, from
+  ``valve.rated_flow``, ``valve.rated_pressure_drop``, ``valve.phase_90_frequency`` and
+  ``valve.spool_stroke``, with ideal critical-centre main-stage ports (no underlap, no radial
+  clearance, so no port leakage);
+- the actuator with the listed areas, stroke, viscous friction and bearing leakage (to the
+  tank); the lines as volume only: π d²/4 · L of each line added to the chamber's dead volume
+  (PHYSICS.md §3: "dead volumes incl. lines if lines are not modelled");
+- the load mass, and the constant load force. Sign: the campaign's ``load.gravity_force`` is
+  "+ pushes towards +x", the actuator's ``gravity_force`` parameter acts towards x = 0, so the
+  parameter is minus the campaign value.
+
+Pressures: the model's pressures are absolute (``hydrodesign.components``). The campaign's
+supply 200 bar and return 2 bar are taken as absolute too, i.e. in the reference of the
+measured p_1, p_2, which are then compared with the model's states without an offset (the
+examples' measured chamber pressures carry no visible atmospheric offset; reading 200 bar as
+gauge would move both by 1 bar, 0.5 % of the supply).
+
+Every value's source names the ``[rig]`` key(s) it comes from (``campaign [rig] <key>``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+from ..components.valve.reduced import ReducedThreeStageValve
+from ..errors import InputError
+from ..units import format_quantity
+from .data import Campaign
+
+#: The valve parameters that ``from_datasheet`` sizes and the model file sets.
+_VALVE_SIZED = ("f_p1", "zeta_p1", "f_p2", "zeta_p2", "K_i", "v_m_max", "K_pm", "K_ms",
+                "x_m_max", "h_m", "x_tm")
+_VALVE_KEYS = ("valve.rated_flow", "valve.rated_pressure_drop", "valve.phase_90_frequency",
+               "valve.spool_stroke")
+_UNITS = {p.name: p.unit for p in ReducedThreeStageValve.PARAMETERS}
+
+
+def _fact(campaign: Campaign, key: str) -> float:
+    if key not in campaign.rig:
+        raise InputError(f"{campaign.path or campaign.name}: rig.{key}: missing; the nominal "
+                         f"model needs it")
+    value = campaign.rig[key]
+    if not isinstance(value, float):
+        raise InputError(f"{campaign.path or campaign.name}: rig.{key}: expected a quantity, "
+                         f"got {value!r}")
+    return value
+
+
+def _s(text: str) -> str:
+    """A TOML basic string (JSON string syntax is valid TOML; UTF-8 kept)."""
+    return json.dumps(text, ensure_ascii=False)
+
+
+def _entry(name: str, value: float, unit: str, source: str) -> str:
+    text = (repr(float(value)) if unit in ("", "1") else
+            f"{float(value)!r} {unit}")
+    return f"{name} = {{ value = {_s(text)}, source = {_s(source)} }}"
+
+
+def model_from_campaign(campaign: Campaign) -> str:
+    """TOML text (``hydrodesign.modelfile`` format) of the rig's nominal model (module
+    docstring). Raises :class:`~hydrodesign.errors.InputError` if a needed fact is missing or
+    the valve is not a three-stage valve (the only nominal valve structure here)."""
+    where = campaign.path or campaign.name
+    kind = campaign.rig.get("valve.kind", "three-stage")
+    if kind != "three-stage":
+        raise InputError(f"{where}: rig.valve.kind: {kind!r}; the nominal model has a "
+                         f"three-stage valve only")
+    act_kind = campaign.rig.get("actuator.kind", "double-concentric")
+    src = "campaign [rig] "
+    q_n, dp_n, f90, stroke_v = (_fact(campaign, k) for k in _VALVE_KEYS)
+    valve = ReducedThreeStageValve.from_datasheet("valve", q_n, dp_n, f90, stroke_v,
+                                                  c_rm=0.0)
+    sized = src + ", ".join(_VALVE_KEYS) + " (sized as ReducedThreeStageValve.from_datasheet)"
+
+    def line_volume(i: int) -> float:
+        d = _fact(campaign, f"line_{i}.inner_diameter")
+        return math.pi * d * d / 4.0 * _fact(campaign, f"line_{i}.length")
+
+    v10 = _fact(campaign, "actuator.dead_volume_1") + line_volume(1)
+    v20 = _fact(campaign, "actuator.dead_volume_2") + line_volume(2)
+    leak = _fact(campaign, "actuator.bearing_leakage")
+    stroke = _fact(campaign, "actuator.stroke")
+    positions = [r.piston_position for r in campaign.runs if r.piston_position is not None]
+    x_op = positions[0] if positions else 0.5 * stroke
+
+    model_name = "rig_" + "".join(ch if ch.isalnum() else "_" for ch in campaign.name)
+    lines = [
+        f"# Nominal model of the rig of campaign {campaign.name!r} ({where}), written by",
+        "# hydrodesign.identification.rig_model.model_from_campaign from its [rig] facts:",
+        "# reduced three-stage valve (datasheet sizing, ideal critical-centre ports), lines as",
+        "# volume only, constant supply and return pressure (taken as absolute).",
+        "",
+        "connections = [",
+        '    ["supply.P", "valve.P"],',
+        '    ["tank.T", "valve.T"],',
+        '    ["valve.A", "actuator.A"],',
+        '    ["valve.B", "actuator.B"],',
+        '    ["actuator.D", "tank.T"],',
+        "]",
+        "",
+        "[model]",
+        f"name = {_s(model_name)}",
+        f"description = {_s(f'nominal model of the rig of campaign {campaign.name}')}",
+        "",
+        "[fluid]",
+        _entry("density", _fact(campaign, "fluid.density"), "kg/m^3", src + "fluid.density"),
+        _entry("bulk_modulus", _fact(campaign, "fluid.bulk_modulus"), "Pa",
+               src + "fluid.bulk_modulus"),
+        _entry("kinematic_viscosity", _fact(campaign, "fluid.kinematic_viscosity"), "m^2/s",
+               src + "fluid.kinematic_viscosity"),
+        "",
+        "[components.supply]",
+        'type = "pressure-source"',
+        "[components.supply.parameters]",
+        _entry("p_s", _fact(campaign, "supply.pressure"), "Pa",
+               src + "supply.pressure (taken as absolute)"),
+        "",
+        "[components.tank]",
+        'type = "tank"',
+        "[components.tank.parameters]",
+        _entry("p_t", _fact(campaign, "supply.return_pressure"), "Pa",
+               src + "supply.return_pressure (taken as absolute)"),
+        "",
+        "[components.valve]",
+        'type = "reduced-three-stage-valve"',
+        "effects = { port_leakage = false, pilot_flow_limit = true }",
+        "[components.valve.parameters]",
+        *(_entry(n, valve.values[n], _UNITS[n], sized) for n in _VALVE_SIZED),
+        _entry("c_rm", 0.0, "m", src + "valve.kind (nominal: ideal critical-centre ports)"),
+        *(_entry(f"d_m{i}", 0.0, "m", src + "valve.kind (nominal: ideal critical-centre ports)")
+          for i in range(1, 5)),
+        "",
+        "[components.actuator]",
+        'type = "actuator"',
+        f"effects = {{ bearing_leakage = {'true' if leak > 0 else 'false'}, "
+        f"coulomb_friction = false, end_stops = true }}",
+        "[components.actuator.parameters]",
+        _entry("stroke", stroke, "m", src + "actuator.stroke"),
+        _entry("M", _fact(campaign, "load.mass"), "kg", src + "load.mass"),
+        _entry("area_1", _fact(campaign, "actuator.area_1"), "m^2", src + "actuator.area_1"),
+        _entry("area_2", _fact(campaign, "actuator.area_2"), "m^2", src + "actuator.area_2"),
+        _entry("V_10", v10, "m^3", src + "actuator.dead_volume_1 + line_1.length × π "
+               "line_1.inner_diameter²/4 (line as volume only)"),
+        _entry("V_20", v20, "m^3", src + "actuator.dead_volume_2 + line_2.length × π "
+               "line_2.inner_diameter²/4 (line as volume only)"),
+        _entry("C_lb", leak, "m^3/(s*Pa)", src + "actuator.bearing_leakage"),
+        _entry("b", _fact(campaign, "actuator.viscous_friction"), "N*s/m",
+               src + "actuator.viscous_friction"),
+        _entry("gravity_force", -_fact(campaign, "load.gravity_force"), "N",
+               src + "load.gravity_force (sign flipped: the campaign's force pushes towards "
+               "+x, the parameter acts towards x = 0)"),
+        "",
+        "[signals]",
+        'u = "valve.u"',
+        'x_m = "valve.spool"',
+        'x = "actuator.x"',
+        'x_p = "actuator.x"',
+        'a_p = "actuator.a"',
+        'dp = "actuator.dp"',
+        'p_1 = "actuator.p_1"',
+        'p_2 = "actuator.p_2"',
+        'F = "actuator.F_ext"',
+        "",
+        "[trim]",
+        'free = ["valve.u"]',
+        "",
+        "[operating_point]",
+        f"x = {_s(format_quantity(x_op, 'm'))}",
+        'F = "0 N"',
+    ]
+    if act_kind not in ("double-concentric", "double-rod", "single-rod"):
+        raise InputError(f"{where}: rig.actuator.kind: {act_kind!r} is not known")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,34 @@
+"""``hydrodesign control compare|dp-loop`` write the JSON fields of issue 6."""
+
+from __future__ import annotations
+
+import json
+
+from hydrodesign.cli import main
+
+MODEL = "models/simona_reduced.toml"
+
+
+def test_dp_loop_json(tmp_path):
+    out = tmp_path / "dp.json"
+    assert main(["control", "dp-loop", MODEL, "--positions", "1", "--valve-tolerance", "0",
+                 "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["stable"] and data["bandwidth_hz"] >= data["proportional"]["bandwidth_hz"]
+    assert data["controller"]["inputs"] == ["dp_error"]
+    assert all(c["peak_S"] <= 2.0 * 1.02 for c in data["cases"])
+
+
+def test_compare_json(tmp_path):
+    out = tmp_path / "cmp.json"
+    assert main(["control", "compare", MODEL, "--positions", "2", "--no-simulation",
+                 "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    names = [s["name"] for s in data["strategies"]]
+    assert {"cascade", "cascade-ff", "lmi+observer"} <= set(names)
+    for s in data["strategies"]:
+        assert set(s["controller"]) >= {"A", "B", "C", "D", "inputs", "outputs"}
+        for p in s["positions"]:
+            assert {"loop_u", "position_bw_3db_hz", "specific_force_bw_90deg_hz"} <= set(p)
+    lmi = next(s for s in data["strategies"] if s["name"] == "lmi+observer")
+    assert all(p["stable"] for p in lmi["positions"])

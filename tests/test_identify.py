@@ -1,0 +1,191 @@
+"""Grey-box identification, virtual rig, cross-validation, reconstruction (PHYSICS.md §5).
+
+Facts from outside the code: the withheld truth of a virtual-rig campaign (parameters set away
+from nominal), linear-system theory (a small sine through a linear valve has the SIDF of its
+FRF), the closed-form ω_h of PHYSICS.md §3, the definition of the NRMSE, and the measured valve
+SIDF of the example campaigns.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hydrodesign.cli import main
+from hydrodesign.commands.identify import fitted_model_text
+from hydrodesign.core.frequency import bode
+from hydrodesign.core.linearise import linearise
+from hydrodesign.identification import rig
+from hydrodesign.identification.campaign import read_campaign, write_campaign
+from hydrodesign.identification.fit import GreyBoxFit, fit_points
+from hydrodesign.identification.reconstruct import (
+    bulk_modulus_from_omega_h,
+    chamber_volumes,
+    reconstruct,
+)
+from hydrodesign.identification.rig_model import model_from_campaign
+from hydrodesign.identification.sidf import estimate_sidf
+from hydrodesign.identification.validate import nrmse
+from hydrodesign.modelfile import loads_model
+
+DATA = "../shared/data"
+TRUTH = {"actuator.E": 0.90, "actuator.M": 1.05, "valve.f_p1": 0.92, "valve.f_p2": 0.92}
+PARAMS = ["valve.f_p1", "valve.f_p2", "valve.K_i", "valve.h_m", "actuator.E", "actuator.M"]
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    c0 = read_campaign(f"{DATA}/example_c")
+    text = model_from_campaign(c0)
+    _, info = loads_model(text, "nominal")
+    return c0, text, info.dae
+
+
+def _virtual_runs(nom) -> list:
+    runs = [rig.stepped_sine_run("runs/valve.csv", "valve", np.geomspace(5, 450, 12), 0.05,
+                                 ["x_m"], t_min_settle=0.05, t_min_measure=0.1)]
+    fa = np.geomspace(2, 120, 8)
+    for x in (0.575, 0.3):
+        a = rig.shaped_amplitudes(nom, x, fa, 10e5, a_max=0.05)
+        runs.append(rig.stepped_sine_run(f"runs/act_x{x}.csv", "actuator", fa, a,
+                                         ["x_m", "dp", "a_p"], x, t_min_settle=0.5,
+                                         t_min_measure=0.2))
+    return runs
+
+
+@pytest.fixture(scope="module")
+def virtual(nominal):
+    _, _, nom = nominal
+    truth = nom.with_parameters(**{k: f * nom.parameter_value(k) for k, f in TRUTH.items()})
+    camp = rig.virtual_campaign(truth, _virtual_runs(nom), {}, sample_rate=2000.0)
+    return truth, camp
+
+
+def test_virtual_rig_fit_recovers_withheld_parameters(nominal, virtual):
+    """E −10 %, M +5 %, pilot frequencies −8 % from noisy virtual-rig data: recovered within
+    3 %, and ±3σ of the reported uncertainty covers the truth."""
+    _, _, nom = nominal
+    truth, camp = virtual
+    pts = fit_points(camp, estimate_sidf(camp), distortion_max=0.3)
+    res = GreyBoxFit(nom, pts, PARAMS).solve()
+    assert res.converged, res.status
+    for name in TRUTH:
+        tv = truth.parameter_value(name)
+        assert abs(res.params[name] / tv - 1) < 0.03, (name, res.params[name], tv)
+        assert abs(res.params[name] - tv) < 3 * res.uncertainty[name], name
+    # the start was 8-10 % off: the fit moved the parameters, not just stayed near nominal
+    assert abs(res.params["actuator.E"] / nom.parameter_value("actuator.E") - 1) > 0.07
+
+
+def test_fit_that_stops_early_is_reported(nominal, virtual):
+    _, _, nom = nominal
+    _, camp = virtual
+    pts = fit_points(camp, estimate_sidf(camp), runs=["runs/valve.csv"])
+    res = GreyBoxFit(nom, pts, ["valve.f_p1", "valve.K_i"]).solve(max_iter=1)
+    assert not res.converged
+    assert "Maximum" in res.status
+
+
+def test_virtual_rig_small_sine_has_the_linear_frf(nominal):
+    """A 1 % sine through the (linear below its pilot-flow limit) valve: SIDF = FRF."""
+    _, _, nom = nominal
+    run = rig.stepped_sine_run("runs/v.csv", "valve", [10.0, 60.0, 150.0], 0.01, ["x_m"],
+                               t_min_settle=0.05)
+    camp = rig.virtual_campaign(nom, [run], {}, sensors=rig.Sensors(noise={}))
+    tab = estimate_sidf(camp)
+    sub = rig.valve_alone(nom, "valve", ["valve.spool"])
+    from hydrodesign.core.trim import OperatingPoint
+    op = OperatingPoint(sub, np.zeros(sub.x.numel()), np.zeros(0), np.zeros(1), sub.p_values)
+    fr = bode(linearise(sub, op, ["valve.u"], ["valve.spool"]), "valve.u", "valve.spool",
+              np.array([10.0, 60.0, 150.0]))
+    for row, h in zip(tab.select(output="x_m"), fr.h, strict=True):
+        assert abs(20 * math.log10(abs(row.gain / h))) < 0.05
+        assert abs(math.degrees(np.angle(row.gain / h))) < 0.5
+
+
+def test_step_run_follows_the_loop(nominal):
+    """Proportional loop on an integrating actuator: the piston settles at the reference
+    (up to the command u₀/k_p that holds the leakage) after a reference step."""
+    _, _, nom = nominal
+    run = rig.step_run("runs/s.csv", 0.5, [(0.1, 0.52)], ["x_p", "dp"], kp=5.0)
+    sim = rig.simulate_run(nom, dataclass_with_duration(run, 2.0), sensors=None)
+    x_end, u_end = sim.data["x_p"][-1], sim.data["u"][-1]
+    assert x_end == pytest.approx(0.52 - u_end / 5.0, abs=2e-4)
+    assert sim.data["x_p"][0] == pytest.approx(0.5, abs=2e-3)
+
+
+def dataclass_with_duration(run, t_end: float):
+    import dataclasses
+
+    return dataclasses.replace(run, data={"t": np.arange(0.0, t_end, 5e-4)})
+
+
+def test_reconstruction_matches_the_closed_form(nominal):
+    """ω_h of the linearised nominal model gives back its E (PHYSICS.md §3, leakage-free
+    formula; the valve's K_c and the leakage shift ω_h by < 1 %) and its mass."""
+    _, _, nom = nominal
+    rec = reconstruct(nom, 0.575)
+    assert rec["E_eff"] == pytest.approx(nom.parameter_value("actuator.E"), rel=0.01)
+    assert rec["M_eff"] == pytest.approx(nom.parameter_value("actuator.M"), rel=0.01)
+    V1, V2 = chamber_volumes(2e-4, 3e-4, 1.5e-3, 1.0, 0.4)
+    assert (V1, V2) == pytest.approx((8e-4, 1.2e-3))
+    w = math.sqrt(1.4e9 * 1.5e-3 ** 2 / 1000 * (1 / V1 + 1 / V2))
+    assert bulk_modulus_from_omega_h(w, 1.5e-3, 1000, V1, V2) == pytest.approx(1.4e9)
+
+
+def test_nrmse_definition():
+    y = np.sin(np.linspace(0, 10, 500)) + 3.0
+    assert nrmse(y, y) == 0.0
+    assert nrmse(np.full_like(y, y.mean()), y) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("name", ["example_a", "example_b", "example_c"])
+def test_example_valve_runs_fit_within_1db_5deg(name, nominal):
+    """The valve-alone runs (untouched by the examples' effects) fitted by the reduced valve:
+    within 1 dB and 5° up to 100 Hz at the two smaller amplitudes."""
+    camp = read_campaign(f"{DATA}/{name}")
+    _, info = loads_model(model_from_campaign(camp), "nominal")
+    runs = [r.file for r in camp.runs_of("valve")][:2]
+    pts = fit_points(camp, estimate_sidf(camp, runs), runs=runs, f_max=160.0)
+    res = GreyBoxFit(info.dae, pts, ["valve.f_p1", "valve.zeta_p1", "valve.f_p2",
+                                     "valve.zeta_p2", "valve.K_i"]).solve()
+    assert res.converged, res.status
+    db, deg = res.errors()
+    low = np.array([p.frequency_hz <= 100.0 for p in res.points])
+    assert np.max(np.abs(db[low])) < 1.0
+    assert np.max(np.abs(deg[low])) < 5.0
+
+
+def test_identify_cli_json_and_fitted_model(nominal, virtual, tmp_path):
+    c0, text, nom = nominal
+    truth, camp = virtual
+    small = dataclass_campaign(camp, c0.rig)
+    write_campaign(small, tmp_path / "camp")
+    js, out = tmp_path / "id.json", tmp_path / "fitted.toml"
+    code = main(["identify", str(tmp_path / "camp"), "--json", str(js), "--out", str(out),
+                 "--fit-runs", "runs/valve.csv", "runs/act_x0.575.csv", "--no-validation"])
+    assert code == 0
+    res = json.loads(js.read_text())
+    assert set(res) >= {"params", "uncertainty", "fit", "converged"}
+    assert res["params"]["actuator.M"] > 0 and "runs/valve.csv" in res["fit"]["runs"]
+    _, info = loads_model(out.read_text(), str(out))
+    for k, v in res["params"].items():
+        assert info.dae.parameter_value(k) == pytest.approx(v, rel=1e-5)
+
+
+def dataclass_campaign(camp, rig_facts):
+    import dataclasses
+
+    return dataclasses.replace(camp, rig=dict(rig_facts), runs=camp.runs[:2])
+
+
+def test_fitted_model_text_adds_missing_entries(nominal):
+    _, text, nom = nominal
+    units = {s.name: s.unit for s in nom.parameters}
+    new = fitted_model_text(text, {"actuator.E": 1.2e9, "valve.zeta_p1": 0.55}, units, "t")
+    _, info = loads_model(new, "new")
+    assert info.dae.parameter_value("actuator.E") == pytest.approx(1.2e9)
+    assert info.dae.parameter_value("valve.zeta_p1") == pytest.approx(0.55)

@@ -1,0 +1,167 @@
+"""SIDF estimation (PHYSICS.md §5): against the analytic FRF of a linear system simulated with
+known noise, against the closed-form describing functions of a saturation and a dead zone, and
+on the shared example campaign; the nominal rig model and the CLI commands on the examples."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from hydrodesign.cli import main
+from hydrodesign.core.trim import trim
+from hydrodesign.identification.campaign import read_campaign, write_campaign
+from hydrodesign.identification.data import Campaign, Run, Segment, SignalInfo
+from hydrodesign.identification.rig_model import model_from_campaign
+from hydrodesign.identification.sidf import (
+    CSV_COLUMNS,
+    describing_function_dead_zone,
+    describing_function_saturation,
+    estimate_sidf,
+)
+from hydrodesign.modelfile import load_model, loads_model
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+needs_data = pytest.mark.skipif(not (DATA / "example_c").is_dir(),
+                                reason=f"shared campaign data not found at {DATA}")
+FS = 2000.0
+
+
+def _stepped_sine(freqs, amplitude, settle=0.3, periods=8, rate=FS):
+    """Input u(t) at ``rate`` and segments of a stepped sine (each starting at phase 0)."""
+    t0, segs, pieces = 0.0, [], []
+    for f in freqs:
+        t_meas = t0 + max(settle, 2.0 / f)
+        t_end = t_meas + periods / f
+        n0, n1 = int(round(t0 * FS)), int(round(t_end * FS))
+        m = int(round(rate / FS))
+        tt = np.arange(n0 * m, n1 * m) / rate
+        pieces.append(amplitude * np.sin(2 * np.pi * f * (tt - n0 / FS)))
+        segs.append(Segment(f, amplitude, n0 / FS, t_meas, n1 / FS))
+        t0 = n1 / FS
+    u = np.concatenate(pieces)
+    return np.arange(u.size) / rate, u, segs
+
+
+def _campaign(t, u, outputs: dict[str, np.ndarray], segs) -> Campaign:
+    sig = {"t": SignalInfo("s", "time"), "u": SignalInfo("1", "command")}
+    sig.update({k: SignalInfo("1", "test output") for k in outputs})
+    run = Run(file="runs/test.csv", setup="valve", excitation="stepped-sine", input="u",
+              outputs=list(outputs), data={"t": t, "u": u, **outputs},
+              amplitude=segs[0].amplitude, segments=segs)
+    return Campaign(name="synthetic", sample_rate=FS, rig={}, signals=sig, runs=[run])
+
+
+def test_linear_second_order_matches_analytic_frf(tmp_path: Path):
+    fn, zeta, sigma = 30.0, 0.2, 0.01
+    wn = 2 * np.pi * fn
+    g = scipy.signal.lti([wn ** 2], [1.0, 2 * zeta * wn, wn ** 2])
+    freqs = [2.0, 5.0, 12.0, 25.0, 30.0, 40.0, 80.0, 160.0]
+    # lsim interpolates the input linearly between samples (-0.18 dB at 160 Hz for 2 kHz):
+    # simulate at 20 kHz and keep every 10th sample, as a 2 kHz data logger would
+    t, u, segs = _stepped_sine(freqs, 0.5, rate=10 * FS)
+    _, y, _ = scipy.signal.lsim(g, u, t)
+    t, u, y = t[::10], u[::10], y[::10]
+    rng = np.random.default_rng(1)
+    y_noisy = y + sigma * rng.standard_normal(y.size)
+    # through the file format, as a lab would hand it over
+    camp = read_campaign(write_campaign(_campaign(t, u, {"y": y_noisy}, segs), tmp_path / "c"))
+    table = estimate_sidf(camp)
+    rows = table.select(output="y")
+    assert [r.frequency_hz for r in rows] == freqs
+    for r in rows:
+        h = complex(g.freqresp([2 * np.pi * r.frequency_hz])[1][0])
+        err_db = r.gain_db - 20 * np.log10(abs(h))
+        err_deg = (r.phase_deg - np.degrees(np.angle(h)) + 180) % 360 - 180
+        # the noise estimate is the injected noise: σ√(2/N)/|Y₁| in relative terms
+        n = round(8 / r.frequency_hz * FS) + 1
+        eps = sigma * np.sqrt(2 / n) / r.output_amplitude
+        # (within 25 %: the half-sample misfit of whole periods adds a little residual)
+        assert r.gain_db_std == pytest.approx(20 / np.log(10) * eps, rel=0.25)
+        assert r.phase_deg_std == pytest.approx(np.degrees(eps), rel=0.25)
+        if r.gain_db_std < 0.05:  # where the SNR allows
+            assert abs(err_db) < 0.2 and abs(err_deg) < 1.0, (r.frequency_hz, err_db, err_deg)
+        assert abs(err_db) < 4 * r.gain_db_std + 0.02 and abs(err_deg) < 4 * r.phase_deg_std + 0.1
+        # a linear system has no harmonics beyond the noise (4 harmonics of noise level eps)
+        assert r.distortion < 2 * 4 * eps + 2e-3
+
+
+@pytest.mark.parametrize("kind", ["saturation", "dead_zone"])
+def test_static_nonlinearity_matches_describing_function(kind: str):
+    level, slope = 0.3, 2.0
+    amps = [0.2, 0.4, 0.6, 1.0, 2.0, 4.0]
+    for a in amps:
+        t, u, segs = _stepped_sine([3.0, 17.0], a, settle=0.0, periods=4)
+        if kind == "saturation":
+            y = slope * np.clip(u, -level, level)
+            expect = describing_function_saturation(a, level, slope)
+        else:
+            y = slope * np.where(np.abs(u) > level, u - level * np.sign(u), 0.0)
+            expect = describing_function_dead_zone(a, level, slope)
+        rows = estimate_sidf(_campaign(t, u, {"y": y}, segs)).rows
+        for r in rows:
+            assert abs(r.gain - expect) <= 0.01 * max(expect, 0.05 * slope), (a, r.gain, expect)
+            if a <= level:  # inside the linear part of the map: no harmonics
+                assert r.distortion < 1e-3 if kind == "saturation" else r.output_amplitude < 1e-12
+            else:
+                assert r.distortion > 0.01
+
+
+def test_closed_forms_limits():
+    a = np.array([0.1, 0.5, 1.0, 3.0, 100.0])
+    # saturation + dead zone of the same level is the linear map
+    total = describing_function_saturation(a, 0.5, 3.0) + describing_function_dead_zone(a, 0.5, 3.0)
+    assert np.allclose(total, 3.0)
+    assert describing_function_saturation(0.4, 0.5, 3.0) == 3.0
+    assert describing_function_dead_zone(0.4, 0.5, 3.0) == 0.0
+    # far beyond the limit a saturation is a relay of height slope·limit: N → 4·slope·limit/(πa)
+    assert describing_function_saturation(1e4, 0.5, 3.0) == pytest.approx(4 * 1.5 / (np.pi * 1e4),
+                                                                          rel=1e-6)
+
+
+@needs_data
+def test_cli_sidf_on_example_c(tmp_path: Path, capsys):
+    out_csv, out_png = tmp_path / "sidf.csv", tmp_path / "sidf.png"
+    assert main(["sidf", str(DATA / "example_c"), "--csv", str(out_csv), "--png",
+                 str(out_png)]) == 0
+    assert out_png.stat().st_size > 10_000
+    with open(out_csv, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == CSV_COLUMNS
+    valve = [r for r in rows if r["run"] == "runs/valve_sine_a002.csv.gz"]
+    f = np.array([float(r["frequency_hz"]) for r in valve])
+    ph = np.array([float(r["phase_deg"]) for r in valve])
+    # the spool follows the command 1:1 at low frequency (both normalised to full scale) ...
+    assert float(valve[0]["gain"]) == pytest.approx(1.0, abs=0.03)
+    # ... and lags 90° near the datasheet's -90° frequency (125 Hz, rig within a few %)
+    f90 = np.exp(np.interp(-90.0, ph[::-1], np.log(f[::-1])))
+    assert f90 == pytest.approx(125.0, rel=0.15)
+
+
+@needs_data
+@pytest.mark.parametrize("example", ["example_a", "example_b", "example_c"])
+def test_nominal_model_trims_at_the_runs_positions(example: str):
+    camp = read_campaign(DATA / example)
+    _, info = loads_model(model_from_campaign(camp), f"{example}.toml")
+    force = -camp.rig["load.gravity_force"]  # the load the piston holds, towards x = 0
+    for x in sorted({r.piston_position for r in camp.runs if r.piston_position is not None}):
+        op = trim(info.dae, at={"x": x, "F": 0.0})
+        assert op.value("actuator.x") == pytest.approx(x)
+        # static force balance A (p_1 - p_2) = load force
+        assert op.value("actuator.dp") * camp.rig["actuator.area_1"] == pytest.approx(force,
+                                                                                     rel=1e-3)
+
+
+@needs_data
+def test_cli_model_from_campaign(tmp_path: Path):
+    out = tmp_path / "rig.toml"
+    assert main(["model", "from-campaign", str(DATA / "example_c"), "--out", str(out)]) == 0
+    system, info = load_model(out)
+    act = system.components["actuator"]
+    # lines as volume only: 0.25 L + 0.1 m of 20 mm bore
+    assert act.values["V_10"] == pytest.approx(0.25e-3 + np.pi * 0.02 ** 2 / 4 * 0.1)
+    assert act.values["gravity_force"] == pytest.approx(9810.0)
+    assert "campaign [rig] load.gravity_force" in act.sources["gravity_force"]

@@ -182,11 +182,11 @@ def _expected_errors() -> tuple[type[BaseException], ...]:
 
     errors: list[type[BaseException]] = [InputError, ModelError, TrimError, LinearisationError,
                                          SimulationError]
-    try:
-        from .report.document import ReportError
-        errors.append(ReportError)
-    except ImportError:  # the report package is optional for the other commands
-        pass
+    from .report.document import ReportError
+    from .study import StudyError
+    from .sweep import SweepError
+
+    errors += [ReportError, StudyError, SweepError]
     return tuple(errors)
 
 

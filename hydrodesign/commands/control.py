@@ -1,4 +1,4 @@
-"""``hydrodesign control compare|dp-loop`` — the control strategies of PHYSICS.md §6 on a model
+"""``hydrodesign control compare|dp-loop|codegen`` — the control strategies of PHYSICS.md §6 on a model
 (:mod:`hydrodesign.control`)."""
 
 from __future__ import annotations
@@ -28,6 +28,18 @@ def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
     q.add_argument("--valve-tolerance", type=float, default=0.2, metavar="FRACTION",
                    help="valve bandwidth ± this fraction in the plant set (default 0.2)")
     q.set_defaults(func=cmd_dp_loop)
+    q = sub.add_parser("codegen", parents=[parents["common"], parents["model"], parents["lines"]],
+                       help="the cascade controller with velocity observer as C (CasADi), "
+                            "compiled with gcc and checked against Python")
+    q.add_argument("--out", metavar="DIR", required=True,
+                   help="folder for ctrl_step.c/.h, the driver, the executable, "
+                        "controller.json and check.csv")
+    q.add_argument("--rate", type=float, default=10_000.0, metavar="HZ",
+                   help="sample rate of the Tustin discretisation (default 10000 Hz)")
+    q.add_argument("--positions", type=int, default=3, metavar="N",
+                   help="piston positions in the ΔP-loop plant set (default 3)")
+    q.add_argument("--no-compile", action="store_true", help="write the C files only")
+    q.set_defaults(func=cmd_codegen)
 
 
 def _write(path: str | None, data: dict) -> None:
@@ -77,4 +89,50 @@ def cmd_dp_loop(args: argparse.Namespace) -> int:
           f"{design.bandwidth_proportional_hz:.1f} Hz), stable: {design.stable}, "
           f"Ipopt: {design.status}")
     _write(args.json, dp_loop_json(design))
+    return 0
+
+
+def cmd_codegen(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from hydrodesign.cli import _load, _wrote
+    from hydrodesign.control.codegen import (
+        as_json,
+        build,
+        design_export,
+        recorded_inputs,
+        run_compiled,
+        simulate_python,
+    )
+    from hydrodesign.errors import InputError
+    from hydrodesign.io import atomic_write
+
+    if not args.rate > 0:
+        raise InputError(f"--rate {args.rate}: give a positive sample rate in Hz")
+    if args.positions < 1:
+        raise InputError(f"--positions {args.positions}: give at least 1")
+    system, _, dae = _load(args)
+    dc = design_export(dae, rate_hz=args.rate, n_positions=args.positions)
+    try:
+        cc = build(dc, args.out, compile=not args.no_compile)
+    except OSError as err:
+        raise InputError(f"--out {args.out}: {err}") from err
+    _write(f"{args.out}/controller.json", as_json(dc))
+    print(f"wrote {cc.source} and {cc.header} ({dc.nstates} states, inputs "
+          f"{', '.join(dc.inputs)}; outputs {', '.join(dc.outputs)}; T = {dc.dt:g} s)")
+    if cc.executable is None:
+        return 0
+    U = recorded_inputs(dc)
+    y_c, y_py = run_compiled(cc, U), simulate_python(dc, U)
+    head = ["k", *dc.inputs, *(f"{o}_c" for o in dc.outputs), *(f"{o}_python" for o in dc.outputs)]
+    path = f"{args.out}/check.csv"
+    with atomic_write(path) as fh:
+        fh.write(",".join(head) + "\n")
+        for k in range(U.shape[0]):
+            vals = [*U[k], *y_c[k], *y_py[k]]
+            fh.write(f"{k}," + ",".join(f"{v:.17g}" for v in vals) + "\n")
+    _wrote(path)
+    dev = np.abs(y_c - y_py).max(axis=0) / np.maximum(np.abs(y_py).max(axis=0), 1e-300)
+    print("compiled C vs scipy dlsim, max deviation / range: "
+          + ", ".join(f"{o} {d:.2e}" for o, d in zip(dc.outputs, dev, strict=True)))
     return 0

@@ -184,9 +184,12 @@ def cmd_identify(args: argparse.Namespace) -> int:
         state = "converged" if res.converged else f"DID NOT CONVERGE ({res.status})"
         print(f"{label} fit: {state}, {res.iterations} iterations, s² = {res.sigma2:.3g}")
     width = max(len(k) for k in result["params"])
+    bounds = {k for _, r in objs["stages"] for k in r.at_bound}
     for k, v in result["params"].items():
-        print(f"  {k:<{width}}  {v:12.6g} ± {result['uncertainty'][k]:.3g}  "
-              f"(start {result['start'][k]:.6g})")
+        sd = result["uncertainty"][k]
+        note = ("  at a bound" if k in bounds else "") + \
+            ("  poorly identified (σ > |value|/2)" if not sd < 0.5 * abs(v) else "")
+        print(f"  {k:<{width}}  {v:12.6g} ± {sd:.3g}  (start {result['start'][k]:.6g}){note}")
     for run, row in result.get("validation", {}).items():
         print(f"  validation {run}: " + ", ".join(f"{s} {100 * v:.1f} %"
                                                  for s, v in row.items()))

@@ -47,7 +47,7 @@ from .model import (
 
 #: minimum radial gap of the peg [m], hole diameter range [m], web between holes [m]
 H_MIN = 1.5e-5
-HOLE_MIN, HOLE_MAX, WEB = 2e-3, 2.0e-2, 2e-3
+HOLE_MIN, HOLE_MAX, WEB = 1e-3, 1.2e-2, 2e-3
 CD = 0.7
 RHO = 870.0
 
@@ -100,8 +100,22 @@ def initial_geometry(kind: str, system: System, spec: CushionSpec, valve: ValveE
         d = np.sqrt(np.clip(spec.bore**2 - 4 * area / math.pi, (0.3 * spec.bore)**2,
                             (spec.bore - 2 * H_MIN)**2))
         return PegGeometry(spec.length, spec.bore, tuple(np.maximum.accumulate(d)))
-    total = 1.2 * float(ideal_area(np.array([0.0]), valve.v_max, dp, a_c, spec)[0])
-    return equal_holes(spec, total, throttle_area(spec, a_c, p_hold))
+    return ideal_holes(spec, ideal_area(np.array([0.0]), valve.v_max, dp, a_c, spec)[0],
+                       throttle_area(spec, a_c, p_hold))
+
+
+def ideal_holes(spec: CushionSpec, entry_area: float, throttle: float) -> HoleGeometry:
+    """CDH guess: ``spec.holes`` equally spaced holes whose covering follows the ideal open
+    area A(ξ) = A₀√(1 − ξ/s_c) (PHYSICS.md §7): hole k carries the drop of the ideal area over
+    its pitch, clipped to the diameter bounds and the web between holes."""
+    n = spec.holes
+    pitch = spec.length / n
+    y = np.array([(k + 0.5) * pitch for k in range(n)])
+    edges = np.clip(np.append(y - 0.5 * pitch, spec.length) / spec.length, 0.0, 1.0)
+    share = -np.diff(entry_area * np.sqrt(1.0 - edges))
+    d = np.clip(np.sqrt(4.0 * share / math.pi), HOLE_MIN, min(HOLE_MAX, pitch - WEB))
+    d[-1] = min(d[-1], 2.0 * (spec.length - 2e-3 - y[-1]) - 1e-4)
+    return HoleGeometry(spec.length, tuple(y), tuple(d), throttle)
 
 
 def equal_holes(spec: CushionSpec, total_area: float, throttle: float) -> HoleGeometry:
@@ -137,6 +151,24 @@ class DesignResult:
     status: str
     seconds: float
     trajectories: list[dict[str, np.ndarray]] = field(default_factory=list)
+
+
+def _radau(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Radau IIA collocation points (with τ = 0), derivative matrix C[j, r] = ℓ_j'(τ_r) and
+    the end-point weights ℓ_j(1) of the Lagrange basis."""
+    tau = np.append(0.0, ca.collocation_points(d, "radau"))
+    C = np.zeros((d + 1, d + 1))
+    Dend = np.zeros(d + 1)
+    for j in range(d + 1):
+        coeff = np.poly1d([1.0])
+        for r in range(d + 1):
+            if r != j:
+                coeff *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+        Dend[j] = coeff(1.0)
+        dc = np.polyder(coeff)
+        for r in range(d + 1):
+            C[j, r] = dc(tau[r])
+    return tau, C, Dend
 
 
 class CushionProblem:
@@ -257,29 +289,31 @@ class CushionProblem:
     # ---- the NLP --------------------------------------------------------------------------
     def solve(self, progress: Callable[[str], None] | None = None, max_iter: int = 300,
               print_level: int = 0) -> DesignResult:
+        """PIH: collocation in time; CDH: collocation in the penetration with the mesh on the
+        hole edges (:meth:`_solve_cdh`)."""
+        if self.kind == "cdh":
+            return self._solve_cdh(progress, max_iter, print_level)
         t_start = time.perf_counter()
         dae, N = self.dae, self.N
         nx = dae.x.numel()
         xn = dae.x_nominal()
-        tau = np.append(0.0, ca.collocation_points(3, "radau"))
+        tau, C, Dend = _radau(3)
         d = 3
-        C = np.zeros((d + 1, d + 1))
-        Dend = np.zeros(d + 1)
-        for j in range(d + 1):
-            coeff = np.poly1d([1.0])
-            for r in range(d + 1):
-                if r != j:
-                    coeff *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
-            Dend[j] = coeff(1.0)
-            dc = np.polyder(coeff)
-            for r in range(d + 1):
-                C[j, r] = dc(tau[r])
         opti = ca.Opti()
         theta0 = design_vector(self.guess)
-        scale = np.full(theta0.size, self.spec.bore if self.kind == "pih" else 0.01)
+        n_geo = len(self.guess.diameters)
+        if self.kind == "pih":
+            scale = np.full(theta0.size, self.spec.bore)
+            lb = np.full(theta0.size, 0.2)
+            ub = np.full(theta0.size, 1.0 - 2 * H_MIN / self.spec.bore)
+        else:   # positions by s_c, diameters by HOLE_MAX: all O(1), bounds on the variables
+            scale = np.concatenate([np.full(n_geo, self.spec.length), np.full(n_geo, HOLE_MAX)])
+            lb = np.concatenate([np.zeros(n_geo), np.full(n_geo, HOLE_MIN / HOLE_MAX)])
+            ub = np.ones(2 * n_geo)
         th_s = opti.variable(theta0.size)
         th = th_s * scale
         opti.set_initial(th_s, theta0 / scale)
+        opti.subject_to(opti.bounded(lb, th_s, ub))
         for gk in self._geometry_constraints(th):
             opti.subject_to(gk >= 0)
         objective = 0
@@ -311,7 +345,7 @@ class CushionProblem:
                 for j in range(1, d + 1):
                     xp = ca.mtimes(Xall, C[:, j])
                     xj = Xall[:, j] * xn
-                    opti.subject_to(xp * xn == h * self.f(xj, p))
+                    opti.subject_to(xp == h * self.f(xj, p) / xn)
                     acc = self.acc(xj, p)
                     opti.subject_to(-self.sign * acc <= a_pk)
                     opti.subject_to(xj[self.ipc] <= self.spec.p_max)
@@ -327,7 +361,7 @@ class CushionProblem:
             opti.subject_to(self.sign * xe[self.iv] <= self.spec.v_final)
             records.append((T, a_pk, Xgrid))
         opti.minimize(objective)
-        opti.solver("ipopt", {"print_time": False},
+        opti.solver("ipopt", {"print_time": False, "detect_simple_bounds": True},
                     {"print_level": print_level, "max_iter": max_iter, "tol": 1e-6,
                      "acceptable_tol": 1e-4, "mu_strategy": "adaptive", "sb": "yes"})
         if progress:
@@ -347,5 +381,144 @@ class CushionProblem:
         return DesignResult(geometry, self.guess, list(self.scenarios),
                             [float(sol.value(r[1])) for r in records],
                             [float(sol.value(r[0])) for r in records],
+                            float(sol.value(objective)), status,
+                            time.perf_counter() - t_start, trajs)
+
+    # ---- the CDH NLP in the penetration domain ----------------------------------------------
+    def _solve_cdh(self, progress: Callable[[str], None] | None, max_iter: int,
+                   print_level: int) -> DesignResult:
+        """CDH design NLP with the travelled distance σ as independent variable.
+
+        dX/dσ = f(X)/w with w = sign·v > 0 (no rebound, w ≥ 1 cm/s enforced), so the mesh can
+        be laid on the geometry: segments [entry, first hole edge], each hole's covering
+        [y_k − r_k, y_k + r_k], each web [y_k + r_k, y_{k+1} − r_{k+1}] and the last stretch to
+        the end cap, each with a few Radau intervals. Within a segment the open area is smooth
+        (one segment law or constant), so the collocation resolves every hole covering however
+        small the hole. Decision variables, all O(1) with simple bounds (which Ipopt keeps
+        during the iterations, so no iterate has a negative diameter or overlapping holes): the
+        gap before the first hole and the webs between holes (≥ WEB) scaled by s_c, the
+        diameters scaled by HOLE_MAX in [HOLE_MIN, HOLE_MAX]; one linear constraint keeps the
+        last hole 2 mm inside the cushion."""
+        t_start = time.perf_counter()
+        spec, dae = self.spec, self.dae
+        nx = dae.x.numel()
+        xn = dae.x_nominal()
+        keep = [i for i in range(nx) if i != self.ix]
+        xn_r = xn[keep]
+        tau, C, Dend = _radau(3)
+        deg = 3
+        n = len(self.guess.diameters)
+        L = spec.length
+        opti = ca.Opti()
+        y0, d0 = np.array(self.guess.positions), np.array(self.guess.diameters)
+        gaps0 = np.empty(n)
+        gaps0[0] = y0[0] - 0.5 * d0[0]
+        gaps0[1:] = y0[1:] - 0.5 * d0[1:] - y0[:-1] - 0.5 * d0[:-1]
+        gap_s = opti.variable(n)
+        dia_s = opti.variable(n)
+        opti.subject_to(opti.bounded(np.append(0.0, np.full(n - 1, WEB / L)), gap_s, 1.0))
+        opti.subject_to(opti.bounded(HOLE_MIN / HOLE_MAX, dia_s, 1.0))
+        opti.set_initial(gap_s, np.maximum(gaps0, np.append(0.0, np.full(n - 1, WEB))) / L)
+        opti.set_initial(dia_s, np.clip(d0, HOLE_MIN, HOLE_MAX) / HOLE_MAX)
+        gap, dia = gap_s * L, dia_s * HOLE_MAX
+        opti.subject_to((L - 2e-3 - ca.sum1(gap) - ca.sum1(dia)) / L >= 0)
+        edges = [-spec.entry]
+        pos = []
+        acc_e = 0
+        for k in range(n):
+            lo = acc_e + gap[k]
+            pos.append(lo + 0.5 * dia[k])
+            edges += [lo, lo + dia[k]]
+            acc_e = lo + dia[k]
+        edges.append(L - 1e-3)
+        th = ca.vertcat(*pos, dia)
+        theta0 = design_vector(self.guess)
+        # intervals per segment: the approach, the coverings, the webs, the last stretch
+        per = [2] + [2 if j % 2 == 0 else 3 for j in range(2 * n - 1)] + [2]
+        objective = 0
+        records = []
+        for sc in self.scenarios:
+            if progress:
+                progress(f"initial guess {sc.name}")
+            t, Xs, T_guess = self.simulate(sc, theta0)
+            sig = self.sign * (Xs[:, self.ix] - self.x_start)
+            sig = np.maximum.accumulate(sig)
+
+            def guess_at(sigma: float, Xs=Xs, sig=sig) -> list[float]:
+                return [np.interp(sigma, sig, Xs[:, i]) / xn[i] for i in keep]
+
+            p = self.params(sc, th)
+            v0 = abs(Xs[0, self.iv])
+            a_ref = ideal_deceleration(v0, spec)
+            a_pk = opti.variable()
+            opti.set_initial(a_pk, 2.0 * a_ref)
+            objective = objective + a_pk / a_ref
+            Xk = ca.DM(Xs[0, keep] / xn_r)
+            grid = [(0.0, Xk)]
+            e0 = np.concatenate([[-spec.entry], np.ravel(
+                [[y - 0.5 * dd, y + 0.5 * dd] for y, dd in zip(y0, d0, strict=True)]),
+                [L - 1e-3]])
+            for seg, m in enumerate(per):
+                lo, hi = edges[seg], edges[seg + 1]
+                h = (hi - lo) / m
+                for k in range(m):
+                    Xc = opti.variable(nx - 1, deg)
+                    for j in range(deg):
+                        frac = (k + tau[j + 1]) / m
+                        s_g = e0[seg] + frac * (e0[seg + 1] - e0[seg]) + spec.entry
+                        opti.set_initial(Xc[:, j], guess_at(s_g))
+                    Xall = ca.horzcat(Xk, Xc)
+                    for j in range(1, deg + 1):
+                        xi_j = lo + (k + tau[j]) * h
+                        xr = Xall[:, j] * xn_r
+                        full = [None] * nx
+                        for jj, i in enumerate(keep):
+                            full[i] = xr[jj]
+                        full[self.ix] = self.x_start + self.sign * (xi_j + spec.entry)
+                        xj = ca.vertcat(*full)
+                        fj = self.f(xj, p)
+                        w = self.sign * xj[self.iv]
+                        dx = ca.vertcat(*[fj[i] / xn[i] for i in keep])
+                        opti.subject_to(ca.mtimes(Xall, C[:, j]) * w == h * dx)
+                        opti.subject_to(-self.sign * self.acc(xj, p) <= a_pk)
+                        opti.subject_to(xj[self.ipc] <= spec.p_max)
+                        opti.subject_to(w >= 1e-2)
+                    Xn = opti.variable(nx - 1)
+                    s_n = e0[seg] + (k + 1) / m * (e0[seg + 1] - e0[seg]) + spec.entry
+                    opti.set_initial(Xn, guess_at(s_n))
+                    opti.subject_to(ca.mtimes(Xall, Dend) == Xn)
+                    Xk = Xn
+                    grid.append((lo + (k + 1) * h + spec.entry, Xk))
+            v_end = Xk[keep.index(self.iv)] * xn[self.iv]
+            opti.subject_to(self.sign * v_end <= spec.v_final)
+            records.append((a_pk, grid))
+        opti.minimize(objective)
+        opti.solver("ipopt", {"print_time": False, "detect_simple_bounds": True},
+                    {"print_level": print_level, "max_iter": max_iter, "tol": 1e-6,
+                     "acceptable_tol": 1e-4, "mu_strategy": "adaptive", "sb": "yes"})
+        if progress:
+            progress("Ipopt")
+        try:
+            sol = opti.solve()
+            status = "solved"
+        except RuntimeError:
+            sol = opti.debug
+            status = f"not converged ({opti.stats().get('return_status', '?')})"
+        theta = np.array(sol.value(th)).ravel()
+        geometry = with_geometry(self.guess, theta)
+        trajs, durations = [], []
+        for _, grid in records:
+            sig = np.array([float(sol.value(ca.MX(g[0])) if isinstance(g[0], ca.MX) else g[0])
+                            for g in grid])
+            Xr = np.hstack([np.array(sol.value(g[1])).reshape(-1, 1) for g in grid]).T * xn_r
+            X = np.empty((len(grid), nx))
+            X[:, keep] = Xr
+            X[:, self.ix] = self.x_start + self.sign * sig
+            w = np.maximum(self.sign * X[:, self.iv], 1e-6)
+            t = np.concatenate([[0.0], np.cumsum(np.diff(sig) * 0.5 * (1 / w[1:] + 1 / w[:-1]))])
+            trajs.append({"t": t, "X": X})
+            durations.append(float(t[-1]))
+        return DesignResult(geometry, self.guess, list(self.scenarios),
+                            [float(sol.value(r[0])) for r in records], durations,
                             float(sol.value(objective)), status,
                             time.perf_counter() - t_start, trajs)

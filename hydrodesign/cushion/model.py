@@ -73,11 +73,11 @@ def design_scenarios(actuator_mass: float, upright: bool = True) -> list[Scenari
 
 
 def unseen_scenarios(actuator_mass: float) -> list[Scenario]:
-    """Not designed for: mass +20 % above the heaviest and −20 % below the lightest design
-    mass, and the nominal mass at 70 % of the full speed."""
-    return [Scenario("M+50% (1.2×M+25%)", 1.5 * actuator_mass),
-            Scenario("M−40% (0.8×M−25%)", 0.6 * actuator_mass),
-            Scenario("M at 70 % speed", actuator_mass, 0.7)]
+    """Not designed for (issue 7): the model's mass M +20 % and −20 % at full speed, and M at
+    70 % of the full speed (−30 %)."""
+    return [Scenario("M+20%", 1.2 * actuator_mass),
+            Scenario("M-20%", 0.8 * actuator_mass),
+            Scenario("M at 70% speed", actuator_mass, 0.7)]
 
 
 def find_actuator(system: System) -> Actuator:

@@ -15,7 +15,13 @@ dynamics of the reduced, physically structured model in the frequency domain. He
   as in :mod:`hydrodesign.core.linearise`), and the open-loop plant FRF from the valve command
   (what the SIDF measures: N = Y₁/U₁ with U₁ the command the valve got, so the run's position
   loop does not bias it) is G(jω; θ) = C (jωI − A)⁻¹ B + D, from the real 2n system
-  [−A, −ωI; ωI, −A][X_r; X_i] = [B; 0] (states scaled by their nominal values);
+  [−A, −ωI; ωI, −A][X_r; X_i] = [B; 0] (states scaled by their nominal values), whose
+  solution X is lifted into the NLP as variables with that system as equality constraints
+  (small, sparse expressions instead of a symbolic inverse per frequency);
+- actuator runs: A, B, C, D are the equivalent (describing-function) linearisation for the
+  segment's measured spool amplitude (:func:`_equivalent`; Gelb & Vander Velde 1968), since
+  a critical-centre valve's flow gain and pressure-flow coefficient at null depend on the
+  opening amplitude, which the plain Jacobian at the trim does not see;
 - residual per point: the log-complex error log(G_model/G_meas) = ln|ratio| + j·arg(ratio),
   i.e. magnitude in nepers (1 Np = 8.69 dB) and phase in radians weighed alike (1 rad ↔ 1 Np),
   with arg by atan2 of the ratio (no phase unwrapping needed while the error is below 180°),

@@ -147,7 +147,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--png", metavar="FILE", help="write a plot")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("report", parents=[common, model, lines], help="the design report as PDF")
+    p = sub.add_parser("report", parents=[common, model, lines],
+                       help="the design report as PDF")
+    p.add_argument("--campaign", metavar="DIR", default=None,
+                   help="a measurement campaign: adds the identification chapter")
     p.add_argument("--out", metavar="FILE.pdf", default=None,
                    help="output PDF (default: <model>_report.pdf)")
     p.set_defaults(func=cmd_report)
@@ -673,14 +676,19 @@ def cmd_report(args: argparse.Namespace) -> int:
         bar.set_postfix_str(message[:40])
         bar.refresh()
 
+    cache = {}
+    if args.campaign:
+        from .identification.campaign import read_campaign
+
+        cache["campaign"] = read_campaign(args.campaign)
     try:
         if args.lines is None:
-            path = build_report(args.model, out, progress=progress)
+            path = build_report(args.model, out, progress=progress, cache=cache)
         else:
             from .report.document import render_report
 
             system, info, _ = _load(args)
-            path = render_report(system, info, out, progress=progress)
+            path = render_report(system, info, out, progress=progress, cache=cache)
     finally:
         bar.close()
     _wrote(str(path))

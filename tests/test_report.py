@@ -158,3 +158,23 @@ def test_report_of_the_embedded_default(tmp_path):
     figures = list((work / "figures").iterdir())
     assert len(figures) >= 2
     assert all(f.stat().st_size > 0 for f in figures)
+
+
+def test_report_with_a_campaign_has_the_identification_chapter(tmp_path):
+    """`hydrodesign report --campaign`: the identification chapter is added and filled."""
+    shared = Path(__file__).resolve().parents[2] / "shared" / "data" / "example_c"
+    if not shared.is_dir():
+        pytest.skip(f"shared campaign not found at {shared}")
+    from pypdf import PdfReader
+
+    from hydrodesign.identification.campaign import read_campaign
+    from hydrodesign.report import build_report
+
+    campaign = read_campaign(shared)
+    campaign.runs = ([r for r in campaign.runs if r.setup == "valve"][:2]
+                     + [r for r in campaign.runs if r.file.endswith("x057_a050.csv.gz")])
+    out = build_report(None, tmp_path / "r.pdf", cache={"campaign": campaign},
+                       progress=lambda *a: None)
+    text = " ".join(page.extract_text() for page in PdfReader(out).pages)
+    assert "Identification" in text
+    assert "No measurement campaign" not in text

@@ -197,16 +197,23 @@ def render_report(system: System, info: ModelInfoLike, out_pdf: str | Path,
                   progress: ProgressCallback | None = None,
                   chapters: Sequence[Chapter] | None = None,
                   workdir: str | Path | None = None,
-                  date: _dt.datetime | None = None) -> Path:
+                  date: _dt.datetime | None = None,
+                  cache: dict[str, Any] | None = None) -> Path:
     """Typeset the report of ``system`` (described by ``info``) to ``out_pdf``; return its path.
 
-    ``chapters`` defaults to :data:`~hydrodesign.report.chapters.DEFAULT_CHAPTERS`. If
+    ``chapters`` defaults to :data:`~hydrodesign.report.chapters.DEFAULT_CHAPTERS`, followed by
+    :data:`~hydrodesign.report.chapters.CAMPAIGN_CHAPTERS` when ``cache`` holds a
+    ``"campaign"`` (a measurement campaign to identify against). ``cache`` seeds the context's
+    cache. If
     ``workdir`` is given, the Typst source (``report.typ``) and the figures are kept there;
     otherwise they are written to a temporary directory that is removed afterwards.
     """
-    from .chapters import DEFAULT_CHAPTERS
+    from .chapters import CAMPAIGN_CHAPTERS, DEFAULT_CHAPTERS
 
-    chapters = list(DEFAULT_CHAPTERS if chapters is None else chapters)
+    cache = dict(cache or {})
+    if chapters is None:
+        chapters = DEFAULT_CHAPTERS + (CAMPAIGN_CHAPTERS if "campaign" in cache else [])
+    chapters = list(chapters)
     out_pdf = Path(out_pdf)
     date = date or _dt.datetime.now(_dt.UTC).replace(microsecond=0)
     bar = _Progress(progress, total=len(chapters) + 2)
@@ -222,7 +229,7 @@ def render_report(system: System, info: ModelInfoLike, out_pdf: str | Path,
             root = Path(workdir)
             root.mkdir(parents=True, exist_ok=True)
         ctx = ReportContext(system=system, dae=dae, info=info, workdir=root, date=date,
-                            versions=package_versions(), notify=bar.note)
+                            versions=package_versions(), notify=bar.note, cache=cache)
         contents: list[ChapterContent] = []
         for chapter in chapters:
             name = getattr(chapter, "__name__", repr(chapter))
@@ -274,7 +281,8 @@ def _compile(main: Path, root: Path, date: _dt.datetime) -> bytes:
 def build_report(model: str | Path | None, out_pdf: str | Path,
                  progress: ProgressCallback | None = None, *,
                  chapters: Sequence[Chapter] | None = None,
-                 workdir: str | Path | None = None) -> Path:
+                 workdir: str | Path | None = None,
+                 cache: dict[str, Any] | None = None) -> Path:
     """The design report of a model file (``None``: the embedded default model) as a PDF.
 
     ``progress(message, done, total)`` is called as the chapters are written; without it a tqdm
@@ -284,4 +292,4 @@ def build_report(model: str | Path | None, out_pdf: str | Path,
 
     system, info = load_model(None if model is None else str(model))
     return render_report(system, info, out_pdf, progress=progress, chapters=chapters,
-                         workdir=workdir)
+                         workdir=workdir, cache=cache)

@@ -1,0 +1,233 @@
+"""Cushioning: the end-of-stroke cushion designs (PHYSICS.md §7, issue 7) for the report.
+
+For the model's actuator at end 2 (the default :class:`~hydrodesign.cushion.CushionSpec`) the
+chapter runs the design NLP of :mod:`hydrodesign.cushion.design` for a peg-in-hole (PIH) and a
+closing-drain-hole (CDH, 6 holes to keep the chapter under a minute) cushion over the
+design scenarios, validates each design and its naive
+counterpart (a straight taper between the design's nose and root diameters; equally spaced
+equal holes of the same total area) by full non-linear simulation, and shows the geometry, the
+deceleration and the cushion pressure against the penetration, and the figures per scenario.
+The designs are cached in ``ctx.cache["cushioning"]`` for later chapters.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...components.cushion import HoleGeometry, PegGeometry, peg_diameter
+from ...io import atomic_path
+from ..document import ChapterContent, Figure, ReportContext
+from ..markup import (
+    Column,
+    Markup,
+    code,
+    equation,
+    esc,
+    figure,
+    heading,
+    number,
+    paragraph,
+    ref,
+    table,
+)
+from ..plots import _STYLE, COLOURS
+
+TITLE = "Cushioning"
+KINDS = (("pih", "peg-in-hole (PIH)"), ("cdh", "closing drain holes (CDH)"))
+#: the report's CDH has 6 holes (the NLP takes ≈ 15 s instead of ≈ 60 s for the CLI's 8)
+REPORT_HOLES = 6
+
+
+def _runs(ctx: ReportContext) -> dict:
+    if "cushioning" in ctx.cache:
+        return ctx.cache["cushioning"]
+    from ...cushion import CushionSpec, optimise
+
+    out: dict = {}
+    for kind, _ in KINDS:
+        ctx.note(f"cushion design ({kind})")
+        try:
+            out[kind] = optimise(ctx.system, ctx.dae, kind, CushionSpec(holes=REPORT_HOLES))
+        except Exception as err:  # noqa: BLE001 - reported in the chapter
+            out[kind] = f"{type(err).__name__}: {err}"
+    ctx.cache["cushioning"] = out
+    return out
+
+
+def _geometry_figure(ctx: ReportContext, runs: dict) -> Figure:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    with plt.rc_context(_STYLE):
+        fig, axes = plt.subplots(2, 1, figsize=(6.3, 4.2), gridspec_kw={"hspace": 0.45})
+        pih, cdh = runs.get("pih"), runs.get("cdh")
+        ax = axes[0]
+        if not isinstance(pih, str) and pih is not None:
+            g: PegGeometry = pih.design.geometry
+            xi = np.linspace(-g.chamfer, g.length, 600)
+            for k, (geo, name) in enumerate(((g, "optimised"), (pih.baseline, "straight taper"))):
+                d = np.array([float(peg_diameter(v, geo.diameters, geo.length, geo.chamfer))
+                              for v in xi])
+                ax.plot(xi * 1e3, (g.bore - d) / 2 * 1e6, color=COLOURS[k],
+                        linestyle="-" if k == 0 else "--", label=name)
+            ax.set_yscale("log")
+            ax.set_ylabel("radial gap [$\\mu$m]")
+            ax.set_xlabel("penetration $\\xi$ [mm]")
+            ax.set_title("PIH: gap between peg and bore", fontsize=9)
+            ax.legend(loc="best", frameon=True, framealpha=0.9, edgecolor="0.8")
+        ax = axes[1]
+        if not isinstance(cdh, str) and cdh is not None:
+            for k, (geo, name, yc) in enumerate(((cdh.design.geometry, "optimised", 1.0),
+                                                  (cdh.baseline, "equal holes", 0.0))):
+                h: HoleGeometry = geo
+                for y, d in zip(h.positions, h.diameters, strict=True):
+                    ax.add_patch(plt.Circle((y * 1e3, yc * 12.0), d / 2 * 1e3, fill=False,
+                                            color=COLOURS[k]))
+                ax.text(h.length * 1e3 + 3, yc * 12.0, name, va="center", fontsize=8)
+            ax.set_aspect("equal")
+            ax.set_xlim(-5, cdh.design.geometry.length * 1e3 + 45)
+            ax.set_ylim(-8, 20)
+            ax.set_yticks([])
+            ax.set_xlabel("hole centre along the penetration $\\xi$ [mm]")
+            ax.set_title("CDH: drain holes (drawn to scale)", fontsize=9)
+        path = ctx.figure_path("cushion_geometry")
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="svg", bbox_inches="tight", metadata={"Date": None})
+        plt.close(fig)
+    return Figure(path, Markup("Cushion geometries: the PIH radial gap (D − d(ξ))/2 against "
+                               "the penetration, optimised and straight taper; the CDH holes "
+                               "of the optimised and the naive design"), "fig:cushion-geometry",
+                  short="Cushion geometries")
+
+
+def _response_figure(ctx: ReportContext, run, kind: str, label_text: str) -> Figure:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    act = ctx.system.components[_actuator(ctx)]
+    s = act.values["stroke"]
+    with plt.rc_context(_STYLE):
+        fig, (ax_a, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(6.3, 4.4),
+                                         gridspec_kw={"hspace": 0.08})
+        for k, (v, b) in enumerate(zip(run.validations, run.baseline_validations,
+                                       strict=True)):
+            for val, style in ((v, "-"), (b, "--")):
+                res = val.result
+                keep = res.t <= val.t_end
+                xi = (res[f"{act.name}.x"][keep] - (s - run.spec.length)) * 1e3
+                ax_a.plot(xi, -res[f"{act.name}.a"][keep], color=COLOURS[k % len(COLOURS)],
+                          linestyle=style, label=v.scenario.name if style == "-" else None)
+                ax_p.plot(xi, res[f"{act.name}.p_2"][keep] / 1e5,
+                          color=COLOURS[k % len(COLOURS)], linestyle=style)
+        ax_p.axhline(run.spec.p_max / 1e5, color="0.3", linestyle=":", linewidth=0.9)
+        ax_a.set_ylabel("deceleration [m/s$^2$]")
+        ax_p.set_ylabel("cushion pressure [bar]")
+        ax_p.set_xlabel("penetration $\\xi$ [mm]")
+        ax_a.set_xlim(-run.spec.entry * 1e3, run.spec.length * 1e3)
+        for ax in (ax_a, ax_p):
+            ax.grid(True, alpha=0.45)
+        ax_a.legend(loc="best", frameon=True, framealpha=0.9, edgecolor="0.8", fontsize=7)
+        path = ctx.figure_path(f"cushion_{kind}")
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="svg", bbox_inches="tight", metadata={"Date": None})
+        plt.close(fig)
+    return Figure(path, Markup(f"{esc(label_text)}: deceleration and cushion pressure "
+                               f"against the penetration in full-model simulation, per design "
+                               f"scenario; solid: optimised, dashed: naive design; dotted: "
+                               f"the pressure limit"), f"fig:cushion-{kind}",
+                  short=f"Cushion response, {label_text}")
+
+
+def _actuator(ctx: ReportContext) -> str:
+    from ...cushion.model import find_actuator
+
+    return find_actuator(ctx.system).name
+
+
+def _figures_table(run, kind: str, label_text: str) -> Markup:
+    cols = [Column("Scenario", align="left"), Column("Design", align="left"),
+            Column("Peak decel.", "m/s^2", align="right"),
+            Column("Peak pressure", "bar", align="right"),
+            Column("Final speed", "m/s", align="right")]
+    rows = []
+    groups = [(0, "design scenarios")]
+    for v, b in zip(run.validations, run.baseline_validations, strict=True):
+        for val, name in ((v, "optimised"), (b, "naive")):
+            rows.append([val.scenario.name, name, number(val.peak_deceleration),
+                         number(val.peak_pressure / 1e5), number(val.final_speed)])
+    groups.append((len(rows), "unseen scenarios (optimised design)"))
+    for v in run.unseen:
+        rows.append([v.scenario.name, "optimised", number(v.peak_deceleration),
+                     number(v.peak_pressure / 1e5), number(v.final_speed)])
+    return table(cols, rows, caption=f"Full-model validation of the {label_text} cushion",
+                 name=f"tab:cushion-{kind}", groups=groups)
+
+
+def cushioning(ctx: ReportContext) -> ChapterContent:
+    """PIH and CDH cushion designs, their naive counterparts and the validation figures."""
+    from ...cushion import CushionSpec
+    from ...cushion.design import ideal_deceleration
+
+    body: list[str] = []
+    figures: list[Figure] = []
+    try:
+        _actuator(ctx)
+    except Exception as err:  # noqa: BLE001 - no actuator: no chapter content
+        body.append(paragraph(Markup(f"No cushion design: {esc(err)}.")))
+        return ChapterContent(TITLE, "".join(body))
+    spec = CushionSpec()
+    body.append(paragraph(Markup(
+        f"Safety cushions must stop the actuator from full speed when control fails: the "
+        f"valve saturated towards the end, the supply still pushing (PHYSICS.md §7). The "
+        f"cushion at end {spec.end} has the length s#sub[c] = {number(spec.length * 1e3)} mm; "
+        f"the limits are the peak cushion pressure {number(spec.p_max / 1e5)} bar and the "
+        f"speed {number(spec.v_final)} m/s at the end cap. The ideal stop has the constant "
+        f"deceleration")))
+    body.append(equation("a^* = (v_0^2 - v_f^2) / (2 s_c), quad v(xi) = sqrt(v_0^2 - 2 a^* xi),"
+                         " quad A(xi) prop v(xi)", "eq:cushion-ideal"))
+    body.append(paragraph(Markup(
+        "(turbulent drain, constant pressure). One geometry must serve every design scenario "
+        "(load mass 0.75 … 1.25 M, and the heaviest with its weight); the NLP (direct Radau "
+        "collocation in the penetration, Ipopt) minimises the largest ratio of peak "
+        "deceleration to a#super[\\*] under the pressure and final-speed limits. No design "
+        "reaches a#super[\\*] itself: compressibility at entry, the driving force that rises "
+        "as the piston slows (the supply-side pressure approaches p#sub[s]) and the mass "
+        "range all lift the peak above it.")))
+    runs = _runs(ctx)
+    if all(isinstance(r, str) for r in runs.values()):
+        for kind, label_text in KINDS:
+            body.append(paragraph(Markup(f"*{esc(label_text)}:* {esc(runs[kind])}")))
+        return ChapterContent(TITLE, "".join(body))
+    geo = _geometry_figure(ctx, runs)
+    figures.append(geo)
+    body.append(paragraph(Markup(f"{ref('fig:cushion-geometry')} shows the geometries.")))
+    body.append(figure(ctx.relative(geo.path), geo.caption, geo.name, short=geo.short))
+    for kind, label_text in KINDS:
+        run = runs[kind]
+        body.append(heading(label_text[0].upper() + label_text[1:]))
+        if isinstance(run, str):
+            body.append(paragraph(Markup(f"The design failed: {esc(run)}.")))
+            continue
+        v0 = abs(run.validations[0].result[f"{_actuator(ctx)}.v"][0])
+        a_star = ideal_deceleration(v0, spec)
+        gains = [1.0 - v.peak_deceleration / b.peak_deceleration
+                 for v, b in zip(run.validations, run.baseline_validations, strict=True)]
+        body.append(paragraph(Markup(
+            f"NLP {esc(run.design.status)} in {number(run.design.seconds, 3)} s. Entry speed "
+            f"{number(v0)} m/s, a#super[\\*] = {number(a_star)} m/s#super[2]. Against the naive "
+            f"design the peak deceleration is lower by {number(min(gains) * 100, 3)} … "
+            f"{number(max(gains) * 100, 3)} % over the design scenarios "
+            f"({ref(f'tab:cushion-{kind}')}, {ref(f'fig:cushion-{kind}')}); the design file "
+            f"is written by {code('hydrodesign cushion optimise --type ' + kind)}.")))
+        resp = _response_figure(ctx, run, kind, label_text)
+        figures.append(resp)
+        body.append(figure(ctx.relative(resp.path), resp.caption, resp.name, short=resp.short))
+        body.append(_figures_table(run, kind, label_text))
+    return ChapterContent(TITLE, "".join(body), figures)
+
+
+__all__ = ["cushioning"]

@@ -1,5 +1,5 @@
-"""``hydrodesign control compare|dp-loop|codegen`` — the control strategies of PHYSICS.md §6 on a model
-(:mod:`hydrodesign.control`)."""
+"""``hydrodesign control compare|dp-loop|codegen`` — the control strategies of PHYSICS.md §6 on a
+model (:mod:`hydrodesign.control`), and the exported C controller."""
 
 from __future__ import annotations
 

@@ -60,7 +60,7 @@ from .candidates import LIBRARY
 
 PENALTY = 0.05
 MIN_GAIN = 0.25
-EXPLAINED_GAP = 2.0
+EXPLAINED_GAP = 3.0
 EPS_FLOOR = 0.005
 #: alternatives that share parameters: selecting one removes the others from the pool
 EXCLUSIVE = ({"spool-overlap", "spool-underlap"},)
@@ -302,20 +302,15 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
         results = _sweep(refit, grid, scheduler, workers, f"diagnose round {rnd}")
         ranked = sorted(zip(pool, results, strict=True), key=lambda t: t[1]["gap_after"]
                         * (1 + PENALTY * len(LIBRARY[t[0]].params)))
-        for n, r in ranked:
-            own = {k: v for k, v in r["params"].items() if k in LIBRARY[n].params}
-            sig = bool(r["converged"]) and r["gap_after"] * (
-                1 + PENALTY * len(LIBRARY[n].params)) < (1 - MIN_GAIN) * current_gap
-            if n not in scores or rnd == 1:
+        if rnd == 1:  # each candidate's own score: alone on top of the calibrated model
+            for n, r in ranked:
+                own = {k: v for k, v in r["params"].items() if k in LIBRARY[n].params}
                 scores[n] = CandidateScore(n, own, r["gap_after"],
                                            1 - r["gap_after"] / nominal_gap, False,
                                            bool(r["converged"]), rnd)
-            scores[n].significant = scores[n].significant or False
-            ranked_sig = sig
-            if n == ranked[0][0]:
-                best_sig = ranked_sig
         best, res = ranked[0]
-        if not best_sig:
+        penalised = res["gap_after"] * (1 + PENALTY * len(LIBRARY[best].params))
+        if not (res["converged"] and penalised < (1 - MIN_GAIN) * current_gap):
             break
         own = {k: v for k, v in res["params"].items() if k in LIBRARY[best].params}
         scores[best] = CandidateScore(best, own, res["gap_after"],

@@ -12,10 +12,12 @@ as in the file. At each point:
   c/(4L) and c/(2L), c = √(E/ρ) (PHYSICS.md §4);
 - the proportional ΔP loop u = K(Δp_ref − Δp) on the exact-line frequency response u → Δp
   (:func:`hydrodesign.lines.exact_frequency_response`, dissipative four-poles), defined as in
-  the study ``line_valve_sweep``: phase crossover f₁₈₀ (first −180° of the unwrapped phase),
-  critical gain K_c = 1/|G(j2πf₁₈₀)|, achievable bandwidth f_c (highest crossover of the loop at
-  K_c/2, a 6 dB gain margin); the same for the lines as pure volume (``volume``, no waves);
-- the margin f₁/f_c: how far the first line mode lies above the achievable ΔP bandwidth.
+  the study ``line_valve_sweep`` but over every phase crossing (a line resonance can cross
+  −180° − k·360° with more gain than the first crossing): critical gain K_c = min 1/|G| over the
+  crossings, f₁₈₀ where it occurs, achievable bandwidth f_c (highest crossover below f₁₈₀ of the
+  loop at K_c/2, a 6 dB gain margin); the same for the lines as pure volume (``volume``);
+- the margin f₁/f_c (f₁ the damped modal frequency): how far the first line mode lies above
+  the achievable ΔP bandwidth.
 
 Decide: f₁ falls as 1/L (a wave effect, nearly independent of d); a wider bore adds volume and
 lowers the hydraulic stiffness, while a narrow bore adds friction that damps the line modes.
@@ -28,7 +30,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
@@ -54,14 +55,28 @@ def crossings(f: np.ndarray, y: np.ndarray, level: float) -> list[float]:
     return [float(np.exp(lf[i] - d[i] * (lf[i + 1] - lf[i]) / (d[i + 1] - d[i]))) for i in idx]
 
 
-def loop_numbers(f: np.ndarray, h: np.ndarray) -> tuple[float, float, float]:
-    """(f₁₈₀ [Hz], K_c [1/Pa], f_c [Hz]) of the proportional loop on the open loop ``h``."""
+def critical(f: np.ndarray, h: np.ndarray) -> tuple[float, float]:
+    """(f₁₈₀ [Hz], K_c [1/Pa]): the smallest gain at which the proportional loop K·h (a stable
+    open loop) reaches −1 (Nyquist), over every crossing of the unwrapped phase with
+    −180° − k·360°, and the frequency of that crossing."""
     phase = np.degrees(np.unwrap(np.angle(h)))
-    mag = np.abs(h)
-    f180 = crossings(f, phase, -180.0)[0]
-    k_c = 1.0 / float(np.exp(np.interp(np.log(f180), np.log(f), np.log(mag))))
-    f_c = crossings(f, np.log(0.5 * k_c * mag), 0.0)[-1]
-    return f180, k_c, f_c
+    lmag = np.log(np.abs(h))
+    best = (float("nan"), float("inf"))
+    for k in range(int(np.ceil((-180.0 - phase.min()) / 360.0)) + 1):
+        for fx in crossings(f, phase, -180.0 - 360.0 * k):
+            kc = 1.0 / float(np.exp(np.interp(np.log(fx), np.log(f), lmag)))
+            if kc < best[1]:
+                best = (fx, kc)
+    return best
+
+
+def loop_numbers(f: np.ndarray, h: np.ndarray) -> tuple[float, float, float]:
+    """(f₁₈₀ [Hz], K_c [1/Pa], f_c [Hz]) of the proportional loop on the open loop ``h``:
+    :func:`critical`, and f_c the highest crossover below f₁₈₀ of the loop at K_c/2."""
+    f180, k_c = critical(f, h)
+    below = f < f180
+    found = crossings(f[below], np.log(0.5 * k_c * np.abs(h[below])), 0.0)
+    return f180, k_c, (found[-1] if found else float("nan"))
 
 
 def evaluate(info, length: float, diameter: float) -> dict:
@@ -94,7 +109,7 @@ def evaluate(info, length: float, diameter: float) -> dict:
             "f1_modal_Hz": mode.freq_hz, "zeta1_modal": mode.damping, "f180_Hz": f180,
             "K_c_per_bar": k_c * 1e5, "f_c_Hz": f_c, "f180_volume_Hz": f180_v,
             "K_c_volume_per_bar": k_c_v * 1e5, "f_c_volume_Hz": f_c_v,
-            "margin_f1_over_fc": f1 / f_c}
+            "margin_f1_over_fc": mode.freq_hz / f_c}
 
 
 def grid(quick: bool) -> tuple[list[float], list[float]]:
@@ -153,11 +168,13 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     numbers["f_c_volume_ref_Hz"] = ref["f_c_volume_Hz"]
     numbers["K_c_ref_per_bar"] = ref["K_c_per_bar"]
     numbers["K_c_volume_ref_per_bar"] = ref["K_c_volume_per_bar"]
-    inside = all(r["c_over_4L_Hz"] < r["f1_modal_Hz"] < r["c_over_2L_Hz"] for r in rows)
+    inside = all(r["c_over_4L_Hz"] < r["f1_lossless_Hz"] < r["c_over_2L_Hz"] for r in rows)
+    low = min(r["f1_modal_Hz"] / r["c_over_4L_Hz"] for r in rows)
     worst = min(rows, key=lambda r: r["margin_f1_over_fc"])
     conclusions = [
-        "The first line mode lies between c/(4L) and c/(2L) at every point"
-        if inside else "The first line mode leaves the band c/(4L) … c/(2L) at some points",
+        ("The first line mode (lossless root) lies between c/(4L) and c/(2L) at every point"
+         if inside else "The first line mode (lossless root) leaves c/(4L) … c/(2L) somewhere")
+        + f"; the damped modal frequency is at least {low:.3f}·c/(4L) (friction lowers it).",
         f"f₁ falls with length: from {rows[0]['f1_modal_Hz']:.0f} Hz at L = "
         f"{rows[0]['L_m']:g} m to {rows[len(lengths) - 1]['f1_modal_Hz']:.0f} Hz at L = "
         f"{rows[len(lengths) - 1]['L_m']:g} m (d = {rows[0]['d_mm']:g} mm).",

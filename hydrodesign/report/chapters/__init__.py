@@ -11,14 +11,17 @@ user text into it. The assembler numbers the chapters as top-level sections; ins
 from .description import system_description
 from .identification import identification
 from .linear import linear_analysis
+from .lines import transmission_lines
 from .parameters import parameter_table
 from .title import contents, title_page
 
 #: The standard report, in order. Later chapters (simulation, valve sizing, ...) are appended.
-DEFAULT_CHAPTERS = [title_page, contents, system_description, parameter_table, linear_analysis]
+DEFAULT_CHAPTERS = [title_page, contents, system_description, parameter_table, linear_analysis,
+                    transmission_lines]
 
 #: Appended when the report is given a measurement campaign (``hydrodesign report --campaign``).
 CAMPAIGN_CHAPTERS = [identification]
 
 __all__ = ["CAMPAIGN_CHAPTERS", "DEFAULT_CHAPTERS", "contents", "identification",
-           "linear_analysis", "parameter_table", "system_description", "title_page"]
+           "linear_analysis", "parameter_table", "system_description", "title_page",
+           "transmission_lines"]

@@ -1,0 +1,74 @@
+"""``hydrodesign diagnose CAMPAIGN [--model MODEL] [--json FILE] [--workers N]
+[--scheduler ADDRESS]``: sim-to-real gap diagnosis (:mod:`hydrodesign.diagnosis`).
+
+Calibrates the nominal model (MODEL, else the one built from the campaign's ``[rig]`` facts)
+on the training runs, localises the held-out gap, refits every candidate effect of the library
+(in parallel: a local process pool, or the dask cluster at ``--scheduler``; ``serial`` for a
+plain loop), selects effects greedily under the significance rule and writes the JSON of the
+fixed schema. ``--report FILE.pdf`` is not available yet (the report chapter is not built).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ..errors import InputError
+from ..io import atomic_write
+
+
+def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
+    p = subparsers.add_parser("diagnose", parents=[parents["common"]],
+                              help="sim-to-real gap: where, which unmodelled effect, how much")
+    p.add_argument("campaign", metavar="CAMPAIGN", help="campaign folder or campaign.toml")
+    p.add_argument("--model", metavar="MODEL",
+                   help="nominal model file (default: built from the campaign's [rig] facts)")
+    p.add_argument("--json", metavar="FILE", help="write the diagnosis as JSON")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="dask scheduler address (or 'serial', 'local'; default local)")
+    p.add_argument("--candidates", nargs="+", metavar="NAME",
+                   help="candidate effects to try (default: the whole library)")
+    p.add_argument("--nominal-params", nargs="+", metavar="PARAM",
+                   help="nominal parameters to calibrate (default: those of the grey-box fit)")
+    p.add_argument("--f-max", type=float, metavar="HZ", help="highest SIDF frequency used")
+    p.set_defaults(func=cmd_diagnose)
+
+
+def cmd_diagnose(args: argparse.Namespace) -> int:
+    """``hydrodesign diagnose``."""
+    from ..diagnosis import diagnose
+    from ..identification.campaign import read_campaign
+    from ..identification.fit import DEFAULT_PARAMETERS
+
+    campaign = read_campaign(args.campaign)
+    text, where = None, "<model>"
+    if args.model:
+        try:
+            with open(args.model, encoding="utf-8") as fh:
+                text = fh.read()
+        except OSError as err:
+            raise InputError(f"--model {args.model}: cannot read ({err})") from None
+        where = args.model
+    d = diagnose(campaign, text, where, candidates=args.candidates,
+                 nominal_params=args.nominal_params or DEFAULT_PARAMETERS, f_max=args.f_max,
+                 scheduler=args.scheduler, workers=args.workers,
+                 progress=lambda s: print(s, file=sys.stderr))
+    out = d.as_json()
+    print(f"nominal gap (held-out, noise units): {d.nominal_gap:.3g}")
+    for c in d.candidates:
+        flag = "selected" if c.name in d.selected else ("significant" if c.significant
+                                                        else "")
+        print(f"  {c.name:16s} gap {c.gap_after:8.3g}  shrink {c.shrink:+.2f}  {flag}")
+    print(f"selected: {', '.join(d.selected) or 'nothing'}; remaining gap "
+          f"{d.remaining_gap:.3g} ({'explained' if d.explained else 'UNEXPLAINED'})")
+    if not d.explained and d.remaining_regions:
+        g = d.remaining_regions[0]
+        print(f"  the remaining gap lies mostly in {g.signal}, {g.f_lo_hz:g}-{g.f_hi_hz:g} Hz, "
+              f"amplitude {g.amplitude:g}: {g.gain_error_db:+.2f} dB, "
+              f"{g.phase_error_deg:+.1f} deg")
+    if args.json:
+        with atomic_write(args.json) as fh:
+            json.dump(out, fh, indent=2)
+    return 0

@@ -22,7 +22,8 @@ from hydrodesign.cushion import (
     valve_equivalent,
     write_design,
 )
-from hydrodesign.cushion.design import initial_geometry
+from hydrodesign.cushion.design import HOLE_MAX, HOLE_MIN, WEB, initial_geometry
+from hydrodesign.cushion.ideal import IdealCase, optimal_area_profile
 from hydrodesign.errors import InputError
 from hydrodesign.modelfile import load_model
 
@@ -75,34 +76,108 @@ def test_energy_balance_of_a_validation_run(model):
     assert e["out"] == pytest.approx(e["in"], rel=0.01)
 
 
-def test_pih_design_beats_the_straight_taper(model, tmp_path):
-    """The PIH NLP converges; in full-model validation its peak deceleration is below the
-    straight taper's on every design scenario, within the pressure limit and final speed;
-    on unseen scenarios it still reaches the end slowly; lighter/slower ones keep p_max."""
+@pytest.fixture(scope="module")
+def pih_design(model):
     system, dae, spec, valve = model
     scs = design_scenarios(1000.0)
-    res = CushionProblem(system, "pih", spec, scs, valve, intervals=30).solve()
+    res = CushionProblem(system, "pih", spec, scs, valve).solve()
+    naive = naive_of(res.geometry, spec)
+    vals = [validate(system, res.geometry, spec, sc, points=1500) for sc in scs]
+    base = [validate(system, naive, spec, sc, points=1500) for sc in scs]
+    return res, vals, base
+
+
+def test_ideal_turbulent_cushion_has_the_sqrt_area_profile():
+    """Rigid oil, turbulent drain, constant driving force: the min-max-deceleration area
+    profile is A(ξ) ∝ v(ξ) = v₀√(1 − ξ/s_c) (PHYSICS.md §7) within 2 % of the entry area, at
+    the constant deceleration a* = v₀²/(2 s_c) and pressure (M a* + F)/A_p."""
+    case = IdealCase(mass=1000.0, v0=3.3, area_piston=1.5e-3, length=0.2, force=3e4,
+                     v_final=0.0033)
+    xi, area, acc = optimal_area_profile(case, intervals=60)
+    shape = area / area[0]
+    assert np.max(np.abs(shape - np.sqrt(1.0 - xi / case.length))) < 0.02
+    a_star = case.v0**2 / (2 * case.length)
+    assert np.allclose(acc, a_star, rtol=0.02)
+    p_star = (case.mass * a_star + case.force) / case.area_piston
+    a0 = case.area_piston * case.v0 / (case.cd * math.sqrt(2 * p_star / case.rho))
+    assert area[0] == pytest.approx(a0, rel=0.02)
+
+
+def test_pih_design_beats_the_straight_taper(model, pih_design, tmp_path):
+    """The PIH NLP converges; in full-model validation its peak deceleration is below the
+    straight taper's on every design scenario, within the pressure limit and final speed,
+    and not below the ideal a* = (v₀² − v_f²)/(2(s_c + chamfer)) (no stop can be gentler).
+    The taper is a correctly sized naive design (it stops the nominal case within the length
+    and the pressure limit). On the unseen scenarios (M ± 20 %, 70 % speed) the design stops
+    within the stroke and the pressure limit."""
+    system, dae, spec, valve = model
+    res, vals, base = pih_design
     assert res.status == "solved"
     d = np.array(res.geometry.diameters)
     assert np.all(np.diff(d) >= -1e-9) and d.max() < spec.bore
-    naive = naive_of(res.geometry, spec)
-    for sc in scs:
-        v = validate(system, res.geometry, spec, sc, points=1500)
-        b = validate(system, naive, spec, sc, points=1500)
+    nominal = base[1]
+    assert nominal.reached_end and nominal.peak_pressure <= spec.p_max
+    assert nominal.final_speed <= spec.v_final
+    for v, b in zip(vals, base, strict=True):
         assert v.peak_pressure <= spec.p_max * 1.01
         assert v.final_speed <= spec.v_final * 1.05
         assert v.peak_deceleration < b.peak_deceleration
+        v0 = abs(v.result["actuator.v"][0])
+        lower = (v0**2 - spec.v_final**2) / (2 * (spec.length + res.geometry.chamfer))
+        if v.scenario.gravity_force == 0.0:
+            assert v.peak_deceleration >= lower
     for sc in unseen_scenarios(1000.0):
         v = validate(system, res.geometry, spec, sc, points=1500)
-        assert v.reached_end and v.final_speed <= spec.v_final * 1.5
-        # the 1.5 t case (20 % above the heaviest design mass) exceeds p_max (≈ 590 bar);
-        # the lighter and slower unseen cases keep it
-        if sc.mass <= 1250.0:
-            assert v.peak_pressure <= spec.p_max
+        assert v.reached_end and v.peak_pressure <= spec.p_max
+        assert v.final_speed <= spec.v_final * 1.05
     path = tmp_path / "d.toml"
     write_design(path, res.geometry, 2)
     g2, end = read_design(path)
     assert end == 2 and np.allclose(g2.diameters, d, rtol=1e-5)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 7's 30 % claim is infeasible against the sized "
+                   "straight taper: 0.7 × its nominal peak is below the ideal a*, the lower "
+                   "bound of any stop within the cushion length (see the assertion message)")
+def test_pih_design_lowers_the_peak_by_30_percent(model, pih_design):
+    """Issue 7: at least 30 % lower peak deceleration than the naive design on every design
+    scenario. Kept as the claim, expected to fail: the bound a* makes it unreachable."""
+    system, dae, spec, valve = model
+    res, vals, base = pih_design
+    v0 = abs(base[1].result["actuator.v"][0])
+    a_star = (v0**2 - spec.v_final**2) / (2 * (spec.length + res.geometry.chamfer))
+    for v, b in zip(vals, base, strict=True):
+        assert v.peak_deceleration <= 0.7 * b.peak_deceleration, (
+            f"{v.scenario.name}: {v.peak_deceleration:.1f} vs naive {b.peak_deceleration:.1f}"
+            f" m/s^2; 0.7 x naive nominal = {0.7 * base[1].peak_deceleration:.1f} < a* = "
+            f"{a_star:.1f}")
+
+
+def test_cdh_design_converges_and_beats_equal_holes(model):
+    """The CDH NLP (6 holes, the lightest and the heaviest design mass) converges with every
+    hole inside its diameter bounds and the webs kept; in full-model validation its peak
+    deceleration is below that of equally spaced equal holes of the same total area, within
+    the pressure limit and the final speed; on the unseen scenarios it stops within the stroke
+    and the pressure limit."""
+    system, dae, _, valve = model
+    spec = CushionSpec(holes=6)
+    scs = [design_scenarios(1000.0)[i] for i in (0, 2)]
+    res = CushionProblem(system, "cdh", spec, scs, valve).solve()
+    assert res.status == "solved"
+    y, d = np.array(res.geometry.positions), np.array(res.geometry.diameters)
+    assert np.all(d >= HOLE_MIN * 0.999) and np.all(d <= HOLE_MAX * 1.001)
+    assert np.all(np.diff(y) - 0.5 * (d[1:] + d[:-1]) >= WEB * 0.999)
+    assert y[0] - 0.5 * d[0] >= -1e-9 and y[-1] + 0.5 * d[-1] <= spec.length - 2e-3 + 1e-9
+    naive = naive_of(res.geometry, spec)
+    assert sum(naive.diameters[k] ** 2 for k in range(6)) == pytest.approx(float(np.sum(d**2)))
+    for sc in scs:
+        v = validate(system, res.geometry, spec, sc, points=1500)
+        b = validate(system, naive, spec, sc, points=1500)
+        assert v.peak_pressure <= spec.p_max and v.final_speed <= spec.v_final
+        assert v.peak_deceleration < b.peak_deceleration
+    for sc in unseen_scenarios(1000.0):
+        v = validate(system, res.geometry, spec, sc, points=1500)
+        assert v.reached_end and v.peak_pressure <= spec.p_max
 
 
 def test_design_file_errors_name_the_field(tmp_path):

@@ -50,9 +50,37 @@ def test_python_snippet_runs(tmp_path, monkeypatch):
     assert (tmp_path / "dp.png").stat().st_size > 0
 
 
-def script_commands() -> list[list[str]]:
+SHARED = ROOT.parent / "shared"
+
+
+def campaign_commands() -> list[list[str]]:
+    """The campaign block; the minutes-long fits are run by tests/test_identify.py and
+    tests/test_diagnosis.py on smaller campaigns, and the report with a campaign by
+    tests/test_report.py."""
     cmds = []
     for line in shell_blocks()[3].splitlines():
+        line = line.split("#")[0].strip()
+        argv = shlex.split(line)[1:]
+        if argv and argv[0] in ("sidf", "model"):
+            cmds.append(argv)
+    return cmds
+
+
+@pytest.mark.parametrize("argv", campaign_commands(), ids=lambda a: " ".join(a[:2]))
+def test_campaign_command_runs(argv, tmp_path, monkeypatch):
+    from hydrodesign.cli import main
+
+    if not (SHARED / "data").is_dir():
+        pytest.skip(f"shared campaigns not found at {SHARED}")
+    monkeypatch.chdir(tmp_path)
+    argv = [str(SHARED / a[len("../shared/"):]) if a.startswith("../shared/") else a
+            for a in argv]
+    assert main(argv) in (0, None)
+
+
+def script_commands() -> list[list[str]]:
+    cmds = []
+    for line in shell_blocks()[4].splitlines():
         line = line.split("#")[0].strip()
         if line.startswith(".venv/bin/python"):
             argv = shlex.split(line)[1:]

@@ -1,7 +1,7 @@
 """``hydrodesign cushion optimise|simulate``: model-based cushion design (PHYSICS.md §7).
 
-- ``cushion optimise [MODEL] --type pih|cdh [--end 1|2] [--json FILE] [--out DESIGN.toml]
-  [--intervals N]`` — the design NLP over the failure scenarios, validated by full non-linear
+- ``cushion optimise [MODEL] --type pih|cdh [--end 1|2] [--json FILE]
+  [--out DESIGN.toml]`` — the design NLP over the failure scenarios, validated by full non-linear
   simulation on the design and unseen scenarios, with the naive design (straight-taper peg or
   equally spaced equal holes of the same total area) as baseline. JSON: ``design`` (geometry,
   SI), ``scenarios`` and ``unseen`` (per scenario ``peak_deceleration`` [m/s²],
@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from hydrodesign.errors import InputError
 from hydrodesign.io import atomic_write
 
 
@@ -30,8 +29,6 @@ def register(subparsers, parents) -> None:
                        help="optimise a PIH or CDH cushion geometry")
     o.add_argument("--type", required=True, choices=["pih", "cdh"])
     o.add_argument("--end", type=int, choices=[1, 2], default=2)
-    o.add_argument("--intervals", type=int, default=40, help="collocation intervals per "
-                   "scenario (default 40)")
     o.add_argument("--json", metavar="FILE", help="write design and validation figures")
     o.add_argument("--out", metavar="DESIGN.toml", help="write the design file")
     o.set_defaults(func=cmd_optimise)
@@ -58,13 +55,10 @@ def cmd_optimise(args: argparse.Namespace) -> int:
     from hydrodesign.cli import _load, _Progress, _wrote
     from hydrodesign.cushion import CushionSpec, optimise, write_design
 
-    if args.intervals < 5:
-        raise InputError("cushion optimise: --intervals must be at least 5")
     system, info, dae = _load(args)
     bar = _Progress(12, "cushion")
     try:
-        run = optimise(system, dae, args.type, CushionSpec(end=args.end), args.intervals,
-                       progress=bar.step)
+        run = optimise(system, dae, args.type, CushionSpec(end=args.end), progress=bar.step)
     finally:
         bar.close()
     print(f"NLP: {run.design.status} in {run.design.seconds:.1f} s")

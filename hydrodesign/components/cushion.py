@@ -29,7 +29,9 @@ off by at most w·|Δslope|/2 at a knot and by w²|Δslope|/(4|ξ − ξ_k|) awa
 **CDH** (:func:`cdh_open_area`): n holes of diameter d_k centred at ξ = y_k in the cylinder
 wall, covered by the piston edge; a hole whose centre the edge has passed by e is open over the
 circular segment A(e) = r² acos(e/r) − e√(r² − e²) (|e| < r; πr² before, 0 after), plus a fixed
-final throttle A_thr so the end is still reached slowly. Flow: turbulent orifice
+final throttle A_thr so the end is still reached slowly, plus the main port (diameter
+``port``, centred at ξ = −port/2): the chamber's outlet that the piston edge covers just before
+the drain holes, so the full-speed run is not throttled by the holes. Flow: turbulent orifice
 :func:`~hydrodesign.components.smooth.orifice_flow`. Smoothing: e/r is clamped to [−1, 1] by
 smooth_max0 over 0.02 (the segment area is C¹ in e, so this rounds only the onset and the end
 of the covering, by < 0.3 % of πr²), and √(1 − u²) is kept positive by smooth_max0 over 10⁻⁴.
@@ -144,12 +146,14 @@ class HoleGeometry:
     positions: tuple[float, ...]
     diameters: tuple[float, ...]
     throttle: float
+    port: float = 0.02
 
     kind = "cdh"
 
     def describe(self) -> dict:
         return {"type": "cdh", "length": self.length, "hole_positions": list(self.positions),
-                "hole_diameters": list(self.diameters), "throttle_area": self.throttle}
+                "hole_diameters": list(self.diameters), "throttle_area": self.throttle,
+                "port_diameter": self.port}
 
 
 _FLUID: tuple[Parameter, ...] = (
@@ -257,9 +261,11 @@ class DrainHoleCushion(_Cushion):
                                  **params)
 
     def restriction_flow(self, xi: Expr, dp: Expr) -> Expr:
-        n = len(self.geometry.diameters)
-        area = cdh_open_area(xi, [self.par(f"y_{k}") for k in range(n)],
-                             [self.par(f"dh_{k}") for k in range(n)], self.par("A_thr"))
+        g = self.geometry
+        n = len(g.diameters)
+        area = cdh_open_area(xi, [-0.5 * g.port] + [self.par(f"y_{k}") for k in range(n)],
+                             [g.port] + [self.par(f"dh_{k}") for k in range(n)],
+                             self.par("A_thr"))
         return orifice_flow(self.par("Cd"), area, dp, self.par("rho"), self.par("dp_t"))
 
 

@@ -41,13 +41,14 @@ class DesignRun:
 
 
 def optimise(system: System, dae: Dae, kind: str, spec: CushionSpec | None = None,
-             intervals: int = 40, progress: Callable[[str], None] | None = None) -> DesignRun:
-    """Design (NLP), validate on design and unseen scenarios, and validate the naive design."""
+             progress: Callable[[str], None] | None = None) -> DesignRun:
+    """Design (NLP in the penetration domain, the worst ratio of peak deceleration to a*
+    minimised), validate on design and unseen scenarios, and validate the naive design."""
     spec = spec or CushionSpec()
     m = find_actuator(system).values["M"]
     scs = design_scenarios(m)
     valve = valve_equivalent(system, dae, spec)
-    result = CushionProblem(system, kind, spec, scs, valve, intervals).solve(progress)
+    result = CushionProblem(system, kind, spec, scs, valve).solve(progress)
     if result.status != "solved":
         raise RuntimeError(f"cushion design NLP ({kind}): {result.status}")
     vals = []

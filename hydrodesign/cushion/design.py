@@ -3,19 +3,30 @@
 PHYSICS.md §7. The ideal stop from v₀ to v_f over the cushion length s_c has the constant
 deceleration a* = (v₀² − v_f²)/(2 s_c), v(ξ) = √(v₀² − 2a*ξ) (for v_f = 0: v₀√(1 − ξ/s_c));
 for a turbulent drain at constant pressure the open area follows A(ξ) ∝ v(ξ). Compressibility
-of the trapped volume delays the pressure rise at entry, so the practical profile has a
-bounded-jerk entry (:func:`desired_deceleration`).
+of the trapped volume delays the pressure rise at entry, so the practical optimum has a
+bounded-jerk entry (a finite pressure rise time), which the NLP finds by itself.
 
-NLP (CasADi Opti + Ipopt), all scenarios at once: per scenario the design model's ODE
+NLP (CasADi Opti + Ipopt), all scenarios at once, on the design model's ODE
 (:func:`~hydrodesign.cushion.model.design_system`: actuator, cushion, the saturated valve as
-orifices) by direct collocation (Radau IIA, degree 3) on N intervals of a free duration T_j,
-from the steady full-speed run ``spec.entry`` before the cushion to ξ(T_j) = s_c − 1 mm. The
-decision variables are the geometry (PIH: peg diameters at the knots, monotone, bounded by the
-bore and a minimum radial gap; CDH: hole positions and diameters, bounded, with a minimum web
-between holes) shared by all scenarios; the objective is Σ_j â_j / a*_j with â_j ≥ the
-deceleration at every collocation point; constraints: cushion pressure ≤ p_max, no rebound,
-speed at the end ≤ v_final. The initial guess comes from a forward simulation of the guess
-geometry (CVODES).
+orifices). Default (:meth:`CushionProblem._solve_position`): direct collocation (Radau IIA,
+degree 3) in the travelled distance σ, dX/dσ = f(X)/|v|, from the steady full-speed run
+``spec.entry`` before the cushion to ξ = s_c − 1 mm, with the mesh laid on the geometry (PIH:
+the chamfer and the knots of the peg profile; CDH: the closing of the main port, each hole's
+covering, the millimetre after it and the webs), so every feature of the restriction law is
+resolved however small. ``position_domain=False`` keeps the older PIH formulation, collocation
+in time on N intervals of a free duration T_j. Decision variables, scaled to O(1): PIH peg
+diameters (bounded by 0.2·D and D − 2·H_MIN, monotone); CDH gaps between holes (≥ WEB) and
+diameters (HOLE_MIN … HOLE_MAX) as simple bounds, so no iterate has a negative diameter. The
+objective is max_j â_j/a*_j (``objective="max"``, the default: one geometry for all scenarios,
+the worst one counts) or Σ_j â_j/a*_j, with â_j ≥ the deceleration at every collocation point;
+constraints: cushion pressure ≤ (1 − margin)·p_max (:attr:`CushionSpec.p_design`, a margin for
+the design model's differences from the full model), no rebound, speed at the end ≤ v_final.
+The initial guess comes from a forward simulation (CVODES) of the guess geometry, built from
+the ideal area A(ξ) ∝ √(1 − ξ/s_c) (:func:`initial_geometry`, :func:`ideal_holes`).
+
+Achievable peak: no stop from v₀ to v_f within s_c (plus the chamfer) can have a peak below
+a*; compressibility at entry, the driving force rising as the piston slows (p₁ → p_s) and one
+geometry for masses 0.75…1.25 M lift the optimum to ≈ 1.24 a* (PIH, default model).
 """
 
 from __future__ import annotations
@@ -55,17 +66,6 @@ RHO = 870.0
 def ideal_deceleration(v0: float, spec: CushionSpec) -> float:
     """a* = (v₀² − v_f²)/(2 s_c)."""
     return (v0**2 - spec.v_final**2) / (2.0 * spec.length)
-
-
-def desired_deceleration(xi: np.ndarray, v0: float, spec: CushionSpec,
-                         entry: float = 0.1) -> np.ndarray:
-    """Target deceleration against penetration: a smooth (cubic, bounded-jerk) rise over the
-    first ``entry``·s_c, then constant, scaled so that v reaches v_f at ξ = s_c."""
-    xi = np.asarray(xi, dtype=float)
-    r = np.clip(xi / (entry * spec.length), 0.0, 1.0)
-    shape = r * r * (3.0 - 2.0 * r)
-    mean = 1.0 - 0.5 * entry   # ∫ shape dξ / s_c
-    return ideal_deceleration(v0, spec) / mean * shape * (xi <= spec.length)
 
 
 def ideal_area(xi: np.ndarray, v0: float, dp: float, area_piston: float,
@@ -176,7 +176,12 @@ class CushionProblem:
     :meth:`evaluate` the same objective by forward simulation (for derivative-free search)."""
 
     def __init__(self, system: System, kind: str, spec: CushionSpec, scenarios: list[Scenario],
-                 valve: ValveEquivalent, intervals: int = 50, guess=None):
+                 valve: ValveEquivalent, intervals: int = 50, guess=None,
+                 objective: str = "max", position_domain: bool = True):
+        if objective not in ("max", "sum"):
+            raise ValueError(f"objective must be 'max' or 'sum', got {objective!r}")
+        self.objective = objective
+        self.position_domain = position_domain
         self.system, self.kind, self.spec, self.scenarios = system, kind, spec, scenarios
         self.valve, self.N = valve, intervals
         self.act = find_actuator(system)
@@ -236,9 +241,10 @@ class CushionProblem:
         return t, X, T
 
     def evaluate(self, theta: np.ndarray) -> float:
-        """The NLP objective Σ â_j/a*_j by forward simulation, with penalties for the
-        constraints (for derivative-free optimisers)."""
+        """The NLP objective (max_j or Σ_j of â_j/a*_j) by forward simulation, with penalties
+        for the constraints (for derivative-free optimisers)."""
         total = 0.0
+        ratios = []
         for sc in self.scenarios:
             try:
                 t, X, T = self.simulate(sc, theta, points=400)
@@ -248,13 +254,15 @@ class CushionProblem:
             keep = t <= T
             acc = np.array([float(self.acc(X[k], p)) for k in np.nonzero(keep)[0]])
             v0 = abs(X[0, self.iv])
-            total += max(float(np.max(-self.sign * acc)), 0.0) / ideal_deceleration(v0, self.spec)
+            ratios.append(max(float(np.max(-self.sign * acc)), 0.0)
+                          / ideal_deceleration(v0, self.spec))
             pc = X[keep, self.ipc].max()
             v_end = abs(np.interp(T, t, X[:, self.iv]))
             total += 10.0 * max(0.0, pc / self.spec.p_max - 1.0) \
                 + 10.0 * max(0.0, v_end / self.spec.v_final - 1.0) \
                 + (10.0 if T >= t[-1] else 0.0)
-        return total + self._geometry_penalty(theta)
+        peak = max(ratios) if self.objective == "max" else sum(ratios)
+        return peak + total + self._geometry_penalty(theta)
 
     def _geometry_penalty(self, th: np.ndarray) -> float:
         pen = 0.0
@@ -291,8 +299,8 @@ class CushionProblem:
               print_level: int = 0) -> DesignResult:
         """PIH: collocation in time; CDH: collocation in the penetration with the mesh on the
         hole edges (:meth:`_solve_cdh`)."""
-        if self.kind == "cdh":
-            return self._solve_cdh(progress, max_iter, print_level)
+        if self.kind == "cdh" or self.position_domain:
+            return self._solve_position(progress, max_iter, print_level)
         t_start = time.perf_counter()
         dae, N = self.dae, self.N
         nx = dae.x.numel()
@@ -348,7 +356,7 @@ class CushionProblem:
                     opti.subject_to(xp == h * self.f(xj, p) / xn)
                     acc = self.acc(xj, p)
                     opti.subject_to(-self.sign * acc <= a_pk)
-                    opti.subject_to(xj[self.ipc] <= self.spec.p_max)
+                    opti.subject_to(xj[self.ipc] <= self.spec.p_design)
                     opti.subject_to(self.sign * xj[self.iv] >= 0)
                 Xn = opti.variable(nx)
                 tn = (k + 1) / N * T_guess
@@ -385,31 +393,26 @@ class CushionProblem:
                             time.perf_counter() - t_start, trajs)
 
     # ---- the CDH NLP in the penetration domain ----------------------------------------------
-    def _solve_cdh(self, progress: Callable[[str], None] | None, max_iter: int,
-                   print_level: int) -> DesignResult:
-        """CDH design NLP with the travelled distance σ as independent variable.
+    def _pih_variables(self, opti: ca.Opti):
+        """PIH: peg diameters scaled by the bore, bounded, monotone; mesh segments on the
+        chamfer and between the fixed knots."""
+        spec = self.spec
+        D, L = spec.bore, spec.length
+        n = len(self.guess.diameters)
+        d_s = opti.variable(n)
+        opti.subject_to(opti.bounded(0.2, d_s, 1.0 - 2 * H_MIN / D))
+        opti.subject_to(d_s[1:] - d_s[:-1] >= 0)
+        opti.set_initial(d_s, np.array(self.guess.diameters) / D)
+        knots = [L * k / (n - 1) for k in range(n)]
+        edges = [-spec.entry, -self.guess.chamfer, *knots[:-1], L - 1e-3]
+        per = [2, 2] + [3] * (n - 1)
+        return d_s * D, edges, np.array(edges), per
 
-        dX/dσ = f(X)/w with w = sign·v > 0 (no rebound, w ≥ 1 cm/s enforced), so the mesh can
-        be laid on the geometry: segments [entry, first hole edge], each hole's covering
-        [y_k − r_k, y_k + r_k], each web [y_k + r_k, y_{k+1} − r_{k+1}] and the last stretch to
-        the end cap, each with a few Radau intervals. Within a segment the open area is smooth
-        (one segment law or constant), so the collocation resolves every hole covering however
-        small the hole. Decision variables, all O(1) with simple bounds (which Ipopt keeps
-        during the iterations, so no iterate has a negative diameter or overlapping holes): the
-        gap before the first hole and the webs between holes (≥ WEB) scaled by s_c, the
-        diameters scaled by HOLE_MAX in [HOLE_MIN, HOLE_MAX]; one linear constraint keeps the
-        last hole 2 mm inside the cushion."""
-        t_start = time.perf_counter()
-        spec, dae = self.spec, self.dae
-        nx = dae.x.numel()
-        xn = dae.x_nominal()
-        keep = [i for i in range(nx) if i != self.ix]
-        xn_r = xn[keep]
-        tau, C, Dend = _radau(3)
-        deg = 3
+    def _cdh_variables(self, opti: ca.Opti):
+        """CDH: gaps and diameters (docstring of :meth:`_solve_position`)."""
+        spec = self.spec
         n = len(self.guess.diameters)
         L = spec.length
-        opti = ca.Opti()
         y0, d0 = np.array(self.guess.positions), np.array(self.guess.diameters)
         gaps0 = np.empty(n)
         gaps0[0] = y0[0] - 0.5 * d0[0]
@@ -422,20 +425,64 @@ class CushionProblem:
         opti.set_initial(dia_s, np.clip(d0, HOLE_MIN, HOLE_MAX) / HOLE_MAX)
         gap, dia = gap_s * L, dia_s * HOLE_MAX
         opti.subject_to((L - 2e-3 - ca.sum1(gap) - ca.sum1(dia)) / L >= 0)
-        edges = [-spec.entry]
+        port = self.guess.port
+        # the main port closes over [−port, 0]: a graded mesh on its closing (the entry peak)
+        head = [-spec.entry, -port, -0.5 * port, -0.125 * port, -0.02 * port]
+        edges = list(head)
         pos = []
         acc_e = 0
         for k in range(n):
             lo = acc_e + gap[k]
             pos.append(lo + 0.5 * dia[k])
-            edges += [lo, lo + dia[k]]
+            # the covering, then the first millimetre after it (the pressure transient when
+            # the hole closes; webs are ≥ WEB > 1 mm and the last hole ends ≥ 2 mm early)
+            edges += [lo, lo + dia[k], lo + dia[k] + 1e-3]
             acc_e = lo + dia[k]
         edges.append(L - 1e-3)
-        th = ca.vertcat(*pos, dia)
+        e0 = np.concatenate([head, np.ravel(
+            [[y - 0.5 * dd, y + 0.5 * dd, y + 0.5 * dd + 1e-3]
+             for y, dd in zip(y0, d0, strict=True)]), [L - 1e-3]])
+        # intervals per segment: the approach and the port closing, the gap before the first
+        # hole, the coverings and webs, the last covering and the stretch to the end cap
+        per = [1, 2, 2, 2] + [1] + [2, 2, 2] * (n - 1) + [2, 3, 2]
+        assert len(per) == len(edges) - 1
+        return ca.vertcat(*pos, dia), edges, e0, per
+
+    def _solve_position(self, progress: Callable[[str], None] | None, max_iter: int,
+                   print_level: int) -> DesignResult:
+        """Design NLP with the travelled distance σ as independent variable (CDH always, PIH
+        with ``position_domain``).
+
+        dX/dσ = f(X)/w with w = sign·v > 0 (no rebound, w ≥ 1 cm/s enforced), so the mesh can
+        be laid on the geometry: segments [entry, first hole edge] (graded on the closing of
+        the main port), each hole's covering [y_k − r_k, y_k + r_k], the first millimetre
+        after it (the pressure transient as the hole closes), the rest of each web up to
+        y_{k+1} − r_{k+1} and the last stretch to the end cap, each with a few Radau
+        intervals. Within a segment the open area is smooth
+        (one segment law or constant), so the collocation resolves every hole covering however
+        small the hole; for the PIH the mesh lies on the chamfer and the knots. CDH decision
+        variables, all O(1) with simple bounds (which Ipopt keeps
+        during the iterations, so no iterate has a negative diameter or overlapping holes): the
+        gap before the first hole and the webs between holes (≥ WEB) scaled by s_c, the
+        diameters scaled by HOLE_MAX in [HOLE_MIN, HOLE_MAX]; one linear constraint keeps the
+        last hole 2 mm inside the cushion."""
+        t_start = time.perf_counter()
+        spec, dae = self.spec, self.dae
+        nx = dae.x.numel()
+        xn = dae.x_nominal()
+        keep = [i for i in range(nx) if i != self.ix]
+        xn_r = xn[keep]
+        tau, C, Dend = _radau(3)
+        deg = 3
+        opti = ca.Opti()
         theta0 = design_vector(self.guess)
-        # intervals per segment: the approach, the coverings, the webs, the last stretch
-        per = [2] + [2 if j % 2 == 0 else 3 for j in range(2 * n - 1)] + [2]
+        if self.kind == "cdh":
+            th, edges, e0, per = self._cdh_variables(opti)
+        else:
+            th, edges, e0, per = self._pih_variables(opti)
         objective = 0
+        worst = opti.variable()
+        opti.set_initial(worst, 2.0)
         records = []
         for sc in self.scenarios:
             if progress:
@@ -453,11 +500,9 @@ class CushionProblem:
             a_pk = opti.variable()
             opti.set_initial(a_pk, 2.0 * a_ref)
             objective = objective + a_pk / a_ref
+            opti.subject_to(a_pk / a_ref <= worst)
             Xk = ca.DM(Xs[0, keep] / xn_r)
             grid = [(0.0, Xk)]
-            e0 = np.concatenate([[-spec.entry], np.ravel(
-                [[y - 0.5 * dd, y + 0.5 * dd] for y, dd in zip(y0, d0, strict=True)]),
-                [L - 1e-3]])
             for seg, m in enumerate(per):
                 lo, hi = edges[seg], edges[seg + 1]
                 h = (hi - lo) / m
@@ -481,7 +526,7 @@ class CushionProblem:
                         dx = ca.vertcat(*[fj[i] / xn[i] for i in keep])
                         opti.subject_to(ca.mtimes(Xall, C[:, j]) * w == h * dx)
                         opti.subject_to(-self.sign * self.acc(xj, p) <= a_pk)
-                        opti.subject_to(xj[self.ipc] <= spec.p_max)
+                        opti.subject_to(xj[self.ipc] <= spec.p_design)
                         opti.subject_to(w >= 1e-2)
                     Xn = opti.variable(nx - 1)
                     s_n = e0[seg] + (k + 1) / m * (e0[seg + 1] - e0[seg]) + spec.entry
@@ -492,7 +537,7 @@ class CushionProblem:
             v_end = Xk[keep.index(self.iv)] * xn[self.iv]
             opti.subject_to(self.sign * v_end <= spec.v_final)
             records.append((a_pk, grid))
-        opti.minimize(objective)
+        opti.minimize(worst if self.objective == "max" else objective)
         opti.solver("ipopt", {"print_time": False, "detect_simple_bounds": True},
                     {"print_level": print_level, "max_iter": max_iter, "tol": 1e-6,
                      "acceptable_tol": 1e-4, "mu_strategy": "adaptive", "sb": "yes"})
@@ -520,5 +565,6 @@ class CushionProblem:
             durations.append(float(t[-1]))
         return DesignResult(geometry, self.guess, list(self.scenarios),
                             [float(sol.value(r[0])) for r in records], durations,
-                            float(sol.value(objective)), status,
+                            float(sol.value(worst if self.objective == "max"
+                                            else objective)), status,
                             time.perf_counter() - t_start, trajs)

@@ -10,6 +10,7 @@ peg_diameters = ["29.3 mm", ...]              # PIH, at equally spaced knots ove
 hole_positions = ["12 mm", ...]               # CDH, centres along the penetration
 hole_diameters = ["6 mm", ...]                # CDH
 throttle_area = "0.5 mm^2"                    # CDH
+port_diameter = "20 mm"                       # CDH main port, covered just before the holes
 ```
 Values are parsed with :func:`hydrodesign.units.to_si`; bad input raises InputError naming the
 file and field.
@@ -43,7 +44,8 @@ def write_design(path: str | Path, geometry: PegGeometry | HoleGeometry, end: in
     else:
         lines += [f"hole_positions = {mm_list(geometry.positions)}",
                   f"hole_diameters = {mm_list(geometry.diameters)}",
-                  f'throttle_area = "{geometry.throttle * 1e6:.6g} mm^2"']
+                  f'throttle_area = "{geometry.throttle * 1e6:.6g} mm^2"',
+                  f'port_diameter = "{geometry.port * 1e3:.6g} mm"']
     with atomic_write(path) as fh:
         fh.write("\n".join(lines) + "\n")
 
@@ -94,5 +96,6 @@ def read_design(path: str | Path) -> tuple[PegGeometry | HoleGeometry, int]:
         if len(y) != len(d):
             raise InputError(f"{where}: [cushion] hole_positions and hole_diameters differ "
                              f"in length")
-        return HoleGeometry(length, y, d, get("throttle_area", "m^2")), end
+        port = get("port_diameter", "m") if "port_diameter" in c else 0.02
+        return HoleGeometry(length, y, d, get("throttle_area", "m^2"), port), end
     raise InputError(f"{where}: [cushion] type must be \"pih\" or \"cdh\", got {kind!r}")

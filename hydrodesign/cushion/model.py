@@ -58,7 +58,14 @@ class CushionSpec:
     bore: float = 0.03             # PIH bore diameter
     knots: int = 9                 # PIH profile knots
     holes: int = 8                 # CDH hole count
-    entry: float = 0.01            # steady run starts this far before the cushion
+    pressure_margin: float = 0.05  # the NLP keeps p ≤ (1 − margin)·p_max (model differences)
+    entry: float = 0.025           # steady run starts this far before the cushion (before
+    #                                the CDH main port, 20 mm, starts to close)
+
+    @property
+    def p_design(self) -> float:
+        """The pressure bound of the design NLP: (1 − pressure_margin)·p_max."""
+        return (1.0 - self.pressure_margin) * self.p_max
 
 
 def design_scenarios(actuator_mass: float, upright: bool = True) -> list[Scenario]:

@@ -8,6 +8,7 @@ user text into it. The assembler numbers the chapters as top-level sections; ins
 ``markup.heading(..., level=2)`` for sub-sections.
 """
 
+from .cushioning import cushioning
 from .description import system_description
 from .identification import identification
 from .linear import linear_analysis
@@ -17,11 +18,11 @@ from .title import contents, title_page
 
 #: The standard report, in order. Later chapters (simulation, valve sizing, ...) are appended.
 DEFAULT_CHAPTERS = [title_page, contents, system_description, parameter_table, linear_analysis,
-                    transmission_lines]
+                    transmission_lines, cushioning]
 
 #: Appended when the report is given a measurement campaign (``hydrodesign report --campaign``).
 CAMPAIGN_CHAPTERS = [identification]
 
-__all__ = ["CAMPAIGN_CHAPTERS", "DEFAULT_CHAPTERS", "contents", "identification",
+__all__ = ["CAMPAIGN_CHAPTERS", "DEFAULT_CHAPTERS", "contents", "cushioning", "identification",
            "linear_analysis", "parameter_table", "system_description", "title_page",
            "transmission_lines"]

@@ -22,17 +22,18 @@ def test_kalman_gain_is_the_double_integrator_solution():
     """Without friction (b = 0) the model is a double integrator driven by a force of intensity
     Q: the steady-state Kalman gain is l₁ = √2·(q/r)^¼, l₂ = (q/r)^½ with q = Q/M², r = σ²·dt
     (the classic closed-form Riccati solution; error poles ζ = 1/√2 at ω = (q/r)^¼)."""
-    M, A, Q, sig2, dt = 1000.0, 3e-3, 1e4, 1e-6, 1e-2
-    obs = kalman_observer(M, A, 0.0, Q, sig2, dt)
-    l = np.asarray(obs.B)[:, 0]
-    ratio = (Q / M ** 2) / (sig2 * dt)
-    assert l == pytest.approx([np.sqrt(2) * ratio ** 0.25, ratio ** 0.5], rel=1e-3)
-    wn = ratio ** 0.25
-    ev = np.linalg.eigvals(np.asarray(obs.A))
-    assert np.abs(ev) == pytest.approx([wn, wn], rel=1e-3)
-    assert -ev[0].real / abs(ev[0]) == pytest.approx(1 / np.sqrt(2), rel=1e-3)
-    # the acceleration input is A/M per Pa of ΔP (the model M ẍ = A ΔP)
-    assert np.asarray(obs.B)[:, 1] == pytest.approx([0.0, A / M])
+    # a moderate case and a realistic one (σ = 20 µm position noise sampled at 10 kHz)
+    for M, A, Q, sig2, dt in [(1000.0, 3e-3, 1e4, 1e-6, 1e-2), (1000.0, 1.5e-3, 1e4, 4e-10, 1e-4)]:
+        obs = kalman_observer(M, A, 0.0, Q, sig2, dt)
+        l = np.asarray(obs.B)[:, 0]
+        ratio = (Q / M ** 2) / (sig2 * dt)
+        assert l == pytest.approx([np.sqrt(2) * ratio ** 0.25, ratio ** 0.5], rel=1e-9)
+        wn = ratio ** 0.25
+        ev = np.linalg.eigvals(np.asarray(obs.A))
+        assert np.abs(ev) == pytest.approx([wn, wn], rel=1e-9)
+        assert -ev[0].real / abs(ev[0]) == pytest.approx(1 / np.sqrt(2), rel=1e-9)
+        # the acceleration input is A/M per Pa of ΔP (the model M ẍ = A ΔP)
+        assert np.asarray(obs.B)[:, 1] == pytest.approx([0.0, A / M])
 
 
 def test_valve_compensation_undoes_the_load_pressure_factor():

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import control
 import numpy as np
+import scipy.linalg
 
 
 def filtered_differentiator(omega_e: float) -> control.StateSpace:
@@ -59,9 +60,19 @@ def kalman_observer(M: float, A: float, b: float, force_psd: float,
     σ²·dt)."""
     F, G, H = _mechanics(M, A, b)
     Gw = np.array([[0.0], [1.0 / M]])
-    Lg, _, _ = control.lqe(F, Gw, H, np.array([[force_psd]]),
-                           np.array([[position_variance * dt]]))
-    return _observer(F, G, H, np.asarray(Lg))
+    q, r = float(force_psd), float(position_variance * dt)
+    # The filter Riccati equation F P + P Fᵀ − P Hᵀ r⁻¹ H P + Gw q Gwᵀ = 0, solved in scaled
+    # states (position in units of √r, velocity in √r·ω₀ with ω₀ = (q/(M² r))^¼, the filter's
+    # bandwidth) and a unit measurement noise; python-control's lqe on the raw numbers loses
+    # the solution for realistic sensor noise (σ = 20 µm at 10 kHz).
+    w0 = (q / (M * M * r)) ** 0.25
+    T = np.diag([np.sqrt(r), np.sqrt(r) * w0])
+    Ti = np.linalg.inv(T)
+    Fs, Hs = Ti @ F @ T, H @ T / np.sqrt(r)
+    Qs = Ti @ Gw @ Gw.T @ Ti.T * q
+    Ps = scipy.linalg.solve_continuous_are(Fs.T, Hs.T, Qs, np.eye(1))
+    L = T @ Ps @ Hs.T / np.sqrt(r)  # L = P Hᵀ / r with P = T Ps Tᵀ
+    return _observer(F, G, H, L)
 
 
 def estimate(est: control.StateSpace, t: np.ndarray, x: np.ndarray, dp: np.ndarray,

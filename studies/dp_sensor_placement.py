@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from hydrodesign.control.loops import nyquist_critical_gain
 from hydrodesign.io import atomic_path, atomic_write
 from hydrodesign.study import study_main
 
@@ -46,28 +47,8 @@ NAME = "dp_sensor_placement"
 MODEL = Path(__file__).resolve().parents[1] / "models" / "simona_actuator.toml"
 
 
-def crossings(f: np.ndarray, y: np.ndarray, level: float) -> list[float]:
-    """Frequencies where the sampled ``y(f)`` crosses ``level`` (linear interpolation in log f;
-    as in the study ``line_valve_sweep``)."""
-    d = y - level
-    idx = np.nonzero(np.sign(d[:-1]) * np.sign(d[1:]) < 0)[0]
-    lf = np.log(f)
-    return [float(np.exp(lf[i] - d[i] * (lf[i + 1] - lf[i]) / (d[i + 1] - d[i]))) for i in idx]
 
 
-def loop(f: np.ndarray, h: np.ndarray) -> tuple[float, float]:
-    """(f₁₈₀ [Hz], K_c [1/Pa]): the smallest gain at which the proportional loop K·h (a stable
-    open loop) reaches −1 (Nyquist), over every crossing of the unwrapped phase with
-    −180° − k·360°, and the frequency of that crossing."""
-    phase = np.degrees(np.unwrap(np.angle(h)))
-    lmag = np.log(np.abs(h))
-    best = (float("nan"), float("inf"))
-    for k in range(int(np.ceil((-180.0 - phase.min()) / 360.0)) + 1):
-        for fx in crossings(f, phase, -180.0 - 360.0 * k):
-            kc = 1.0 / float(np.exp(np.interp(np.log(fx), np.log(f), lmag)))
-            if kc < best[1]:
-                best = (fx, kc)
-    return best
 
 
 def responses(f: np.ndarray) -> dict:
@@ -130,7 +111,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                                  "f_agree_0p5dB_Hz": f_agree, "f_dip_valve_Hz": f_dip,
                                  "dev_at_dip_dB": float(np.min(dev[below]))}
     for n in names:
-        f180, k_c = loop(f, h[n])
+        f180, k_c = nyquist_critical_gain(f, h[n])
         ph = np.degrees(np.unwrap(np.angle(h[n])))
         numbers[f"f180_{n}_Hz"] = f180
         numbers[f"K_c_{n}_per_bar"] = k_c * 1e5

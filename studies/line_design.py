@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from hydrodesign.control.loops import crossings, nyquist_critical_gain
 from hydrodesign.io import atomic_path, atomic_write
 from hydrodesign.study import study_main
 
@@ -46,34 +47,14 @@ COLUMNS = ("L_m", "d_mm", "c_over_4L_Hz", "c_over_2L_Hz", "f1_lossless_Hz", "f1_
            "K_c_volume_per_bar", "f_c_volume_Hz", "margin_f1_over_fc")
 
 
-def crossings(f: np.ndarray, y: np.ndarray, level: float) -> list[float]:
-    """Frequencies where the sampled ``y(f)`` crosses ``level`` (linear interpolation in log f;
-    as in the study ``line_valve_sweep``)."""
-    d = y - level
-    idx = np.nonzero(np.sign(d[:-1]) * np.sign(d[1:]) < 0)[0]
-    lf = np.log(f)
-    return [float(np.exp(lf[i] - d[i] * (lf[i + 1] - lf[i]) / (d[i + 1] - d[i]))) for i in idx]
 
 
-def critical(f: np.ndarray, h: np.ndarray) -> tuple[float, float]:
-    """(f₁₈₀ [Hz], K_c [1/Pa]): the smallest gain at which the proportional loop K·h (a stable
-    open loop) reaches −1 (Nyquist), over every crossing of the unwrapped phase with
-    −180° − k·360°, and the frequency of that crossing."""
-    phase = np.degrees(np.unwrap(np.angle(h)))
-    lmag = np.log(np.abs(h))
-    best = (float("nan"), float("inf"))
-    for k in range(int(np.ceil((-180.0 - phase.min()) / 360.0)) + 1):
-        for fx in crossings(f, phase, -180.0 - 360.0 * k):
-            kc = 1.0 / float(np.exp(np.interp(np.log(fx), np.log(f), lmag)))
-            if kc < best[1]:
-                best = (fx, kc)
-    return best
 
 
 def loop_numbers(f: np.ndarray, h: np.ndarray) -> tuple[float, float, float]:
     """(f₁₈₀ [Hz], K_c [1/Pa], f_c [Hz]) of the proportional loop on the open loop ``h``:
     :func:`critical`, and f_c the highest crossover below f₁₈₀ of the loop at K_c/2."""
-    f180, k_c = critical(f, h)
+    f180, k_c = nyquist_critical_gain(f, h)
     below = f < f180
     found = crossings(f[below], np.log(0.5 * k_c * np.abs(h[below])), 0.0)
     return f180, k_c, (found[-1] if found else float("nan"))

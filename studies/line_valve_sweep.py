@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from hydrodesign.control.loops import crossings
 from hydrodesign.io import atomic_path, atomic_write
 from hydrodesign.study import study_main
 from hydrodesign.sweep import cached, grid_product, sweep
@@ -70,12 +71,6 @@ def _model(path: str):
     return cached(("line_valve_sweep", path), load)
 
 
-def crossings(f: np.ndarray, y: np.ndarray, level: float) -> list[float]:
-    """Frequencies where the sampled ``y(f)`` crosses ``level`` (linear interpolation in log f)."""
-    d = y - level
-    idx = np.nonzero(np.sign(d[:-1]) * np.sign(d[1:]) < 0)[0]
-    lf = np.log(f)
-    return [float(np.exp(lf[i] - d[i] * (lf[i + 1] - lf[i]) / (d[i + 1] - d[i]))) for i in idx]
 
 
 def loop_model(point: dict):

@@ -122,3 +122,27 @@ def loop_metrics(L_frf: np.ndarray, w: np.ndarray, stable: bool) -> LoopMetrics:
 def freq_grid(f_min: float = 0.05, f_max: float = 3000.0, n: int = 600) -> np.ndarray:
     """A logarithmic grid in rad/s from ``f_min`` to ``f_max`` Hz."""
     return 2 * np.pi * np.logspace(np.log10(f_min), np.log10(f_max), n)
+
+
+def crossings(f: np.ndarray, y: np.ndarray, level: float) -> list[float]:
+    """Frequencies where the sampled ``y(f)`` crosses ``level`` (linear interpolation in log f)."""
+    d = y - level
+    idx = np.nonzero(np.sign(d[:-1]) * np.sign(d[1:]) < 0)[0]
+    lf = np.log(f)
+    return [float(np.exp(lf[i] - d[i] * (lf[i + 1] - lf[i]) / (d[i + 1] - d[i]))) for i in idx]
+
+
+def nyquist_critical_gain(f: np.ndarray, h: np.ndarray) -> tuple[float, float]:
+    """(f₁₈₀ [Hz], K_c): the smallest gain at which the proportional loop K·h (a stable open
+    loop, sampled FRF ``h`` at ``f``) reaches −1 (Nyquist), over every crossing of the unwrapped
+    phase with −180° − k·360° (a line resonance can cross with more gain than the first
+    crossing), and the frequency of that crossing."""
+    phase = np.degrees(np.unwrap(np.angle(h)))
+    lmag = np.log(np.abs(h))
+    best = (float("nan"), float("inf"))
+    for k in range(int(np.ceil((-180.0 - phase.min()) / 360.0)) + 1):
+        for fx in crossings(f, phase, -180.0 - 360.0 * k):
+            kc = 1.0 / float(np.exp(np.interp(np.log(fx), np.log(f), lmag)))
+            if kc < best[1]:
+                best = (fx, kc)
+    return best

@@ -15,14 +15,15 @@ from .linear import linear_analysis
 from .lines import transmission_lines
 from .parameters import parameter_table
 from .title import contents, title_page
+from .valve import valve_nonlinearities
 
 #: The standard report, in order. Later chapters (simulation, valve sizing, ...) are appended.
 DEFAULT_CHAPTERS = [title_page, contents, system_description, parameter_table, linear_analysis,
-                    transmission_lines, cushioning]
+                    valve_nonlinearities, transmission_lines, cushioning]
 
 #: Appended when the report is given a measurement campaign (``hydrodesign report --campaign``).
 CAMPAIGN_CHAPTERS = [identification]
 
 __all__ = ["CAMPAIGN_CHAPTERS", "DEFAULT_CHAPTERS", "contents", "cushioning", "identification",
            "linear_analysis", "parameter_table", "system_description", "title_page",
-           "transmission_lines"]
+           "transmission_lines", "valve_nonlinearities"]

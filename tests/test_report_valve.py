@@ -1,0 +1,101 @@
+"""The report's valve non-linearity chapter (issue 8) typeset on the embedded default model.
+
+Facts from outside the code: the PDF text (pypdf, an independent reader) must carry the chapter
+title, the seed's Section 2.2.5 findings as the studies phrase them (seed p. 48: the torque
+motor is the one pilot non-linearity that shows; a 1 % underlap doubles the flow gain, seed
+Fig. 2.14) and a reference to the seed's pilot valve; every figure file the chapter hands in
+must be a non-empty PNG inside the work directory; without a studies/ folder the chapter is one
+sentence saying so.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+pypdf = pytest.importorskip("pypdf")
+
+from hydrodesign.modelfile import load_model  # noqa: E402
+from hydrodesign.report.chapters import title_page  # noqa: E402
+from hydrodesign.report.chapters.valve import valve_nonlinearities  # noqa: E402
+from hydrodesign.report.document import render_report  # noqa: E402
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _flat(pdf: Path) -> str:
+    reader = pypdf.PdfReader(str(pdf))
+    return " ".join(" ".join(page.extract_text() for page in reader.pages).split())
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    """The title page and the valve chapter, rendered once; the chapter's content kept."""
+    tmp = tmp_path_factory.mktemp("valve_report")
+    system, info = load_model(None)
+    kept = {}
+
+    def chapter(ctx):
+        kept["content"] = valve_nonlinearities(ctx)
+        kept["workdir"] = ctx.workdir
+        return kept["content"]
+
+    chapter.__name__ = "valve_nonlinearities"
+    t0 = time.perf_counter()
+    out = render_report(system, info, tmp / "valve.pdf", progress=lambda *a: None,
+                        chapters=[title_page, chapter], workdir=tmp / "work")
+    return out, kept, time.perf_counter() - t0
+
+
+def test_chapter_title_and_findings(rendered):
+    out, kept, seconds = rendered
+    assert out.is_file() and out.read_bytes().startswith(b"%PDF")
+    text = _flat(out)
+    assert "Valve non-linearities" in text
+    # the pilot valve of the seed, not the model's valve, is what the studies analyse
+    assert "pilot valve" in text
+    # seed p. 48: of the pilot non-linearities only the torque motor shows in the steps
+    assert "the one pilot non-linearity that shows" in text
+    # seed Fig. 2.14: a 1 % underlap doubles the flow gain at neutral
+    assert "doubled" in text
+    assert "Key numbers of the valve non-linearity studies" in text
+    assert seconds < 30.0  # the brief's budget for this chapter (plus typesetting)
+
+
+def test_figures_non_empty(rendered):
+    _, kept, _ = rendered
+    content = kept["content"]
+    assert content.title == "Valve non-linearities"
+    assert len(content.figures) == 4  # one key figure per study
+    work = Path(kept["workdir"]).resolve()
+    for fig in content.figures:
+        path = Path(fig.path)
+        assert path.resolve().is_relative_to(work)
+        data = path.read_bytes()
+        assert len(data) > 1000 and data.startswith(PNG_MAGIC)
+    names = {Path(f.path).stem.rsplit("_", 1)[-1] for f in content.figures}
+    assert {"8", "10", "14", "18"} <= names  # seed Figs. 2.8, 2.10, 2.14, 2.18
+
+
+def test_without_studies_folder(monkeypatch, tmp_path):
+    """An installed copy (no studies/): one sentence, no figures, nothing run."""
+    import hydrodesign.study as study
+    from hydrodesign.errors import InputError
+
+    def absent():
+        raise InputError("no studies/ folder")
+
+    monkeypatch.setattr(study, "studies_dir", absent)
+
+    class Ctx:
+        workdir = tmp_path
+
+        def figure_path(self, name, suffix=".svg"):  # pragma: no cover - must not be called
+            raise AssertionError("no study may run")
+
+    content = valve_nonlinearities(Ctx())
+    assert content.figures == []
+    assert "studies/" in content.markup.replace("\\", "")
+    assert content.markup.count(". ") == 0  # one sentence

@@ -8,6 +8,7 @@ user text into it. The assembler numbers the chapters as top-level sections; ins
 ``markup.heading(..., level=2)`` for sub-sections.
 """
 
+from .control import control_design
 from .cushioning import cushioning
 from .description import system_description
 from .identification import identification
@@ -19,11 +20,11 @@ from .valve import valve_nonlinearities
 
 #: The standard report, in order. Later chapters (simulation, valve sizing, ...) are appended.
 DEFAULT_CHAPTERS = [title_page, contents, system_description, parameter_table, linear_analysis,
-                    valve_nonlinearities, transmission_lines, cushioning]
+                    valve_nonlinearities, transmission_lines, control_design, cushioning]
 
 #: Appended when the report is given a measurement campaign (``hydrodesign report --campaign``).
 CAMPAIGN_CHAPTERS = [identification]
 
-__all__ = ["CAMPAIGN_CHAPTERS", "DEFAULT_CHAPTERS", "contents", "cushioning", "identification",
-           "linear_analysis", "parameter_table", "system_description", "title_page",
-           "transmission_lines", "valve_nonlinearities"]
+__all__ = ["CAMPAIGN_CHAPTERS", "DEFAULT_CHAPTERS", "contents", "control_design", "cushioning",
+           "identification", "linear_analysis", "parameter_table", "system_description",
+           "title_page", "transmission_lines", "valve_nonlinearities"]

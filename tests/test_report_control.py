@@ -1,0 +1,59 @@
+"""The report's control-design chapter on the embedded default model.
+
+Facts from outside the chapter: the PDF text (pypdf, an independent reader) shows the chapter
+title, the critical proportional ΔP gain of the mid-stroke plant as computed here directly with
+:func:`hydrodesign.control.dp_loop.critical_gain`, and the modulus margin of a strategy from
+:func:`hydrodesign.control.compare.compare`; and the seed finding (PHYSICS.md §6) that the robust
+dynamic ΔP controller beats the best proportional gain, read back from the PDF's numbers.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+
+pypdf = pytest.importorskip("pypdf")
+
+from hydrodesign.control.compare import compare  # noqa: E402
+from hydrodesign.control.dp_loop import critical_gain  # noqa: E402
+from hydrodesign.control.plant import plant_cases, stroke_positions  # noqa: E402
+from hydrodesign.modelfile import load_model  # noqa: E402
+from hydrodesign.report.chapters.control import N_POSITIONS, TITLE, control_design  # noqa: E402
+from hydrodesign.report.chapters.title import title_page  # noqa: E402
+from hydrodesign.report.document import render_report  # noqa: E402
+from hydrodesign.report.markup import number  # noqa: E402
+
+
+def _plain(markup: str) -> str:
+    """number() markup as it reads in the PDF (no Typst super/sub, minus sign as '−')."""
+    return re.sub(r"#super\[(.*?)\]", r"\1", markup).replace("\u2009", " ")
+
+
+def test_control_chapter_renders(tmp_path):
+    system, info = load_model(None)
+    t0 = time.perf_counter()
+    pdf = render_report(system, info, tmp_path / "control.pdf",
+                        chapters=[title_page, control_design])
+    seconds = time.perf_counter() - t0
+    assert seconds < 40.0, f"control chapter took {seconds:.1f} s"
+    reader = pypdf.PdfReader(str(pdf))
+    text = " ".join(" ".join(p.extract_text() for p in reader.pages).split())
+    assert TITLE in text
+    for sub in ("The ΔP loop", "Tracking"):
+        assert sub in text
+
+    dae = info.dae
+    x_mid = stroke_positions(dae, N_POSITIONS)[N_POSITIONS // 2]
+    kc = critical_gain(plant_cases(dae, [x_mid], valve_scales=(0.8,))[0])
+    assert _plain(number(kc * 1e5, 4)) in text            # K_crit in 1/bar, table row
+
+    data = compare(system, n_positions=N_POSITIONS, simulate=False)
+    mm = data["strategies"][0]["positions"][N_POSITIONS // 2]["loop_u"]["modulus_margin"]
+    assert _plain(number(mm, 4)) in text
+
+    m = re.search(r"reaches ([0-9.]+) Hz, ([0-9.]+) times", text)
+    assert m, "robust ΔP loop result missing"
+    assert float(m.group(2)) > 1.0                        # robust beats proportional (§6)
+    assert "stable on every plant: yes" in text

@@ -369,17 +369,7 @@ class CushionProblem:
             opti.subject_to(self.sign * xe[self.iv] <= self.spec.v_final)
             records.append((T, a_pk, Xgrid))
         opti.minimize(objective)
-        opti.solver("ipopt", {"print_time": False, "detect_simple_bounds": True},
-                    {"print_level": print_level, "max_iter": max_iter, "tol": 1e-6,
-                     "acceptable_tol": 1e-4, "mu_strategy": "adaptive", "sb": "yes"})
-        if progress:
-            progress("Ipopt")
-        try:
-            sol = opti.solve()
-            status = "solved"
-        except RuntimeError:
-            sol = opti.debug
-            status = f"not converged ({opti.stats().get('return_status', '?')})"
+        sol, status = _solve(opti, print_level, max_iter, progress)
         theta = np.array(sol.value(th)).ravel()
         geometry = with_geometry(self.guess, theta)
         trajs = []
@@ -538,17 +528,7 @@ class CushionProblem:
             opti.subject_to(self.sign * v_end <= spec.v_final)
             records.append((a_pk, grid))
         opti.minimize(worst if self.objective == "max" else objective)
-        opti.solver("ipopt", {"print_time": False, "detect_simple_bounds": True},
-                    {"print_level": print_level, "max_iter": max_iter, "tol": 1e-6,
-                     "acceptable_tol": 1e-4, "mu_strategy": "adaptive", "sb": "yes"})
-        if progress:
-            progress("Ipopt")
-        try:
-            sol = opti.solve()
-            status = "solved"
-        except RuntimeError:
-            sol = opti.debug
-            status = f"not converged ({opti.stats().get('return_status', '?')})"
+        sol, status = _solve(opti, print_level, max_iter, progress)
         theta = np.array(sol.value(th)).ravel()
         geometry = with_geometry(self.guess, theta)
         trajs, durations = [], []
@@ -568,3 +548,16 @@ class CushionProblem:
                             float(sol.value(worst if self.objective == "max"
                                             else objective)), status,
                             time.perf_counter() - t_start, trajs)
+
+
+def _solve(opti, print_level: int, max_iter: int, progress) -> tuple:
+    """Ipopt on ``opti``; (solution or the last iterate, "solved" | "not converged (...)")."""
+    opti.solver("ipopt", {"print_time": False, "detect_simple_bounds": True},
+                {"print_level": print_level, "max_iter": max_iter, "tol": 1e-6,
+                 "acceptable_tol": 1e-4, "mu_strategy": "adaptive", "sb": "yes"})
+    if progress:
+        progress("Ipopt")
+    try:
+        return opti.solve(), "solved"
+    except RuntimeError:
+        return opti.debug, f"not converged ({opti.stats().get('return_status', '?')})"

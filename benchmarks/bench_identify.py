@@ -41,21 +41,8 @@ def problem():
         "actuator.M": 1.05 * nom.parameter_value("actuator.M"),
         "valve.f_p1": 0.92 * nom.parameter_value("valve.f_p1"),
         "valve.f_p2": 0.92 * nom.parameter_value("valve.f_p2")})
-    camp = rig.virtual_campaign(truth, virtual_runs(nom), {}, sample_rate=2000.0)
+    camp = rig.virtual_campaign(truth, rig.identification_runs(nom), {}, sample_rate=2000.0)
     return nom, truth, fit_points(camp, estimate_sidf(camp), distortion_max=0.3)
-
-
-def virtual_runs(nom) -> list:
-    """Valve stepped sine, actuator stepped sines at two positions (ΔP-shaped amplitudes)."""
-    runs = [rig.stepped_sine_run("runs/valve.csv", "valve", np.geomspace(5, 450, 12), 0.05,
-                                 ["x_m"], t_min_settle=0.05, t_min_measure=0.1)]
-    fa = np.geomspace(2, 120, 8)
-    for x in (0.575, 0.3):
-        a = rig.shaped_amplitudes(nom, x, fa, 10e5, a_max=0.05)
-        runs.append(rig.stepped_sine_run(f"runs/act_x{x}.csv", "actuator", fa, a,
-                                         ["x_m", "dp", "a_p"], x, t_min_settle=0.5,
-                                         t_min_measure=0.2))
-    return runs
 
 
 def main() -> None:

@@ -44,23 +44,11 @@ def nominal():
     return c0, text, info.dae
 
 
-def _virtual_runs(nom) -> list:
-    runs = [rig.stepped_sine_run("runs/valve.csv", "valve", np.geomspace(5, 450, 12), 0.05,
-                                 ["x_m"], t_min_settle=0.05, t_min_measure=0.1)]
-    fa = np.geomspace(2, 120, 8)
-    for x in (0.575, 0.3):
-        a = rig.shaped_amplitudes(nom, x, fa, 10e5, a_max=0.05)
-        runs.append(rig.stepped_sine_run(f"runs/act_x{x}.csv", "actuator", fa, a,
-                                         ["x_m", "dp", "a_p"], x, t_min_settle=0.5,
-                                         t_min_measure=0.2))
-    return runs
-
-
 @pytest.fixture(scope="module")
 def virtual(nominal):
     _, _, nom = nominal
     truth = nom.with_parameters(**{k: f * nom.parameter_value(k) for k, f in TRUTH.items()})
-    camp = rig.virtual_campaign(truth, _virtual_runs(nom), {}, sample_rate=2000.0)
+    camp = rig.virtual_campaign(truth, rig.identification_runs(nom), {}, sample_rate=2000.0)
     return truth, camp
 
 

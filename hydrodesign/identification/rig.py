@@ -323,3 +323,18 @@ def virtual_campaign(dae: Dae, runs: Sequence[Run], rig: Mapping[str, float | st
     return Campaign(name=name, sample_rate=sample_rate, rig=dict(rig), signals=dict(SIGNALS),
                     runs=measured,
                     description=description or f"virtual rig: model {dae.name}")
+
+
+def identification_runs(nominal: Dae, positions: Sequence[float] = (0.575, 0.3)) -> list[Run]:
+    """A compact identification campaign: a valve stepped sine (5–450 Hz, 5 % command) and
+    actuator stepped sines (2–120 Hz, amplitudes shaped for ≈ 10 bar of ΔP) at ``positions``;
+    the one the virtual-rig recovery test and its benchmark share."""
+    runs = [stepped_sine_run("runs/valve.csv", "valve", np.geomspace(5, 450, 12), 0.05,
+                             ["x_m"], t_min_settle=0.05, t_min_measure=0.1)]
+    fa = np.geomspace(2, 120, 8)
+    for x in positions:
+        a = shaped_amplitudes(nominal, x, fa, 10e5, a_max=0.05)
+        runs.append(stepped_sine_run(f"runs/act_x{x}.csv", "actuator", fa, a,
+                                     ["x_m", "dp", "a_p"], x, t_min_settle=0.5,
+                                     t_min_measure=0.2))
+    return runs

@@ -79,16 +79,7 @@ def _frf_errors(g: LineGeometry, N: int, V_c: float = V_C):
 
 
 NUS = {1e-4: 2.7e-6, 1e-3: 2.7e-5, 1e-2: 2.7e-4, 1e-1: 2.7e-3}  # D_n -> ν for this line
-# measured (dB, deg) errors of P_o/Q_a where the 1 dB / 5° requirement is not met
-_OI_FAIL = {(1e-1, 4): "0.37 dB, 5.5°", (1e-1, 8): "0.63 dB, 10.7°"}
-
-
-def _cases(fail: dict):
-    for dn in NUS:
-        for N in (2, 4, 8):
-            reason = fail.get((dn, N)) if fail is not None else "see _II_REASON"
-            marks = [pytest.mark.xfail(reason=f"measured {reason}", strict=True)] if reason else []
-            yield pytest.param(dn, N, marks=marks, id=f"Dn{dn:g}-N{N}")
+CASES = [pytest.param(dn, N, id=f"Dn{dn:g}-N{N}") for dn in NUS for N in (2, 4, 8)]
 
 
 def test_dissipation_numbers_of_the_cases():
@@ -96,29 +87,35 @@ def test_dissipation_numbers_of_the_cases():
         assert LineGeometry(L, D, kinematic_viscosity=nu).D_n == pytest.approx(dn, rel=0.1)
 
 
-@pytest.mark.parametrize("dn, N", list(_cases(_OI_FAIL)))
-def test_chamber_pressure_frf_matches_exact(dn, N):
+@pytest.mark.parametrize("dn, N", CASES)
+def test_modal_frfs_match_exact(dn, N):
+    """Both FRFs of issue 3: chamber pressure P_o/Q_a and valve-port pressure P_i/Q_a."""
     g = LineGeometry(L, D, kinematic_viscosity=NUS[dn])
-    db, deg = _frf_errors(g, N)["line.p_chamber"]
-    assert db < 1.0 and deg < 5.0, (db, deg)
+    err = _frf_errors(g, N)
+    for name in ("line.p_chamber", "line.p_valve"):
+        db, deg = err[name]
+        assert db < 1.0 and deg < 5.0, (name, db, deg)
 
 
-# P_i/Q_a (valve-port pressure): the truncated modal series misplaces the sharp antiresonances
-# (valve-port impedance minima) between the modes; a remainder oscillator at mode N + 1 and the
-# static correction reduce but do not remove it. Measured max errors (dB, deg), D_n = 1e-4 …
-# 1e-1: N = 2: 8.1/96, 3.9/25, 2.9/15, 1.4/11; N = 4: 18.8/158, 10.9/113, 3.8/44, 1.3/29;
-# N = 8: 24.4/168, 18.1/143, 9.2/85, 9.3/45.
-_II_REASON = "valve-port FRF: antiresonances misplaced by truncation (see comment)"
+@pytest.mark.parametrize("c_r", [1e-3, 0.7, 6.08, 300.0])
+def test_closed_form_mode_moments_are_the_mode_sums(c_r):
+    """The closed forms of Σ_k 2v_kv_kᵀ/θ_k^(2i+2) used for the residual modes against the sums
+    over the roots of tan θ = −c_r θ (Mittag-Leffler; the sums converge like k^(−2i−1))."""
+    from hydrodesign.components.line import _MOMENTS_11, _MOMENTS_12
 
-
-@pytest.mark.parametrize("dn, N", [pytest.param(dn, N, id=f"Dn{dn:g}-N{N}",
-                                                marks=pytest.mark.xfail(reason=_II_REASON,
-                                                                        strict=True))
-                                   for dn in NUS for N in (2, 4, 8)])
-def test_valve_port_pressure_frf_matches_exact(dn, N):
-    g = LineGeometry(L, D, kinematic_viscosity=NUS[dn])
-    db, deg = _frf_errors(g, N)["line.p_valve"]
-    assert db < 1.0 and deg < 5.0, (db, deg)
+    k = np.arange(1, 200001)
+    th = k * np.pi - np.arctan(k * np.pi * c_r)
+    for _ in range(8):
+        th = th - (th - k * np.pi + np.arctan(th * c_r)) / (1 + c_r / (1 + (th * c_r) ** 2))
+    tc = th * c_r
+    v1 = (-1.0) ** k * np.sqrt(1 + tc**2) / np.sqrt(1 + c_r + tc**2)
+    v2 = 1 / np.sqrt(1 + c_r + tc**2)
+    for i, q in enumerate(_MOMENTS_11):
+        ref = np.sum(2 * v1**2 / th ** (2 * i + 2))
+        assert q(c_r) == pytest.approx(ref, rel=2e-5 if i == 0 else 1e-9)
+    for i, q in enumerate(_MOMENTS_12):
+        ref = np.sum(2 * v1 * v2 / th ** (2 * i + 2))
+        assert q(c_r) == pytest.approx(ref, rel=1e-6 if i == 0 else 1e-9)
 
 
 @pytest.mark.parametrize("N, window", [(1, "rectangular"), (4, "rectangular"), (4, "hann"),

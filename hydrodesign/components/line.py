@@ -30,16 +30,35 @@ import math
 
 import casadi as ca
 import numpy as np
+from scipy.optimize import nnls
+from scipy.special import ive
 
 from hydrodesign.core import Component, nonnegative, positive
 from hydrodesign.core.component import Parameter
 
 from .fluid import ISO_VG32
-from .line_exact import bessel_ratio_B
 from .smooth import smooth_max0
 
 _SRC = "PHYSICS.md §4 (assumed line)"
 _J01 = 2.404825557695773  # first zero of J₀
+#: residual modes: the exact modes N + 1 … N + _EXACT_TAIL, then one moment-matched mode
+_EXACT_TAIL = 1
+
+#: Σ_k 2v_{k,1}²/θ_k^(2i+2) and Σ_k 2v_{k,1}v_{k,2}/θ_k^(2i+2) over all modes, i = 0 … 3 / 0, 1,
+#: as functions of c_r: (−1)^i times the Γ^(2i+1) coefficients of the Laurent series at Γ = 0 of
+#: (cosh Γ + cΓ sinh Γ)/F(Γ) and 1/F(Γ), F = sinh Γ + cΓ cosh Γ (derived with sympy; checked
+#: against the mode sums in tests/test_line_models.py)
+_MOMENTS_11 = (
+    lambda c: (3 * c**2 + 3 * c + 1) / (3 * (c + 1) ** 2),
+    lambda c: (15 * c**3 + 15 * c**2 + 6 * c + 1) / (45 * (c + 1) ** 3),
+    lambda c: (126 * c**4 + 147 * c**3 + 72 * c**2 + 18 * c + 2) / (945 * (c + 1) ** 4),
+    lambda c: ((765 * c**5 + 1035 * c**4 + 610 * c**3 + 198 * c**2 + 36 * c + 3)
+               / (14175 * (c + 1) ** 5)),
+)
+_MOMENTS_12 = (
+    lambda c: -(3 * c + 1) / (6 * (c + 1) ** 2),
+    lambda c: -(75 * c**2 + 42 * c + 7) / (360 * (c + 1) ** 3),
+)
 
 
 def _line_parameters(nu_positive: bool) -> tuple[Parameter, ...]:
@@ -123,62 +142,55 @@ class LumpedLine(Component):
                     nominal=1e-3)
 
 
-# ---- the dissipative mode poles and residues (universal functions) ---------------------------
-#: Fit range of u = √(D_n/θ): the mode poles need θ/D_n ≥ 8, so D_n ≤ (π/2)/8 ≈ 0.196 for the
-#: first mode (θ₁ > π/2) — beyond that the lowest modes approach critical damping.
-_Y_MIN = 8.0
-_U_MAX = 1.0 / math.sqrt(_Y_MIN)
-_FIT_DEGREE = 12
-DN_MAX = 0.5 * math.pi / _Y_MIN
+# ---- the frequency-dependent (Bessel) friction as a sum of real poles ----------------------
+#: Poles σ_j of the friction fit in S = s r²/ν: one per decade from the first zero region of
+#: J₂ (j₂,₁² = 26.4) up to 1e8 (the modes of D_n ≥ 1e-5 lie below S ≈ 3·10⁷).
+_FRICTION_POLES = tuple(float(x) for x in np.geomspace(26.0, 1e8, 8))
+#: a friction pole σ_j is kept as a state in mode k while σ_j ≤ _KEEP·y_k (y_k = kπ/D_n, the
+#: mode in S); the faster ones are merged into one moment-matched pole (see ModalLine).
+_KEEP = 3.0
 
 
-def _w_and_B(S: complex) -> tuple[complex, complex]:
-    """w = 1/√(1 − B), B = 2J₁(χ)/(χJ₀(χ)), χ = j√S (S = s r²/ν; line_exact's w)."""
-    B = complex(bessel_ratio_B(np.array([1j * np.sqrt(S + 0j)]))[0])
-    return 1.0 / np.sqrt(1.0 - B), B
+def _z_exact(S: np.ndarray) -> np.ndarray:
+    """z(S) = S·w(S)² = S·I₀(√S)/I₂(√S), the series impedance sTw² of the line divided by D_n
+    (w² = 1/(1 − B) = −J₀(χ)/J₂(χ) at χ = j√S; line_exact's w), exponentially scaled."""
+    x = np.sqrt(np.asarray(S, dtype=complex))
+    return S * ive(0, x) / ive(2, x)
 
 
 @functools.lru_cache(maxsize=1)
-def _mode_fit() -> tuple[tuple[float, ...], ...]:
-    """Power-series coefficients (in u = 1/√y) of a(u), b(u), m_r(u), m_i(u) (see ModalLine).
+def friction_fit() -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(σ_j, a_j) of z(S) ≈ S + 8 + Σ_j a_j·S/(S + σ_j), a_j ≥ 0 (a positive-real friction).
 
-    For each y = θ/D_n the root S of S·w(S) = j·y (the pole s = (ν/r²)S of a mode whose lossless
-    root is Γ = jθ) is found by complex Newton on the exact Bessel model, continued from the
-    boundary-layer asymptote S ≈ jy − √(jy); the derivative is analytic,
-    d(Sw)/dS = 1.5w − w³SB²/8 (from dB/dχ = 2(1 − B)/χ + χB²/2). The residue factor is
-    m = w/(d(Sw)/dS). Then a = −Re(S)·u, b = (y − Im S)·u (both → 1/√2 as u → 0), fitted by
-    Chebyshev least squares of degree 12 on 400 points of u ∈ (0, 1/√8]; the fit error is below
-    3·10⁻⁴ (absolute) for all four.
+    The exact z(S) = S·I₀(√S)/I₂(√S) is meromorphic with simple poles at S = −j₂,ₙ² (zeros of
+    J₂), z(0) = 8 (Hagen–Poiseuille), z ≈ S + 2√S at large S (boundary layer): a sum of real
+    poles (Zielke's weighting function in the Laplace domain). The infinitely many poles are
+    replaced by eight fixed ones, one per decade (:data:`_FRICTION_POLES`), weights a_j by
+    non-negative least squares of the relative complex error on S = jΩ, Ω ∈ [1e-2, 1e8] (600
+    points). Measured: |z_fit − S|/|z − S| within 4.2 % and 2.4° on Ω ∈ [1, 1e7];
+    Σ a_j/σ_j = 0.336 (exact ⅓: the Poiseuille-profile inertance 4/3). Universal: fitted once.
     """
-    us = np.linspace(1e-4, _U_MAX, 400)[::-1]
-    y0 = 1.0 / us[0] ** 2
-    S = 1j * y0 - np.sqrt(1j * y0)
-    rows = []
-    for u in us:
-        y = 1.0 / u**2
-        for _ in range(50):
-            w, B = _w_and_B(S)
-            dS = -(S * w - 1j * y) / (1.5 * w - w**3 * S * B**2 / 8.0)
-            S += dS
-            if abs(dS) < 1e-14 * abs(S):
-                break
-        w, B = _w_and_B(S)
-        m = 1.0 / (1.5 - w**2 * S * B**2 / 8.0)
-        rows.append((-S.real * u, (y - S.imag) * u, m.real, m.imag))
-    vals = np.array(rows)
-    out = []
-    for j in range(4):
-        cheb = np.polynomial.chebyshev.Chebyshev.fit(us, vals[:, j], _FIT_DEGREE,
-                                                     domain=[0.0, _U_MAX])
-        out.append(tuple(float(x) for x in cheb.convert(kind=np.polynomial.Polynomial).coef))
-    return tuple(out)
+    sig = np.array(_FRICTION_POLES)
+    S = 1j * np.geomspace(1e-2, 1e8, 600)
+    target = _z_exact(S) - S - 8.0
+    A = np.array([S / (S + sj) for sj in sig]).T / np.abs(target)[:, None]
+    b = target / np.abs(target)
+    a, _ = nnls(np.vstack([A.real, A.imag]), np.concatenate([b.real, b.imag]))
+    return tuple(float(x) for x in sig), tuple(float(x) for x in a)
 
 
-def _horner(coef: tuple[float, ...], u):
-    acc = coef[-1]
-    for c in reversed(coef[:-1]):
-        acc = acc * u + c
-    return acc
+def friction_poles(y: float) -> list[tuple[float, float]]:
+    """The (σ, a) pairs of a mode at S ≈ y (y = θ/D_n): the fitted poles σ_j ≤ _KEEP·y and, if
+    any are faster, one pole merged from them that keeps their first two low-frequency moments
+    Σa_j/σ_j (an inertance) and Σa_j/σ_j² (σ_e = m₁/m₂, a_e = m₁σ_e)."""
+    sig, a = friction_fit()
+    keep = [(s, w) for s, w in zip(sig, a, strict=True) if s <= _KEEP * y and w > 0.0]
+    fast = [(s, w) for s, w in zip(sig, a, strict=True) if s > _KEEP * y and w > 0.0]
+    if fast:
+        m1 = sum(w / s for s, w in fast)
+        m2 = sum(w / s**2 for s, w in fast)
+        keep.append((m1 / m2, m1 * m1 / m2))
+    return keep
 
 
 def mode_root(k: int, c_r, newton_steps: int = 6):
@@ -233,47 +245,53 @@ class ModalLine(Component):
         P_o = (Q_a + cosh Γ·Q_b)/D,  P_i = (cosh Γ + Z_cY_c sinh Γ)/D·Q_a + Q_b/D,
         D = sinh Γ/Z_c + Y_c cosh Γ = F(Γ)/(Z₀ w),  F(Γ) = sinh Γ + c_r Γ cosh Γ,
 
-    with Γ = sTw, Z_c = Z₀w. The poles are F(Γ(s)) = 0: Γ = ±jθ_k with tan θ_k = −c_r θ_k
-    (:func:`mode_root`), plus s = 0. Lossless partial fractions (Mittag-Leffler; the residues
-    at ±jθ_k are real):
+    with Γ = sTw, Z_c = Z₀w, Z_cY_c = c_rΓ. F is odd in Γ with the zeros Γ = ±jθ_k,
+    tan θ_k = −c_r θ_k (:func:`mode_root`), so the Mittag-Leffler expansion *in Γ* (exact for
+    every Γ, the lossless residues are real) is
 
-        H(s) = (E/(V_l + V_c))·[1 1; 1 1]/s + (E/V_l)·Σ_k 2 v_k v_kᵀ·s/(s² + ω_k²),
+        H(s) = ∂[P_i; P_o]/∂[Q_a; Q_b] = (E/(V_l + V_c))·[1 1; 1 1]/s
+               + Z₀·Σ_k 2 v_k v_kᵀ · Γw/(Γ² + θ_k²),   Γw = sTw² =: Z(s),
 
-    ω_k = θ_k/T, v_k = [(−1)^k √(1 + θ_k²c_r²), 1]/√(1 + c_r + θ_k²c_r²) for
-    H = ∂[P_i; P_o]/∂[Q_a; Q_b]: each mode is rank one (the 2×2 residue has zero determinant by
-    tan θ_k = −c_r θ_k), and the k = 0 term is the total volume. Limits: c_r → 0 gives
-    1/sinh sT (ω_k = kπc/L), c_r → ∞ the open-end modes (k − ½)πc/L.
+    v_k = [(−1)^k √(1 + θ_k²c_r²), 1]/√(1 + c_r + θ_k²c_r²) (each mode rank one: the 2×2
+    residue has zero determinant by tan θ_k = −c_r θ_k; the k = 0 term is the total volume).
+    Each mode is Z/(sTZ + θ_k²) = 1/(sT + θ_k²/Z): a capacitance T in parallel with a branch of
+    series impedance Z/θ_k², i.e. an oscillator whose inertance branch carries the *full*
+    frequency-dependent friction. Z = D_n·z(S), S = s r²/ν, with the universal
+    z(S) = S·I₀(√S)/I₂(√S) (:func:`friction_fit`), approximated by
+    z ≈ S + 8 + Σ_j a_j S/(S + σ_j). This form, unlike a sum of damped pole pairs, keeps the
+    friction of every mode at every frequency (the real part of the valve-port impedance at its
+    antiresonances is the line friction), and the exact dissipative poles are its roots.
+    Limits: ν → 0 gives ω_k = θ_k/T; c_r → 0 kπc/L (closed far end), c_r → ∞ (k − ½)πc/L.
 
-    Dissipation. w(s) depends on s only through S = s r²/ν, so the dissipative pole of mode k,
-    sTw(s) = jθ_k, is s_k = (ν/r²)·S(θ_k/D_n) with one universal function S(y), and its residue
-    is the lossless one times the universal complex factor m = Tw/Γ'(s_k) (the same for all four
-    transfer functions, since F(Γ) carries the whole θ-dependence). S and m come from the exact
-    Bessel model, fitted once in u = √(D_n/θ) (:func:`_mode_fit`): s_k = −α_k + jβ_k with
-    α_k = a(u)√(θ_k D_n)/T, β_k = (θ_k − b(u)√(θ_k D_n))/T. A complex pair gives the
-    strictly proper term 2v_kv_kᵀ·(m_r s + m_rα_k − m_iβ_k)/(s² + 2α_k s + |s_k|²).
+    States of mode k (window weight w_k, g_k = √(2w_k)·v_k): π_k, φ_k [m³/s] and one ψ_kj per
+    friction pole,
 
-    Truncation (N modes, residue weights w_k of the window): the modes beyond N are replaced by
-    one oscillator at the dissipative pole of mode N + 1 carrying the remaining low-frequency
-    compliance K = M/(1 + c_r)² − Σ_{k ≤ N} 2w_k v_kv_kᵀ/θ_k², with
-    M = [[⅓ + c_r + c_r², −(⅙ + c_r/2)], [−(⅙ + c_r/2), ⅓]] (the s-coefficient of the lossless
-    Taylor expansion, so Σ_k 2v_kv_kᵀ/θ_k² = M/(1 + c_r)²; its rank-one part u uᵀ,
-    u = [√K₁₁, K₁₂/√K₁₁], is used, exact in the P_i/Q_a and P_o/Q_a entries).
+        T π̇_k = g_k·Q − θ_k φ_k,   T φ̇_k = θ_k π_k − D_n(8φ_k + Σ_j a_j(φ_k − ψ_kj)),
+        ψ̇_kj = (σ_j ν/r²)(φ_k − ψ_kj),   P += Z₀ g_k π_k
 
-    Steady state (seed App. E). With Γ² ≈ sRC_l at low frequency the exact finite part of H at
-    s → 0 is F_e = R·M/(1 + c_r)² (derived from the Taylor expansion of D; it gives
-    P_i − P_o = R·Q for a steady through-flow, the laminar resistance), whereas the modes
-    contribute F_m = Σ 2w_k(E/V_l)v_kv_kᵀ(m_rα_k − m_iβ_k)/|s_k|². The difference, which in the
-    exact model comes from the viscous (real-axis) poles near s = −j₀₁²ν/r², is added as
-    (F_e − F_m)/(1 + sτ) with τ = r²/(j₀₁²ν), j₀₁ = 2.405 the first zero of J₀ (two filter
-    states, no feedthrough): the DC gain is exact for any N and window.
+    (φ_k = q_k/θ_k: the skew coupling θ_k conserves π² + φ² when θ_k moves with V_c). Friction
+    poles σ_j > 3·kπ/D_n (far above the mode, in S) are merged into one pole with the same two
+    low-frequency moments (:func:`friction_poles`; structural, from the parameter values).
 
-    States: p_0 (mean pressure), per mode π_k, φ_k [Pa] (π̇ = g v·Q − 2απ − |s|φ, φ̇ = |s|π;
-    this form conserves π² + φ² when the frequency moves with V_c), the remainder oscillator,
-    two filtered flows; 2N + 5 in all.
+    Truncation (seed App. D/E, residual modes). The modes N + 1 and N + 2 are kept exactly
+    (weight 1); the rest k > N + 2 is one moment-matched mode θ_r: with the closed-form sums
+    Σ_k 2v_kv_kᵀ/θ_k² = M/(1 + c_r)², M = [[⅓ + c_r + c_r², −(⅙ + c_r/2)], [−(⅙ + c_r/2), ⅓]]
+    and Σ_k 2v_{k,1}²/θ_k⁴ = (1 + 6c_r + 15c_r² + 15c_r³)/(45(1 + c_r)³) (the Γ and Γ³
+    coefficients of the Laurent series of F⁻¹(Γ)·(cosh Γ + c_rΓ sinh Γ), derived with sympy),
+    minus the kept (windowed) modes, K₁ and K₂: θ_r² = K₁₁₁/K₂₁₁, vector u = θ_r·[√K₁₁₁,
+    K₁₁₂/√K₁₁₁] (exact first two moments of P_i/Q_a, first of P_o/Q_a). The window's missing
+    residue (1 − w_k) goes into K₁, K₂ too.
 
-    Validity: D_n ≤ 0.196 (the fit range; beyond it the first mode is near critical damping
-    and the construction refuses). The chamber oil has the line's E. Small amplitude, laminar
-    flow, rigid line; the frequencies follow V_c quasi-statically.
+    Steady state (seed App. E). At s = 0, Z = 8D_n and each mode gives 8D_n·2w_kv_kv_kᵀ/θ_k²,
+    so the modes sum to R·M/(1 + c_r)² (R = Z₀·8D_n = 8μL/(πr⁴), Hagen–Poiseuille) — exact for
+    any N and window — except the (2,2) entry lost by the rank-one residual mode,
+    d = K₁₂₂ − K₁₁₂²/K₁₁₁ ≥ 0, added as R·d·q_f with q_f the chamber-side flow low-passed at
+    j₀₁²ν/r² (one state, no feedthrough). Then P_i − P_o = R·Q for a steady through-flow.
+
+    States: p_0, per mode 2 + (friction poles), two exact residual modes, the moment-matched
+    mode, q_f. Validity: the friction fit is for D_n ≥ 1e-5 (S of the modes ≤ 1e7); chamber
+    oil has the line's E; small amplitude, laminar flow, rigid line; the modes follow V_c
+    quasi-statically.
     """
 
     KIND = "line-modal"
@@ -297,80 +315,86 @@ class ModalLine(Component):
         c = math.sqrt(v["E"] / v["rho"])
         return v["nu"] * v["length"] / (c * (0.5 * v["inner_diameter"]) ** 2)
 
+    def _mode(self, tag: str, what: str, theta, g_in, g_out, Q, k_nominal: float,
+              T, D_n, rate):
+        """One Γ-form mode (see the class docstring); returns its pressure contribution."""
+        pi_k = self.state(f"pi_{tag}", "m^3/s", f"{what}: capacitive amplitude", nominal=1e-3)
+        phi_k = self.state(f"phi_{tag}", "m^3/s", f"{what}: inertive amplitude (branch flow "
+                           "/ θ)", nominal=1e-3)
+        fric = 8.0 * phi_k
+        for j, (sig, a_j) in enumerate(friction_poles(k_nominal * math.pi
+                                                      / self._dn_nominal)):
+            psi = self.state(f"psi_{tag}_{j}", "m^3/s", f"{what}: friction memory {j} "
+                             f"(pole S = {sig:.3g})", nominal=1e-3)
+            self.ode(psi, sig * rate * (phi_k - psi))
+            fric = fric + a_j * (phi_k - psi)
+        self.ode(pi_k, (ca.dot(g_in, Q) - theta * phi_k) / T)
+        self.ode(phi_k, (theta * pi_k - D_n * fric) / T)
+        return g_out * pi_k
+
     def build(self) -> None:
-        dn_value = self.dissipation_number()
-        if dn_value > DN_MAX:
-            raise ValueError(f"{self.KIND} '{self.name}': dissipation number D_n = "
-                             f"{dn_value:.3g} is above {DN_MAX:.3g}, the range of the modal "
-                             "model; use a lumped line")
+        self._dn_nominal = self.dissipation_number()
         N = self.modes
         E = self.par("E")
         _A_l, V_l, _c, T, R, r = _geometry(self)
         nu = self.par("nu")
         D_n = nu * T / r**2
+        rate = nu / r**2
+        Z0 = E / V_l * T
         a = self.port("a", "valve end of the line", p_nominal=1e7, q_nominal=1e-3)
         b = self.port("b", "piston side of the end chamber", p_nominal=1e7, q_nominal=1e-3)
         V_c = self.input("V_c", "m^3", "chamber volume at the line end (actuator V_1 or V_2)",
                          nominal=1e-3, default=1e-3)
         Q = ca.vertcat(a.q, b.q)
         c_r = V_c / V_l
-        g = E / V_l
-        fit_a, fit_b, fit_mr, fit_mi = _mode_fit()
-
-        def pole(theta):
-            u = ca.sqrt(D_n / theta)
-            root = ca.sqrt(theta * D_n)
-            alpha = _horner(fit_a, u) * root / T
-            beta = (theta - _horner(fit_b, u) * root) / T
-            return alpha, beta, u
 
         p0 = self.state("p_0", "Pa", "mean pressure of line and chamber (k = 0 term)",
                         nominal=1e7, start=1e7)
         self.ode(p0, E / (V_l + V_c) * (a.q + b.q))
         P = ca.vertcat(p0, p0)
-        M = ca.vertcat(ca.horzcat(1.0 / 3.0 + c_r + c_r**2, -(1.0 / 6.0 + 0.5 * c_r)),
-                       ca.horzcat(-(1.0 / 6.0 + 0.5 * c_r), 1.0 / 3.0)) / (1.0 + c_r) ** 2
-        K = M
-        F_m = ca.SX.zeros(2, 2)
-        for k, wk in enumerate(window_weights(self.window, N), start=1):
+        # tail moments Σ_k 2v_kv_kᵀ/θ_k^(2i+2): closed forms (all k) minus the kept modes
+        m11 = [q(c_r) for q in _MOMENTS_11]
+        m12 = [q(c_r) for q in _MOMENTS_12]
+        k22 = 1.0 / (3.0 * (1.0 + c_r) ** 2)
+        weights = window_weights(self.window, N) + [1.0] * _EXACT_TAIL
+        for k, wk in enumerate(weights, start=1):
             theta = mode_root(k, c_r)
             tc = theta * c_r
             v = ca.vertcat((-1.0) ** k * ca.sqrt(1.0 + tc**2), 1.0) / ca.sqrt(1.0 + c_r + tc**2)
-            alpha, beta, u = pole(theta)
-            om = ca.sqrt(alpha**2 + beta**2)
-            m_r, m_i = _horner(fit_mr, u), _horner(fit_mi, u)
-            num0 = m_r * alpha - m_i * beta
-            pi_k = self.state(f"pi_{k}", "Pa", f"mode {k}: pressure amplitude", nominal=1e6)
-            phi_k = self.state(f"phi_{k}", "Pa", f"mode {k}: conjugate amplitude", nominal=1e6)
-            self.ode(pi_k, 2.0 * wk * g * ca.dot(v, Q) - 2.0 * alpha * pi_k - om * phi_k)
-            self.ode(phi_k, om * pi_k)
-            P = P + v * (m_r * pi_k + num0 / om * phi_k)
-            K = K - 2.0 * wk * (v @ v.T) / theta**2
-            F_m = F_m + 2.0 * wk * g * (v @ v.T) * num0 / om**2
-        # remainder oscillator at the dissipative pole of mode N + 1
-        alpha, beta, _u = pole(mode_root(N + 1, c_r))
-        om = ca.sqrt(alpha**2 + beta**2)
-        # K₁₁ > 0 by construction (a sum of the positive terms beyond N); the smooth floor
-        # (width 1e-9, K₁₁ ≈ 1/(π²N) ≫ 1e-9) only keeps √ finite at round-off
-        k11 = smooth_max0(K[0, 0], 1e-9)
-        u_rem = ca.vertcat(ca.sqrt(k11), K[0, 1] / ca.sqrt(k11))
-        pi_r = self.state("pi_rem", "Pa", "remainder of the truncated modes: amplitude",
-                          nominal=1e6)
-        phi_r = self.state("phi_rem", "Pa", "remainder of the truncated modes: conjugate",
-                           nominal=1e6)
-        self.ode(pi_r, g * (T * om) ** 2 * ca.dot(u_rem, Q) - 2.0 * alpha * pi_r - om * phi_r)
-        self.ode(phi_r, om * pi_r)
-        P = P + u_rem * pi_r
-        # steady-state correction (App. E): exact finite DC part incl. the laminar resistance
-        F_e = R * M
-        rate = _J01**2 * nu / r**2
-        qf_a = self.state("qf_a", "m^3/s", "valve-end flow, low-pass filtered (static "
-                          "correction)", nominal=1e-3)
+            g = math.sqrt(2.0 * wk) * v
+            what = f"mode {k}" if k <= N else f"residual mode {k}"
+            P = P + Z0 * self._mode(str(k), what, theta, g, g, Q, k, T, D_n, rate)
+            x = 1.0 / theta**2
+            for i in range(4):
+                m11[i] = m11[i] - 2.0 * wk * v[0] ** 2 * x ** (i + 1)
+            for i in range(2):
+                m12[i] = m12[i] - 2.0 * wk * v[0] * v[1] * x ** (i + 1)
+            k22 = k22 - 2.0 * wk * v[1] ** 2 * x
+        # the rest: two-node Gauss quadrature of the (positive) tail measure μ_k = 2v_{k,1}²/θ_k²
+        # at x_k = 1/θ_k² (matches m0 … m3 of P_i/Q_a and, by the node weights c, m0, m1 of
+        # P_o/Q_a); nodes = roots of x² + βx + γ orthogonal to 1, x under μ
+        m0, m1, m2, m3 = m11
+        det = m1 * m1 - m0 * m2  # < 0 for a measure with more than one point (Cauchy–Schwarz)
+        beta = (m0 * m3 - m1 * m2) / det
+        gamma = (m2 * m2 - m1 * m3) / det
+        root = ca.sqrt(smooth_max0(beta * beta - 4.0 * gamma, 1e-30))
+        nodes = ((-beta + root) / 2.0, (-beta - root) / 2.0)
+        w1 = (m1 - m0 * nodes[1]) / (nodes[0] - nodes[1])
+        c1 = (m12[1] - m12[0] * nodes[1]) / (nodes[0] - nodes[1])
+        rest = N + _EXACT_TAIL
+        for j, (xj, wj, cj) in enumerate(zip(nodes, (w1, m0 - w1), (c1, m12[0] - c1),
+                                             strict=True)):
+            theta_r = 1.0 / ca.sqrt(xj)
+            u = theta_r * ca.vertcat(ca.sqrt(wj), cj / ca.sqrt(wj))
+            P = P + Z0 * self._mode(f"rem{j + 1}", f"residual of the modes beyond {rest} "
+                                    f"(Gauss node {j + 1})", theta_r, u, u, Q,
+                                    rest + 1 + 2 * j, T, D_n, rate)
+            k22 = k22 - cj * cj / wj
+        # static correction of the (2,2) entry the rank-one residual modes miss (App. E)
         qf_b = self.state("qf_b", "m^3/s", "chamber-side flow, low-pass filtered (static "
                           "correction)", nominal=1e-3)
-        self.ode(qf_a, rate * (a.q - qf_a))
-        self.ode(qf_b, rate * (b.q - qf_b))
-        P = P + (F_e - F_m) @ ca.vertcat(qf_a, qf_b)
+        self.ode(qf_b, _J01**2 * rate * (b.q - qf_b))
+        P = P + ca.vertcat(0.0, R * k22 * qf_b)
 
         self.residual("valve-end pressure of the modal model", a.p - P[0])
         self.residual("chamber pressure of the modal model", b.p - P[1])
@@ -378,5 +402,3 @@ class ModalLine(Component):
         self.output("p_chamber", "Pa", "pressure in the end chamber", P[1], nominal=1e7)
         self.output("f_1", "Hz", "frequency of the first line mode (lossless root)",
                     mode_root(1, c_r) / (2.0 * math.pi * T), nominal=100.0)
-
-

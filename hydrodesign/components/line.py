@@ -148,7 +148,11 @@ class LumpedLine(Component):
 _FRICTION_POLES = tuple(float(x) for x in np.geomspace(26.0, 1e8, 8))
 #: a friction pole σ_j is kept as a state in mode k while σ_j ≤ _KEEP·y_k (y_k = kπ/D_n, the
 #: mode in S); the faster ones are merged into one moment-matched pole (see ModalLine).
-_KEEP = 3.0
+_KEEP = 1.5
+#: friction poles below y_k/_LOW are merged into one (high-frequency moments)
+_LOW = 5.0
+#: the same for the residual modes (k > N), which only need their low-frequency friction
+_KEEP_R, _LOW_R = 1.5, 5.0
 
 
 def _z_exact(S: np.ndarray) -> np.ndarray:
@@ -179,17 +183,27 @@ def friction_fit() -> tuple[tuple[float, ...], tuple[float, ...]]:
     return tuple(float(x) for x in sig), tuple(float(x) for x in a)
 
 
-def friction_poles(y: float) -> list[tuple[float, float]]:
+def friction_poles(y: float, low: float | None = None,
+                   keep_above: float | None = None) -> list[tuple[float, float]]:
     """The (σ, a) pairs of a mode at S ≈ y (y = θ/D_n): the fitted poles σ_j ≤ _KEEP·y and, if
     any are faster, one pole merged from them that keeps their first two low-frequency moments
-    Σa_j/σ_j (an inertance) and Σa_j/σ_j² (σ_e = m₁/m₂, a_e = m₁σ_e)."""
+    Σa_j/σ_j (an inertance) and Σa_j/σ_j² (σ_e = m₁/m₂, a_e = m₁σ_e); poles slower than
+    y/_LOW are merged into one that keeps their first two high-frequency moments Σa_j and
+    Σa_jσ_j (σ_e = Σa_jσ_j/Σa_j)."""
+    low = _LOW if low is None else low
+    keep_above = _KEEP if keep_above is None else keep_above
     sig, a = friction_fit()
-    keep = [(s, w) for s, w in zip(sig, a, strict=True) if s <= _KEEP * y and w > 0.0]
-    fast = [(s, w) for s, w in zip(sig, a, strict=True) if s > _KEEP * y and w > 0.0]
-    if fast:
+    pairs = [(s, w) for s, w in zip(sig, a, strict=True) if w > 0.0]
+    keep = [(s, w) for s, w in pairs if y / low <= s <= keep_above * y]
+    fast = [(s, w) for s, w in pairs if s > keep_above * y]
+    slow = [(s, w) for s, w in pairs if s < y / low]
+    if len(fast) > 0:
         m1 = sum(w / s for s, w in fast)
         m2 = sum(w / s**2 for s, w in fast)
         keep.append((m1 / m2, m1 * m1 / m2))
+    if len(slow) > 0:
+        a0 = sum(w for _, w in slow)
+        keep.append((sum(w * s for s, w in slow) / a0, a0))
     return keep
 
 
@@ -316,14 +330,15 @@ class ModalLine(Component):
         return v["nu"] * v["length"] / (c * (0.5 * v["inner_diameter"]) ** 2)
 
     def _mode(self, tag: str, what: str, theta, g_in, g_out, Q, k_nominal: float,
-              T, D_n, rate):
+              T, D_n, rate, residual: bool = False):
         """One Γ-form mode (see the class docstring); returns its pressure contribution."""
         pi_k = self.state(f"pi_{tag}", "m^3/s", f"{what}: capacitive amplitude", nominal=1e-3)
         phi_k = self.state(f"phi_{tag}", "m^3/s", f"{what}: inertive amplitude (branch flow "
                            "/ θ)", nominal=1e-3)
         fric = 8.0 * phi_k
-        for j, (sig, a_j) in enumerate(friction_poles(k_nominal * math.pi
-                                                      / self._dn_nominal)):
+        y = k_nominal * math.pi / self._dn_nominal
+        poles = friction_poles(y, *((_LOW_R, _KEEP_R) if residual else ()))
+        for j, (sig, a_j) in enumerate(poles):
             psi = self.state(f"psi_{tag}_{j}", "m^3/s", f"{what}: friction memory {j} "
                              f"(pole S = {sig:.3g})", nominal=1e-3)
             self.ode(psi, sig * rate * (phi_k - psi))
@@ -363,7 +378,8 @@ class ModalLine(Component):
             v = ca.vertcat((-1.0) ** k * ca.sqrt(1.0 + tc**2), 1.0) / ca.sqrt(1.0 + c_r + tc**2)
             g = math.sqrt(2.0 * wk) * v
             what = f"mode {k}" if k <= N else f"residual mode {k}"
-            P = P + Z0 * self._mode(str(k), what, theta, g, g, Q, k, T, D_n, rate)
+            P = P + Z0 * self._mode(str(k), what, theta, g, g, Q, k, T, D_n, rate,
+                                    residual=k > N)
             x = 1.0 / theta**2
             for i in range(4):
                 m11[i] = m11[i] - 2.0 * wk * v[0] ** 2 * x ** (i + 1)
@@ -388,7 +404,7 @@ class ModalLine(Component):
             u = theta_r * ca.vertcat(ca.sqrt(wj), cj / ca.sqrt(wj))
             P = P + Z0 * self._mode(f"rem{j + 1}", f"residual of the modes beyond {rest} "
                                     f"(Gauss node {j + 1})", theta_r, u, u, Q,
-                                    rest + 1 + 2 * j, T, D_n, rate)
+                                    rest + 1 + 2 * j, T, D_n, rate, residual=True)
             k22 = k22 - cj * cj / wj
         # static correction of the (2,2) entry the rank-one residual modes miss (App. E)
         qf_b = self.state("qf_b", "m^3/s", "chamber-side flow, low-pass filtered (static "

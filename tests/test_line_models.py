@@ -198,3 +198,21 @@ def test_lumped_line_converges_to_the_linear_friction_four_pole():
         errs.append(float(np.max(np.abs(h / p_o - 1))))
     assert all(b < a for a, b in zip(errs, errs[1:], strict=False)), errs
     assert errs[-1] < 0.25 * errs[0], errs  # about first order in 1/N (peaks shift as 1/N)
+
+
+def test_friction_fit_against_the_bessel_model():
+    """The real-pole friction of the modal line, z(S) ≈ S + 8 + Σ a_j S/(S + σ_j), against
+    S·w(S)² of the exact four-pole (line_exact, scaled Bessel functions): the friction part
+    z − S within 5 % and 3° over S = jΩ, Ω ∈ [1, 1e7]; positive weights (passive friction)."""
+    from hydrodesign.components.line import friction_fit
+    from hydrodesign.components.line_exact import _w
+
+    sig, a = friction_fit()
+    assert min(a) >= 0.0
+    g = LineGeometry(1.0, 2.0, kinematic_viscosity=1.0)  # r = 1, ν = 1: s = S
+    S = 1j * np.geomspace(1.0, 1e7, 400)
+    exact = S * _w(g, S, "dissipative") ** 2 - S
+    fit = 8.0 + sum(aj * S / (S + sj) for aj, sj in zip(a, sig, strict=True))
+    ratio = fit / exact
+    assert np.max(np.abs(np.abs(ratio) - 1)) < 0.05
+    assert np.max(np.abs(np.angle(ratio, deg=True))) < 3.0

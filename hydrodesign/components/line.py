@@ -11,9 +11,10 @@ dead volume, done by :mod:`hydrodesign.lines`):
 - :class:`LumpedLine` (``lumped:N``, KIND ``line-lumped``): N segments of capacitance, laminar
   resistance and inertance;
 - :class:`ModalLine` (``modal:N``, KIND ``line-modal``): the line *together with* the chamber at
-  its end (seed Appendix D), N modes whose frequencies move with the chamber volume, the
-  frequency-dependent (Bessel) friction in the mode poles and residues, and the exact static
-  pressure distribution including the laminar resistance (seed Appendix E).
+  its end (seed Appendix D), N modes whose frequencies move with the chamber volume, each with
+  the frequency-dependent (Bessel) friction as a few fitted real poles, three residual modes
+  for the truncated tail, and the exact static pressure distribution including the laminar
+  resistance (seed Appendix E).
 
 Both are in impedance form at the valve end (flow in, pressure out, no direct feedthrough): a
 servo-valve is nearly a flow source (PHYSICS.md §4).
@@ -287,25 +288,38 @@ class ModalLine(Component):
     poles σ_j > 3·kπ/D_n (far above the mode, in S) are merged into one pole with the same two
     low-frequency moments (:func:`friction_poles`; structural, from the parameter values).
 
-    Truncation (seed App. D/E, residual modes). The modes N + 1 and N + 2 are kept exactly
-    (weight 1); the rest k > N + 2 is one moment-matched mode θ_r: with the closed-form sums
-    Σ_k 2v_kv_kᵀ/θ_k² = M/(1 + c_r)², M = [[⅓ + c_r + c_r², −(⅙ + c_r/2)], [−(⅙ + c_r/2), ⅓]]
-    and Σ_k 2v_{k,1}²/θ_k⁴ = (1 + 6c_r + 15c_r² + 15c_r³)/(45(1 + c_r)³) (the Γ and Γ³
-    coefficients of the Laurent series of F⁻¹(Γ)·(cosh Γ + c_rΓ sinh Γ), derived with sympy),
-    minus the kept (windowed) modes, K₁ and K₂: θ_r² = K₁₁₁/K₂₁₁, vector u = θ_r·[√K₁₁₁,
-    K₁₁₂/√K₁₁₁] (exact first two moments of P_i/Q_a, first of P_o/Q_a). The window's missing
-    residue (1 − w_k) goes into K₁, K₂ too.
+    Truncation (seed App. D/E, residual modes). Mode N + 1 is kept exactly (weight 1); the
+    rest k > N + 1 is the two-node Gauss quadrature of the positive measure μ_k = 2v_{k,1}²/θ_k²
+    at x_k = 1/θ_k² (moments m_i = Σ μ_k x_k^i, i = 0 … 3, matched exactly), each node a mode
+    θ_j² = 1/x_j with vector u_j = θ_j·[√W_j, C_j/√W_j] (W_j the Gauss weights; C_j matches the
+    first two moments of P_o/Q_a, Σ 2v_{k,1}v_{k,2}/θ_k^(2i+2), i = 0, 1). The moments of all
+    modes are closed forms in c_r (:data:`_MOMENTS_11`, :data:`_MOMENTS_12`; e.g.
+    Σ_k 2v_kv_kᵀ/θ_k² = M/(1 + c_r)², M = [[⅓ + c_r + c_r², −(⅙ + c_r/2)], [−(⅙ + c_r/2), ⅓]]);
+    the kept modes (with their window weight w_k) are subtracted, so the window's missing
+    residue (1 − w_k) goes into the residual modes. Why Gauss: near the N-th mode the
+    valve-port impedance has antiresonances of quality ~1/ζ (ζ ≈ 10⁻³ at D_n = 10⁻⁴), so the
+    reactive tail must be right to ~10⁻³ there; one moment-matched mode is not (measured: up
+    to 2.4 dB / 21° at N = 8, D_n = 10⁻⁴; Gauss: 0.3 dB / 1.6° with the exact friction).
+
+    Friction per mode (structural, from the parameter values): y_k = kπ/D_n (the mode in S);
+    the fitted poles σ_j ∈ [y_k/5, 1.5·y_k] are kept; faster ones are merged into one pole with
+    their two low-frequency moments (an inertance and its correction), slower ones into one
+    with their two high-frequency moments Σa_j, Σa_jσ_j (:func:`friction_poles`). This costs
+    ≈ 3 friction states per mode.
 
     Steady state (seed App. E). At s = 0, Z = 8D_n and each mode gives 8D_n·2w_kv_kv_kᵀ/θ_k²,
     so the modes sum to R·M/(1 + c_r)² (R = Z₀·8D_n = 8μL/(πr⁴), Hagen–Poiseuille) — exact for
-    any N and window — except the (2,2) entry lost by the rank-one residual mode,
-    d = K₁₂₂ − K₁₁₂²/K₁₁₁ ≥ 0, added as R·d·q_f with q_f the chamber-side flow low-passed at
-    j₀₁²ν/r² (one state, no feedthrough). Then P_i − P_o = R·Q for a steady through-flow.
+    any N and window — except the (2,2) entry the rank-one residual modes miss,
+    d = Σ_{k>N+1} 2v_{k,2}²/θ_k² − Σ_j C_j²/W_j, added as R·d·q_f with q_f the chamber-side
+    flow low-passed at j₀₁²ν/r² (one state, no feedthrough). Then P_i − P_o = R·Q for a steady
+    through-flow.
 
-    States: p_0, per mode 2 + (friction poles), two exact residual modes, the moment-matched
-    mode, q_f. Validity: the friction fit is for D_n ≥ 1e-5 (S of the modes ≤ 1e7); chamber
-    oil has the line's E; small amplitude, laminar flow, rigid line; the modes follow V_c
-    quasi-statically.
+    States: p_0; per mode (N kept, 1 exact and 2 Gauss residual) π, φ and its friction states;
+    q_f. Measured (tests/test_line_models.py line, V_c = 1.1 L): 22–27 states for N = 2, 31–37
+    for N = 4, 52–57 for N = 8 (D_n = 10⁻¹ … 10⁻⁴); both FRFs within 0.5 dB and 4.1° of the
+    exact Bessel model up to the N-th mode. Validity: the friction fit is for D_n ≥ 1e-5 (S of
+    the modes ≤ 1e7); the chamber oil has the line's E; small amplitude, laminar flow, rigid
+    line; the modes follow V_c quasi-statically.
     """
 
     KIND = "line-modal"

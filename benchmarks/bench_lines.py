@@ -1,9 +1,13 @@
 """Benchmark: simulation cost of transmission-line models (embedded default model, both lines).
 
 1. Cost against the number of modes: the default model with ``modal:N`` lines, N = 1, 2, 4, 8,
-   16, simulated for 0.2 s from the mid-stroke trim with a 50 Hz sine on the valve command
+   simulated for 0.2 s from the mid-stroke trim with a 50 Hz sine on the valve command
    (CVODES); printed: states, wall time, and the growth (fitted exponent of time ~ N^k and
-   ratio per doubling).
+   ratio per doubling). Each line has N + 3 modes (N kept, 3 residual) with about five states
+   each (``components/line.py``). N > 8 is left out: from N ≈ 9 CVODES needs ever smaller
+   steps with many Newton convergence failures (measured, 0.02 s of the default model:
+   N = 8 1.0 s, 9 5.3 s, 10 34 s, 12 124 s wall), the residual modes of the short line_2
+   (0.4 m) ringing at 40–60 kHz against the valve orifice.
 2. modal:N against lumped:M at equal accuracy: the u → Δp response of each against the exact
    dissipative composition (:func:`hydrodesign.lines.exact_frequency_response`), accuracy
    1 dB / 5° up to F_MAX; N and M are the smallest meeting it (M searched up to 24: beyond that
@@ -72,7 +76,7 @@ def main() -> None:
     _, info = load_model(None)
     print("1. simulation cost against the number of modes (0.2 s, 50 Hz sine on valve.u)")
     ns, ts = [], []
-    for n in (1, 2, 4, 8, 16):
+    for n in (1, 2, 4, 8):
         dae, op = build(info, f"modal:{n}")
         t = sim_time(dae, op)
         ns.append(n)

@@ -17,11 +17,14 @@ study gives, for each f_max, the smallest N meeting it. The same is done for the
 u → Δp (``actuator.dp``, both lines modal:N) against the exact composition
 (:func:`hydrodesign.lines.exact_frequency_response`).
 
-Decide: the chamber-side response converges quickly (the residues of the chamber pressure fall
-with the mode number), so N = (number of line modes below f_max) + 1 or so suffices; the
-valve-side driving-point impedance has residues that do not fall, and its anti-resonances are
-not met to 1 dB by any N here; the system's Δp = p₁ − p₂ has a near-cancellation (transmission
-zero) where the small errors of the two chamber pressures become a large relative error.
+Decide: with the Bessel friction in every mode and the truncated tail kept by residual modes
+(``components/line.py``: one exact, two Gauss-quadrature), both the chamber-side response and
+the valve-side driving-point impedance (whose sharp anti-resonances need the tail's reactance
+and the line friction right) converge once the modes below f_max are represented; the exact
+residual mode N + 1 counts, so N = (line modes below f_max) − 1 can do (measured, quick run:
+N = 2 up to 1 kHz on both sides, with the modes at 207, 593 and 985 Hz). The system's
+Δp = p₁ − p₂ has a near-cancellation (transmission zero) where the small errors of the two
+chamber pressures become a large relative error.
 
 Run: ``python studies/line_modes_needed.py [--out DIR] [--quick]`` or
 ``hydrodesign study line_modes_needed``.
@@ -184,14 +187,13 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         "Valve side (P_i/Q_i, driving point): "
         + "; ".join(f"up to {fm:.0f} Hz {shown(numbers[f'N_needed_valve_{fm:.0f}Hz'])}"
                     for fm in f_maxes)
-        + f"; the error at 1 kHz stays {numbers['err_dB_valve_N10_1000Hz']:.2g} dB at N = 10 "
-          "(its residues do not fall with k: the anti-resonances converge slowly).",
+        + f"; the error up to 1 kHz at N = 10 is {numbers['err_dB_valve_N10_1000Hz']:.2g} dB.",
         "Whole model u → Δp, both lines modal:N against the exact composition: "
         + "; ".join(f"up to {fm:.0f} Hz "
                     f"{shown(numbers[f'N_needed_system_{fm:.0f}Hz'], n_sys_max)}"
                     for fm in f_maxes)
-        + "; the residual phase error near the Δp anti-resonance, where "
-          "p₁ and p₂ nearly cancel, does not fall with N.",
+        + f"; phase error up to 1 kHz at N = {n_sys_max}: "
+          f"{numbers[f'err_deg_system_N{n_sys_max}_1000Hz']:.2g}°.",
     ]
     return {"numbers": numbers, "conclusions": conclusions, "figures": [fig_path],
             "csv": [csv_path]}

@@ -315,11 +315,13 @@ class ModalLine(Component):
     through-flow.
 
     States: p_0; per mode (N kept, 1 exact and 2 Gauss residual) π, φ and its friction states;
-    q_f. Measured (tests/test_line_models.py line, V_c = 1.1 L): 22–27 states for N = 2, 31–37
-    for N = 4, 52–57 for N = 8 (D_n = 10⁻¹ … 10⁻⁴); both FRFs within 0.5 dB and 4.1° of the
+    q_f. Measured (tests/test_line_models.py line, V_c = 1.1 L): 23–27 states for N = 2, 33–37
+    for N = 4, 53–57 for N = 8 (D_n = 10⁻¹ … 10⁻⁴); both FRFs within 0.5 dB and 4.1° of the
     exact Bessel model up to the N-th mode. Validity: the friction fit is for D_n ≥ 1e-5 (S of
     the modes ≤ 1e7); the chamber oil has the line's E; small amplitude, laminar flow, rigid
-    line; the modes follow V_c quasi-statically.
+    line; the modes follow V_c quasi-statically. Simulation cost: the far Gauss node lies near
+    3·ω_N and is lightly damped (ζ ≈ 0.01); in the default model CVODES slows down sharply for
+    N ≥ 9 (measured in benchmarks/bench_lines.py), so use the smallest N for the band.
     """
 
     KIND = "line-modal"

@@ -280,12 +280,15 @@ def loop_bandwidth(cases: Sequence[PlantCase], ctrl_frf: np.ndarray, w: np.ndarr
 
 
 def dp_problem(cases: Sequence[PlantCase], structure: FixedStructure, max_S: float,
-               max_T: float, w: np.ndarray, names: PlantNames, K0: float
+               max_T: float, w: np.ndarray, names: PlantNames, K0: float,
+               notch_start_hz: float = 200.0
                ) -> tuple[ca.Function, ca.Function, dict, np.ndarray, np.ndarray, np.ndarray]:
     """The NLP pieces as CasADi functions of z = [log(params/scale); log(ω_b/2π)]: objective,
-    constraint vector g(z) ≥ 0, start values, lower/upper bounds of z."""
+    constraint vector g(z) ≥ 0, start values, lower/upper bounds of z. The start is the
+    proportional controller K0 (lead and notch cancelled, the notch placed at
+    ``notch_start_hz``)."""
     Pw = plant_frfs(cases, w, names)
-    wn0 = 2 * np.pi * 200.0
+    wn0 = 2 * np.pi * notch_start_hz
     v0 = structure.initial(K0, wn0, 0.999 * structure.w_max)
     scale = dict(v0)
     bnd = structure.bounds(v0)
@@ -327,24 +330,38 @@ def _dp(case: PlantCase, names: PlantNames) -> control.StateSpace:
 
 def robust_dp_loop(cases: Sequence[PlantCase], structure: FixedStructure | None = None,
                    max_S: float = 2.0, max_T: float = 2.0, w: np.ndarray | None = None,
-                   names: PlantNames = NAMES, ipopt_options: dict | None = None
-                   ) -> DpLoopDesign:
-    """Maximise the worst-case ΔP-loop bandwidth over ``cases`` (module docstring)."""
+                   names: PlantNames = NAMES, ipopt_options: dict | None = None,
+                   notch_starts_hz: Sequence[float] = (200.0,)) -> DpLoopDesign:
+    """Maximise the worst-case ΔP-loop bandwidth over ``cases`` (module docstring).
+
+    The NLP is not convex: with several ``notch_starts_hz`` it is solved from each start (the
+    proportional controller with the cancelled notch at that frequency) and the solution with
+    the highest worst-case bandwidth among those Ipopt reports as solved, and whose loops are
+    all stable, is kept (the first start otherwise)."""
     structure = structure or FixedStructure()
     w = freq_grid(1.0, 3000.0, 300) if w is None else w
     t0 = time.perf_counter()
     K0 = best_proportional_gain(cases, max_S, max_T, w, names)
-    F, G, scale, z0, lb, ub = dp_problem(cases, structure, max_S, max_T, w, names, K0)
-    zs = ca.MX.sym("zs", z0.size)
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": 300,
             "ipopt.tol": 1e-6}
     opts.update(ipopt_options or {})
-    solver = ca.nlpsol("dp_loop", "ipopt", {"x": zs, "f": F(zs), "g": G(zs)}, opts)
-    sol = solver(x0=z0, lbx=lb, ubx=ub, lbg=0.0, ubg=np.inf)
-    status = solver.stats()["return_status"]
-    zopt = np.array(sol["x"]).ravel()
-    seconds = time.perf_counter() - t0
-    return _design(cases, structure, scale, zopt, K0, w, names, status, seconds, max_S)
+    best: DpLoopDesign | None = None
+    for f_n in notch_starts_hz:
+        F, G, scale, z0, lb, ub = dp_problem(cases, structure, max_S, max_T, w, names, K0,
+                                             notch_start_hz=f_n)
+        zs = ca.MX.sym("zs", z0.size)
+        solver = ca.nlpsol("dp_loop", "ipopt", {"x": zs, "f": F(zs), "g": G(zs)}, opts)
+        sol = solver(x0=z0, lbx=lb, ubx=ub, lbg=0.0, ubg=np.inf)
+        status = solver.stats()["return_status"]
+        zopt = np.array(sol["x"]).ravel()
+        design = _design(cases, structure, scale, zopt, K0, w, names, status, 0.0, max_S)
+        good = design.stable and status == "Solve_Succeeded"
+        best_good = best is not None and best.stable and best.status == "Solve_Succeeded"
+        if best is None or (good and (not best_good or design.bandwidth_hz > best.bandwidth_hz)):
+            best = design
+    assert best is not None, "notch_starts_hz is empty"
+    best.seconds = time.perf_counter() - t0
+    return best
 
 
 def _design(cases, structure, scale, zopt, K0, w, names, status, seconds, max_S

@@ -25,10 +25,17 @@ def test_compare_json(tmp_path):
                  "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     names = [s["name"] for s in data["strategies"]]
-    assert {"cascade", "cascade-ff", "lmi+observer"} <= set(names)
+    # (a)–(e) of issue 6: position servo, LQR, LMI, cascades, valve compensation
+    assert {"position+static-dp", "lqr+observer", "lmi+observer", "cascade", "cascade-ff",
+            "cascade-pvf", "cascade-ff+valve-comp"} <= set(names)
     for s in data["strategies"]:
-        assert set(s["controller"]) >= {"A", "B", "C", "D", "inputs", "outputs"}
+        assert set(s["controller"]) >= {"A", "B", "C", "D", "inputs", "outputs",
+                                        "output_stage"}
         for p in s["positions"]:
-            assert {"loop_u", "position_bw_3db_hz", "specific_force_bw_90deg_hz"} <= set(p)
+            assert {"loop_u", "position_bw_3db_hz", "position_bw_90deg_hz",
+                    "specific_force_bw_3db_hz", "specific_force_bw_90deg_hz"} <= set(p)
+    comp = next(s for s in data["strategies"] if s["name"] == "cascade-ff+valve-comp")
+    assert comp["controller"]["output_stage"]["valve_compensation"]["P_s"] == 200e5
+    assert all("loop_dp" in p for p in comp["positions"])
     lmi = next(s for s in data["strategies"] if s["name"] == "lmi+observer")
     assert all(p["stable"] for p in lmi["positions"])

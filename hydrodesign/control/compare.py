@@ -12,7 +12,7 @@ import numpy as np
 
 from hydrodesign.core import System
 
-from .dp_loop import DpLoopDesign, critical_gain, proportional
+from .dp_loop import DpLoopDesign, best_proportional_gain, proportional
 from .estimation import velocity_observer
 from .plant import NAMES, PlantNames, plant_cases, stroke_positions
 from .strategies import (
@@ -25,10 +25,11 @@ from .strategies import (
     position_servo,
     state_feedback,
     track,
+    valve_compensated,
     velocity_gain,
     with_estimated_velocity,
 )
-from .task import MinimumJerkStep, Sine
+from .task import Loaded, MinimumJerkStep, Sine
 
 
 def controller_json(ctrl: control.StateSpace, inputs: Sequence[str],
@@ -41,54 +42,116 @@ def controller_json(ctrl: control.StateSpace, inputs: Sequence[str],
             "C": np.asarray(ctrl.C).tolist(), "D": np.asarray(ctrl.D).tolist()}
 
 
+#: modulus margin of the proportional ΔP loops of the compared strategies: |S| ≤ MAX_S and
+#: |T| ≤ MAX_T on every design plant (the margins of the robust ΔP loop, dp_loop.py)
+MAX_S = MAX_T = 2.0
+#: outer-loop corner of the cascades [Hz]: K_p = ω₀², K_v = 1.4·ω₀ (a damping ratio of 0.7)
+OUTER_HZ = 2.0
+#: position-loop gain of the position servo [1/m]: full valve command at 5 cm error
+POSITION_GAIN = 1.0 / 0.05
+
+
+def dp_gain(cases: Sequence, max_S: float = MAX_S, max_T: float = MAX_T,
+            names: PlantNames = NAMES) -> float:
+    """The proportional ΔP gain of the compared strategies [1/Pa]: the largest with the stated
+    margins |S| ≤ ``max_S``, |T| ≤ ``max_T`` on every plant of ``cases``
+    (:func:`~hydrodesign.control.dp_loop.best_proportional_gain`)."""
+    return best_proportional_gain(cases, max_S, max_T, names=names)
+
+
 def strategies(system: System, names: PlantNames = NAMES,
                observer_hz: float = 30.0) -> tuple[list[Strategy], list]:
     """The compared strategies, designed on the plant at mid-stroke (LMI: over the stroke and
-    ±30 % load). Returns (strategies, design cases)."""
+    ±30 % load; the proportional ΔP gain over the stroke at the margins :data:`MAX_S`,
+    :data:`MAX_T`, :func:`dp_gain`). Returns (strategies, design cases).
+
+    (a) position servo with static ΔP feedback (that ΔP gain); (b) LQR state feedback with
+    the velocity observer; (c) LMI state feedback with the observer; (d) cascade ΔP control
+    without velocity compensation, with velocity feedforward, with positive velocity feedback;
+    (e) the cascade with velocity feedforward and valve load-pressure compensation."""
     dae = system.flatten()
     pos = stroke_positions(dae, 5)
-    mid = plant_cases(dae, [pos[2]], names=names)[0]
+    nominal = plant_cases(dae, pos, names=names)
+    mid = nominal[2]
     M = dae.parameter_value(f"{names.actuator}.M")
     A = dae.parameter_value(f"{names.actuator}.area_1")
     b = dae.parameter_value(f"{names.actuator}.b")
+    P_s = supply_pressure(dae)
     g_v = velocity_gain(mid, names)
-    kc = critical_gain(mid, names)
-    w0 = 2 * np.pi * 2.0
+    k_dp = dp_gain(nominal, names=names)
+    w0 = 2 * np.pi * OUTER_HZ
     obs = velocity_observer(M, A, b, 2 * np.pi * observer_hz)
     F, G = design_model(mid, names)
     design = plant_cases(dae, pos, masses=[0.7 * M, 1.3 * M], names=names)
     k_lmi = lmi_gains([design_model(c, names) for c in design])
+
+    def casc(**kw) -> Strategy:
+        return cascade(proportional(k_dp), M, A, g_v, w0 ** 2, 1.4 * w0, **kw)
     out = [
-        position_servo(1.0 / 0.05, 0.2 * kc),
+        position_servo(POSITION_GAIN, k_dp),
         with_estimated_velocity(state_feedback(lqr_gains(F, G), g_v, "lqr"), obs),
         with_estimated_velocity(state_feedback(k_lmi, g_v, "lmi"), obs),
-        cascade(proportional(0.4 * kc), M, A, g_v, w0 ** 2, 1.4 * w0, feedforward=False),
-        cascade(proportional(0.4 * kc), M, A, g_v, w0 ** 2, 1.4 * w0, feedforward=True),
-        cascade(proportional(0.4 * kc), M, A, g_v, w0 ** 2, 1.4 * w0, feedforward=False,
-                positive_velocity=True),
+        casc(feedforward=False),
+        casc(feedforward=True),
+        casc(feedforward=False, positive_velocity=True),
+        valve_compensated(casc(feedforward=True), P_s),
     ]
     return out, design
 
 
+def supply_pressure(dae, supply: str = "supply.p_s", tank: str = "tank.p_t") -> float:
+    """P_s − P_T [Pa] of the model (the pressure the valve compensation refers to); 200 bar if
+    the model has no such parameters."""
+    try:
+        return dae.parameter_value(supply) - dae.parameter_value(tank)
+    except (KeyError, ValueError):
+        return 200e5
+
+
+def output_stage(st: Strategy) -> dict:
+    """The non-linear output stage of a strategy's controller component (JSON): the valve
+    compensation u = u_c/√((P_s − sgn(u_c)ΔP)/P_s) if on, and the command limit ±1."""
+    out: dict = {"saturation": "u = u_max·sat(u/u_max), u_max = 1 (smooth)"}
+    if st.effects.get("valve_compensation"):
+        out["valve_compensation"] = {"law": "u = u_c / sqrt((P_s - sgn(u_c)*dp)/P_s)",
+                                     "P_s": st.params.get("P_s")}
+    return out
+
+
 def compare(system: System, names: PlantNames = NAMES, n_positions: int = 5,
             references: Sequence | None = None, simulate: bool = True) -> dict:
-    """Every strategy analysed at ``n_positions`` across the stroke, tracking from mid-stroke."""
+    """Every strategy analysed at ``n_positions`` across the stroke, tracking from mid-stroke.
+
+    A model with a static load (``actuator.gravity_force`` F_L ≠ 0, e.g. an upright leg) is
+    tracked with the specific-force references a_ref = ẍ_ref + F_L/M
+    (:class:`~hydrodesign.control.task.Loaded`): the load is known to the cascades' ΔP
+    reference, so what remains of its effect is the valve's load-pressure dependence that
+    strategy (e) compensates."""
     dae = system.flatten()
     cases = plant_cases(dae, stroke_positions(dae, n_positions), names=names)
     mid = cases[len(cases) // 2]
-    refs = references or [Sine(0.1, 0.05), Sine(1.0, 0.05), Sine(10.0, 0.002),
-                          MinimumJerkStep(0.1, 0.3)]
+    refs = list(references or [Sine(0.1, 0.05), Sine(1.0, 0.05), Sine(10.0, 0.002),
+                               MinimumJerkStep(0.1, 0.3)])
+    try:
+        load = dae.parameter_value(f"{names.actuator}.gravity_force")
+    except (KeyError, ValueError):
+        load = 0.0
+    if load:
+        M = dae.parameter_value(f"{names.actuator}.M")
+        refs = [Loaded(r, load / M) for r in refs]
     strats, _ = strategies(system, names)
     rows = []
     for st in strats:
         per = [{"x": c.x, **analyse(st, c, names=names)} for c in cases]
         row = {"name": st.name, "description": st.description,
-               "controller": controller_json(st.ctrl, st.inputs),
+               "controller": {**controller_json(st.ctrl, st.inputs),
+                              "output_stage": output_stage(st)},
                "positions": per}
         if simulate:
             trk = []
             for r in refs:
-                dur = (r.settle() + 1.0 / r.f_hz) if isinstance(r, Sine) else 1.0
+                dur = (r.settle() + 1.0 / r.f_hz) if isinstance(
+                    getattr(r, "reference", r), Sine) else 1.0
                 t = np.linspace(0.0, dur, 1501)
                 try:
                     out = track(system, st, mid, r, t, names)
@@ -97,7 +160,8 @@ def compare(system: System, names: PlantNames = NAMES, n_positions: int = 5,
                     trk.append({"reference": r.label, "error": str(err).splitlines()[0][:160]})
             row["tracking"] = trk
         rows.append(row)
-    return {"model": dae.name, "positions": [c.x for c in cases], "strategies": rows}
+    return {"model": dae.name, "positions": [c.x for c in cases], "load_force_N": load,
+            "dp_gain_margins": {"max_S": MAX_S, "max_T": MAX_T}, "strategies": rows}
 
 
 def dp_loop_json(design: DpLoopDesign) -> dict:

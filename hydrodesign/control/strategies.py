@@ -12,7 +12,15 @@ component, in non-linear simulation (:func:`track`).
   gains from :func:`lqr_gains` (design model at one position) or :func:`lmi_gains` (robust over
   a set of design models, cvxpy), velocity optionally from an observer
   (:func:`with_estimated_velocity`);
-- :func:`position_servo` — u = K_x(x_ref − x) − K_dp ΔP (static ΔP feedback).
+- :func:`position_servo` — u = K_x(x_ref − x) − K_dp ΔP (static ΔP feedback);
+- :func:`valve_compensated` — any strategy with ΔP among its inputs, its command divided by the
+  valve's load-pressure factor, u = u_c/√((P_s − sgn(u_c)ΔP)/P_s) (non-linear control,
+  PHYSICS.md §6; the effect ``valve_compensation`` of
+  :class:`~hydrodesign.components.controllers.LinearController`, where the law is written once).
+  In linear analysis it enters as its exact linearisation at the case's operating point
+  (:func:`linearised`): at rest (u_c = 0 inside the smoothed sign) it is the identity, so its
+  margins and bandwidths equal those of the loop without it; it acts on large signals, which the
+  non-linear tracking (:func:`track`) shows.
 
 The design model (:func:`design_model`) is the exact linearisation with the valve (and line)
 states residualised (their derivatives set to zero, singular perturbation), projected onto
@@ -22,7 +30,7 @@ states residualised (their derivatives set to zero, singular perturbation), proj
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import control
 import cvxpy as cp
@@ -37,13 +45,17 @@ MEAS = ("x", "v", "dp")
 
 @dataclass
 class Strategy:
-    """A controller with named inputs; ``dp_loop`` the inner ΔP controller if it has one."""
+    """A controller with named inputs; ``dp_loop`` the inner ΔP controller if it has one;
+    ``effects`` and ``params`` of its :class:`~hydrodesign.components.controllers.
+    LinearController` output stage (e.g. ``valve_compensation`` with ``P_s``)."""
 
     name: str
     ctrl: control.StateSpace
     inputs: list[str]
     description: str = ""
     dp_loop: control.StateSpace | None = None
+    effects: dict[str, bool] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)
 
     def column(self, name: str) -> int:
         return self.inputs.index(name)
@@ -129,7 +141,60 @@ def with_estimated_velocity(strategy: Strategy, observer: control.StateSpace) ->
     D = cols(Dc)
     return Strategy(strategy.name + "+observer", control.ss(A, B, C, D), rest,
                     strategy.description + ", velocity from an observer on x and ΔP",
-                    strategy.dp_loop)
+                    strategy.dp_loop, dict(strategy.effects), dict(strategy.params))
+
+
+def valve_compensated(strategy: Strategy, P_s: float) -> Strategy:
+    """``strategy`` with the valve load-pressure compensation (module docstring); ``P_s`` the
+    supply pressure above tank [Pa]."""
+    if "dp" not in strategy.inputs:
+        raise ValueError(f"strategy {strategy.name!r} does not measure ΔP; the valve "
+                         f"compensation needs it")
+    return replace(strategy, name=strategy.name + "+valve-comp",
+                   description=strategy.description + ", valve load-pressure compensation",
+                   effects={**strategy.effects, "valve_compensation": True},
+                   params={**strategy.params, "P_s": float(P_s)})
+
+
+def _compensation(P_s: float, params: dict[str, float]):
+    """u(u_c, ΔP) of the component's compensation stage (saturation off) as a CasADi Function."""
+    import casadi as ca
+
+    from hydrodesign.components.controllers import LinearController
+    c = LinearController("comp", [], np.zeros((0, 2)), np.zeros((1, 0)), [[1.0, 0.0]],
+                         ["u_c", "dp"], effects={"valve_compensation": True,
+                                                 "saturation": False},
+                         **{**params, "P_s": P_s})
+    uc, dp = c.inputs["u_c"].symbol, c.inputs["dp"].symbol
+    return ca.Function("comp", [uc, dp], [c.numeric(c.outputs["u"].expr)])
+
+
+def linearised(strategy: Strategy, case: PlantCase, names: PlantNames = NAMES) -> Strategy:
+    """The linear controller seen by small signals at ``case``'s operating point: ``strategy``
+    itself, or with the valve compensation replaced by its exact Jacobian
+    δu = (∂u/∂u_c) δu_c + (∂u/∂ΔP) δΔP at the (u_c, ΔP) that gives the trimmed command."""
+    if not strategy.effects.get("valve_compensation"):
+        return strategy
+    import casadi as ca
+    from scipy.optimize import brentq
+
+    params = {k: v for k, v in strategy.params.items() if k != "P_s"}
+    fn = _compensation(strategy.params.get("P_s", 200e5), params)
+    u0, dp0 = case.op.value(names.u), case.op.value(names.dp)
+    uc0 = brentq(lambda x: float(fn(x, dp0)) - u0, -1.0, 1.0, xtol=1e-14) if u0 else 0.0
+    uc, dp = ca.SX.sym("uc"), ca.SX.sym("dp")
+    jac = ca.Function("j", [uc, dp], [ca.jacobian(fn(uc, dp), ca.vertcat(uc, dp))])
+    g_uc, g_dp = np.asarray(jac(uc0, dp0)).ravel()
+    c = strategy.ctrl
+    D = g_uc * np.asarray(c.D, dtype=float)
+    D[0, strategy.inputs.index("dp")] += g_dp
+    C = g_uc * np.asarray(c.C, dtype=float)
+    ctrl = control.ss(c.A, c.B, C, D) if c.nstates else \
+        control.ss([], np.zeros((0, D.shape[1])), np.zeros((1, 0)), D)
+    dp_loop = strategy.dp_loop
+    if dp_loop is not None:  # inner loop u = g_uc·C_dp·(ΔP_ref − ΔP) + g_dp·ΔP
+        dp_loop = control.parallel(g_uc * dp_loop, control.ss([], [], [], [[-g_dp]]))
+    return replace(strategy, ctrl=ctrl, dp_loop=dp_loop, effects={}, params={})
 
 
 # ---- design models and gains ---------------------------------------------------------------
@@ -203,6 +268,8 @@ def _ctrl_frf(ctrl: control.StateSpace, w: np.ndarray) -> np.ndarray:
 
 def closed_loop_matrix(strategy: Strategy, case: PlantCase,
                        names: PlantNames = NAMES) -> np.ndarray:
+    """A of the linear closed loop (plant of ``case`` and the :func:`linearised` controller)."""
+    strategy = linearised(strategy, case, names)
     ss = case.ss
     iu = ss.input_labels.index(names.u.replace(".", ":"))
     A, B = np.asarray(ss.A), np.asarray(ss.B)[:, [iu]]
@@ -220,8 +287,30 @@ def closed_loop_matrix(strategy: Strategy, case: PlantCase,
 def analyse(strategy: Strategy, case: PlantCase, w: np.ndarray | None = None,
             names: PlantNames = NAMES) -> dict:
     """Stability, the margins of the loop broken at the valve command (and of the inner ΔP loop
-    if any), −3 dB and −90° bandwidths [Hz] of x/x_ref and of specific force a/a_ref."""
+    if any), −3 dB and −90° bandwidths [Hz] of x/x_ref and of specific force a/a_ref, and the
+    range of |x/x_ref| [dB].
+
+    Definitions (:mod:`hydrodesign.control.loops`): the −3 dB bandwidth is the *first*
+    frequency where |T| falls 3 dB below 1 and the −90° bandwidth the first where its phase lag
+    reaches 90°. They need not be close: in the plain cascade (no velocity feedforward) the
+    flow A·v the piston draws is a ΔP error of the ΔP loop, a damper β = (A/(g_v K) + b)/M
+    between outer loop and load, so at low frequency x/x_ref = (s² + K_v s + K_p)/(s² +
+    (K_v + β)s + K_p): a dip of depth K_v/(K_v + β) at √K_p that recovers above it, where the
+    acceleration feedforward M·a_ref/A dominates, with little phase lag. On the default model
+    that is −9.6 dB at the 2 Hz outer corner, a −3 dB bandwidth of 0.5 Hz and a −90° bandwidth
+    of ≈ 45 Hz (checked against the formula in tests/test_control_strategies.py); velocity
+    feedforward makes the formula's x/x_ref = 1. ``position_gain_min_db``
+    (lowest |x/x_ref| up to :data:`~hydrodesign.control.task.BANDWIDTH_TARGET_HZ`) and
+    ``position_gain_peak_db`` (highest over the grid) show such a dip or a resonant peak.
+
+    The references of :mod:`~hydrodesign.control.task` are consistent (v_ref = ẋ_ref,
+    a_ref = ẍ_ref) and a = ẍ, so in the linear analysis a/a_ref = s²x/(s²x_ref) = x/x_ref: the
+    specific-force bandwidths equal the position ones (both are reported, from the plant's
+    a and x outputs); the two differ in non-linear tracking only."""
+    from .task import BANDWIDTH_TARGET_HZ
+
     w = freq_grid(0.05, 3000.0, 1500) if w is None else w
+    strategy = linearised(strategy, case, names)
     stable = is_stable(closed_loop_matrix(strategy, case, names))
     G = {n: case.frf(getattr(names, n), w, names=names) for n in ("x", "v", "dp", "a")}
     K = _ctrl_frf(strategy.ctrl, w)[:, 0, :]
@@ -232,12 +321,15 @@ def analyse(strategy: Strategy, case: PlantCase, w: np.ndarray | None = None,
     u = Kr / (1 - Ky)
     Tx = G["x"] * u
     Ta = G["a"] * u / s ** 2
+    band = w <= 2 * np.pi * BANDWIDTH_TARGET_HZ
     out = {"stable": stable,
            "loop_u": loop_metrics(-Ky, w, stable).as_dict(),
            "position_bw_3db_hz": bandwidth_3db(w, Tx, 1.0) / (2 * np.pi),
            "position_bw_90deg_hz": phase_bandwidth(w, Tx) / (2 * np.pi),
            "specific_force_bw_3db_hz": bandwidth_3db(w, Ta, 1.0) / (2 * np.pi),
-           "specific_force_bw_90deg_hz": phase_bandwidth(w, Ta) / (2 * np.pi)}
+           "specific_force_bw_90deg_hz": phase_bandwidth(w, Ta) / (2 * np.pi),
+           "position_gain_min_db": float(20 * np.log10(np.abs(Tx[band]).min())),
+           "position_gain_peak_db": float(20 * np.log10(np.abs(Tx).max()))}
     if strategy.dp_loop is not None:
         Cdp = _ctrl_frf(strategy.dp_loop, w)[:, 0, 0]
         out["loop_dp"] = loop_metrics(Cdp * G["dp"], w, stable).as_dict()
@@ -253,7 +345,8 @@ def track(system, strategy: Strategy, case: PlantCase, reference, t: np.ndarray,
 
     from .closedloop import controller_component, initial_state, with_controller
     comp = controller_component(strategy.ctrl, strategy.inputs,
-                                effects={"saturation": saturation})
+                                effects={**strategy.effects, "saturation": saturation},
+                                **strategy.params)
     plant = system.flatten()
     cl = with_controller(system, comp, names).flatten()
     fns = reference.functions(case.x)

@@ -66,3 +66,32 @@ class MinimumJerkStep:
 
     def settle(self) -> float:
         return 0.0
+
+
+@dataclass(frozen=True)
+class Loaded:
+    """``reference`` for an actuator carrying a static load force F_L (gravity along its axis,
+    ``actuator.gravity_force``, acting towards x = 0): the acceleration reference becomes the
+    specific-force reference a_ref = ẍ_ref + F_L/M, so that the cascade's ΔP reference
+    (M/A)·a_ref includes the load pressure F_L/A (M ẍ = A ΔP − F_L, PHYSICS.md §3); position
+    and velocity references are unchanged."""
+
+    reference: Sine | MinimumJerkStep
+    accel: float
+
+    @property
+    def label(self) -> str:
+        return f"{self.reference.label}, load {self.accel:g} m/s²"
+
+    @property
+    def f_hz(self) -> float:
+        return getattr(self.reference, "f_hz", 1.0)
+
+    def functions(self, x0: float) -> dict[str, TimeFunction]:
+        fns = dict(self.reference.functions(x0))
+        a = fns["a_ref"]
+        fns["a_ref"] = TimeFunction(lambda t: a(t) + self.accel, a.breakpoints)
+        return fns
+
+    def settle(self) -> float:
+        return self.reference.settle()

@@ -351,7 +351,11 @@ def track(system, strategy: Strategy, case: PlantCase, reference, t: np.ndarray,
     cl = with_controller(system, comp, names).flatten()
     fns = reference.functions(case.x)
     inputs = {f"ctrl.{k}": fn for k, fn in fns.items() if k in strategy.inputs}
-    res = simulate(cl, t, inputs=inputs, x0=initial_state(cl, case.op, plant))
+    # one integrator call per ≤ 0.5 s: over a long record (the 0.1 Hz sine, 20 s) IDAS's
+    # consistent-initialisation line search failed on the three-stage-valve model in one call
+    # (IDA_LINESEARCH_FAIL), while pieces agree with a single call to 1e-6 of the motion
+    chunks = max(1, int(np.ceil((t[-1] - t[0]) / 0.5)))
+    res = simulate(cl, t, inputs=inputs, x0=initial_state(cl, case.op, plant), chunks=chunks)
     x = res[names.x]
     import casadi as ca
     xr_fun = ca.Function("xr", [cl.t], [fns["x_ref"](cl.t)])

@@ -15,7 +15,8 @@ piston positions × valve bandwidth λ·(1 ± 20 %)":
   worst-case ΔP-loop bandwidth (highest gain crossover, Hz);
 - the robust fixed-structure dynamic ΔP loop (Ipopt, :func:`~hydrodesign.control.dp_loop.
   robust_dp_loop`) at the same margins, started from the proportional gain with the notch at
-  λ·100, λ·200 and λ·400 Hz (the NLP is not convex; the best solved, stable start is kept);
+  λ·60 … λ·480 Hz in steps of √2 (``--quick``: λ·100, λ·200, λ·400 Hz); the NLP is not convex,
+  the best solved, stable start is kept, so its bandwidth is a lower bound of the optimum;
 - static sizing numbers: the largest no-load piston speed v_max = Q_N √((P_s − P_T)/Δp_N)/A and
   the largest ΔP slew rate at mid-stroke E(1/V₁ + 1/V₂)·Q_N √((P_s − P_T)/Δp_N).
 
@@ -47,7 +48,10 @@ Q_N_LMIN = 200.0        # rated flow of the default's valve at 70 bar (valve.h_m
 DP_N = 70e5             # rated valve drop [Pa]
 MAX_S = MAX_T = 2.0
 TOLERANCE = 0.2
-NOTCH_STARTS_HZ = (100.0, 200.0, 400.0)
+#: notch start frequencies of the robust NLP at λ = 1 [Hz], scaled by λ (the NLP is not convex:
+#: from 60 to 480 Hz in steps of √2; ``--quick`` uses 100, 200 and 400 Hz only)
+NOTCH_STARTS_HZ = tuple(60.0 * 2 ** (k / 2) for k in range(7))
+QUICK_STARTS_HZ = (100.0, 200.0, 400.0)
 COLUMNS = ("valve_scale", "flow_scale", "f_v_Hz", "Q_N_L_per_min", "K_c_per_bar",
            "K_c_Q_N_bar_L_per_min", "f180_Hz", "K_prop_per_bar", "f_prop_Hz", "f_robust_Hz",
            "robust_status", "robust_stable", "robust_peak_S", "v_max_m_per_s",
@@ -89,8 +93,9 @@ def critical(cases) -> tuple[float, float]:
 
 
 def evaluate(point: dict) -> dict:
-    """The numbers of COLUMNS at ``point`` = {valve_scale λ, flow_scale q}; with
-    ``robust=False`` the NLP is skipped (its columns NaN)."""
+    """The numbers of COLUMNS at ``point`` = {valve_scale λ, flow_scale q, optional starts:
+    the notch starts at λ = 1 [Hz]}; with ``robust=False`` the NLP is skipped (its columns
+    NaN)."""
     from hydrodesign.control.dp_loop import robust_dp_loop
     from hydrodesign.control.plant import plant_cases, stroke_positions
 
@@ -108,7 +113,8 @@ def evaluate(point: dict) -> dict:
     if point.get("robust", True):
         cases = plant_cases(dae, pos, valve_scales=(lam * (1 - TOLERANCE), lam * (1 + TOLERANCE)))
         d = robust_dp_loop(cases, max_S=MAX_S, max_T=MAX_T,
-                           notch_starts_hz=tuple(lam * f for f in NOTCH_STARTS_HZ))
+                           notch_starts_hz=tuple(lam * f for f in point.get(
+                               "starts", NOTCH_STARTS_HZ)))
         row.update(K_prop_per_bar=d.K_proportional * 1e5, f_prop_Hz=d.bandwidth_proportional_hz,
                    f_robust_Hz=d.bandwidth_hz, robust_status=d.status,
                    robust_stable=d.stable,
@@ -161,7 +167,9 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     lams, qs = grid(quick)
-    rows = sweep(evaluate, grid_product(flow_scale=qs, valve_scale=lams), desc=NAME)
+    starts = QUICK_STARTS_HZ if quick else NOTCH_STARTS_HZ
+    points = [{**p, "starts": starts} for p in grid_product(flow_scale=qs, valve_scale=lams)]
+    rows = sweep(evaluate, points, desc=NAME)
 
     csv_path = out_dir / f"{NAME}.csv"
     with atomic_write(csv_path) as fh:
@@ -201,6 +209,13 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                    robust_over_prop_min=min(gain),
                    v_max_nominal_m_per_s=ref["v_max_m_per_s"],
                    dp_slew_nominal_bar_per_s=ref["dp_slew_bar_per_s"])
+    mono = all(all(b["f_robust_Hz"] > a["f_robust_Hz"] for a, b in zip(v, v[1:], strict=False))
+               for v in ([r for r in sorted(rows, key=lambda r: r["valve_scale"])
+                          if r["flow_scale"] == q] for q in qs))
+    per_p = [r["f_prop_Hz"] / r["f_v_Hz"] for r in rows]
+    per_r = [r["f_robust_Hz"] / r["f_v_Hz"] for r in rows]
+    k_ratio = [r["K_prop_per_bar"] / r["K_c_per_bar"] for r in rows]
+    numbers.update(robust_monotone_in_f_v=float(mono))
     conclusions = [
         f"The default valve (f_v = {ref['f_v_Hz']:.0f} Hz, {Q_N_LMIN:g} L/min) allows a ΔP loop "
         f"of {ref['f_prop_Hz']:.1f} Hz with the best proportional gain and "
@@ -215,6 +230,13 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         f"{prop_spread:.1%}): rated flow "
         f"sets speed (v_max = {ref['v_max_m_per_s']:.2f} m/s at {Q_N_LMIN:g} L/min) and ΔP slew "
         f"rate ({ref['dp_slew_bar_per_s']:.3g} bar/s), not the small-signal ΔP bandwidth.",
+        f"The best proportional gain stays at {min(k_ratio):.2f}–{max(k_ratio):.2f}·K_c, but "
+        f"per unit valve bandwidth its loop reaches only f/f_v = {min(per_p):.2f}–"
+        f"{max(per_p):.2f} (lower for faster valves: the crossover grows more slowly than the "
+        f"gain), the robust loop {min(per_r):.2f}–{max(per_r):.2f}; "
+        + ("the robust bandwidth rises with the valve bandwidth at every rated flow."
+           if mono else "the robust bandwidth does not rise monotonically everywhere: the NLP "
+           "is not convex and its multi-start result is a lower bound (see the CSV)."),
         f"The robust dynamic loop beats the best proportional gain at every grid point by at "
         f"least ×{min(gain):.2f}" + ("" if ok else " (some NLP starts did not solve or some "
                                      "loop is unstable: see robust_status/robust_stable)") + ".",

@@ -8,10 +8,16 @@ print literally; every figure file must be non-empty.
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import importlib.metadata
 import importlib.resources
+import re
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from unittest import mock
 
 import pytest
 
@@ -32,6 +38,7 @@ SECTION_TITLES = ("Contents", "System description", "Components", "Connections",
                   "States, inputs and outputs", "Parameters", "Linear analysis",
                   "Operating points", "Hydraulic natural frequency", "Frequency responses",
                   "Poles and modes")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 NASTY = "valve_1 *bold* #let $x$ @ref <label> [a] `b` ~c // d \\ e"
 
 
@@ -138,43 +145,210 @@ def _default_available() -> bool:
     return res.is_file()
 
 
+# ---- the report of the embedded default, built once ------------------------------------------
+#: the README's first command (tests/test_readme.py checks that it is this one)
+DEFAULT_ARGV = ("report", "--out", "report.pdf")
+CHAPTER_TITLES = SECTION_TITLES + ("Valve non-linearities", "Transmission lines",
+                                   "Control design", "Cushioning")
+#: what a chapter prints when it could not do its job (hydrodesign/report/chapters/*.py)
+PLACEHOLDERS = ("analysis failed", "model failed", "could not be computed", "design failed",
+                "No cushion design", "No linear analysis", "No measurement campaign",
+                "nothing was diagnosed", "not available", "no studies", "TODO", "placeholder",
+                "work in progress")
+
+
+@dataclass
+class CliReport:
+    """A report built by the command line: exit code, PDF, its text, the kept work directory
+    (Typst source and figures), wall and CPU seconds."""
+
+    code: int | None
+    pdf: Path
+    text: str
+    workdir: Path
+    seconds: float
+    cpu_seconds: float
+
+
+_SESSION: list[tempfile.TemporaryDirectory] = []
+
+
+@functools.cache
+def cli_report(argv: tuple[str, ...]) -> CliReport:
+    """``hydrodesign ARGV`` (a report command) run once per test session in a fresh folder, the
+    report's temporary work directory kept for inspection. Shared by this module and
+    tests/test_readme.py (the README's first command), so the default report (≈ 45 s) is built
+    once per session."""
+    from hydrodesign.cli import main
+    from hydrodesign.report import document
+
+    if not _SESSION:
+        _SESSION.append(tempfile.TemporaryDirectory(prefix="hydrodesign-test-report-"))
+    base = Path(_SESSION[0].name) / f"run{len(list(Path(_SESSION[0].name).iterdir()))}"
+    base.mkdir()
+    kept: list[Path] = []
+
+    class KeptDirectory:
+        """TemporaryDirectory that is not removed (inside the session folder)."""
+
+        def __init__(self, suffix=None, prefix=None, dir=None, **kw):
+            self.name = tempfile.mkdtemp(suffix, prefix, dir=base)
+            kept.append(Path(self.name))
+
+        def cleanup(self) -> None:
+            pass
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    with contextlib.chdir(base), \
+            mock.patch.object(document.tempfile, "TemporaryDirectory", KeptDirectory):
+        code = main(list(argv))
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    out = argv[argv.index("--out") + 1] if "--out" in argv else "default_report.pdf"
+    pdf = base / out
+    workdir = next(p for p in kept if (p / "report.typ").is_file())
+    return CliReport(code, pdf, _flat(_text(pdf)), workdir, seconds, cpu)
+
+
 @pytest.mark.skipif(not _default_available(), reason="embedded default model not written yet")
-def test_report_of_the_embedded_default(tmp_path):
+def test_report_of_the_embedded_default():
+    """`hydrodesign report --out report.pdf`: every chapter present and numbered in order, the
+    title page carries the model's name, SHA-256 and the package versions, no chapter is a
+    placeholder, every figure the Typst source shows is a non-empty image; CPU time < 60 s,
+    wall time < 3 min (issue 8: "a few minutes")."""
+    from hydrodesign import __version__
     from hydrodesign.modelfile import load_model
 
     _, info = load_model(None)
-    out = tmp_path / "default.pdf"
-    work = tmp_path / "work"
-    t0 = time.perf_counter()
-    build_report(None, out, progress=lambda *a: None, workdir=work)
-    assert time.perf_counter() - t0 < 60.0
-    text = _flat(_text(out))
-    for title in SECTION_TITLES:
+    built = cli_report(DEFAULT_ARGV)
+    assert built.code in (0, None)
+    assert built.pdf.read_bytes()[:5] == b"%PDF-"
+    text = built.text
+    print(f"default report: {built.seconds:.1f} s wall, {built.cpu_seconds:.1f} s CPU")
+    assert built.cpu_seconds < 60.0 and built.seconds < 180.0
+    for title in CHAPTER_TITLES:
         assert title in text, title
+    # numbered top-level sections, in the order of DEFAULT_CHAPTERS (after the contents)
+    numbered = ("System description", "Parameters", "Linear analysis",
+                "Valve non-linearities", "Transmission lines", "Control design", "Cushioning")
+    last = 0
+    for i, title in enumerate(numbered, start=1):
+        at = [m.start() for m in re.finditer(rf"(?<![0-9.]){i} {re.escape(title)}", text)]
+        assert len(at) >= 2, f"section {i} {title}: in the contents and as a heading"
+        assert at[-1] > last, f"section {i} {title} out of order"
+        last = at[-1]
+    # title page: model, model-file hash, package versions
     assert info.sha256 in text
     assert info.name in text
+    for pkg in ("casadi", "numpy", "scipy", "control", "typst"):
+        assert importlib.metadata.version(pkg) in text, pkg
+    assert __version__ in text
     assert " bar " in text and " mm " in text
-    assert "No linear analysis" not in text and "analysis failed" not in text
-    figures = list((work / "figures").iterdir())
-    assert len(figures) >= 2
-    assert all(f.stat().st_size > 0 for f in figures)
+    for phrase in PLACEHOLDERS:
+        assert phrase not in text, phrase
+    # every figure the source shows: a file in the work directory, a non-empty image
+    source = (built.workdir / "report.typ").read_text(encoding="utf-8")
+    shown = re.findall(r'image\("([^"]+)"', source)
+    assert len(shown) >= 8
+    for rel in shown:
+        data = (built.workdir / rel).read_bytes()
+        assert len(data) > 2000, rel
+        assert data.startswith(PNG_MAGIC) or (b"<svg" in data[:500] and b"<path" in data), rel
 
 
-def test_report_with_a_campaign_has_the_identification_chapter(tmp_path):
-    """`hydrodesign report --campaign`: the identification chapter is added and filled."""
+def _small_campaign():
+    """Two valve and two actuator stepped-sine runs of example_c: one of each setup for
+    training, one held out (diagnosis.split_runs)."""
     shared = Path(__file__).resolve().parents[2] / "shared" / "data" / "example_c"
     if not shared.is_dir():
         pytest.skip(f"shared campaign not found at {shared}")
-    from pypdf import PdfReader
-
     from hydrodesign.identification.campaign import read_campaign
-    from hydrodesign.report import build_report
 
     campaign = read_campaign(shared)
-    campaign.runs = ([r for r in campaign.runs if r.setup == "valve"][:2]
-                     + [r for r in campaign.runs if r.file.endswith("x057_a050.csv.gz")])
-    out = build_report(None, tmp_path / "r.pdf", cache={"campaign": campaign},
-                       progress=lambda *a: None)
-    text = " ".join(page.extract_text() for page in PdfReader(out).pages)
-    assert "Identification" in text
-    assert "No measurement campaign" not in text
+    keep = ("valve_sine_a002", "valve_sine_a010", "act_sine_x057_a015", "act_sine_x057_a050")
+    campaign.runs = [r for r in campaign.runs if any(k in r.file for k in keep)]
+    return campaign
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.3g}"
+
+
+def test_report_with_a_campaign_has_identification_then_diagnosis(tmp_path, monkeypatch):
+    """`hydrodesign report --campaign`: CAMPAIGN_CHAPTERS are appended to the default ones, the
+    identification chapter and then the sim-to-real diagnosis chapter, filled: the ranked
+    regions, every candidate with the gap after its refit and its shrink, the selected effects,
+    the remaining gap and whether it is explained, as the Diagnosis object says. The default
+    chapters are replaced by the title page and contents (the default report is checked
+    above); the diagnosis tries two candidates serially below 50 Hz to stay cheap."""
+    import hydrodesign.diagnosis as diagnosis_pkg
+    from hydrodesign.report import chapters
+    from hydrodesign.report.chapters import contents, title_page
+
+    monkeypatch.setattr(chapters, "DEFAULT_CHAPTERS", [title_page, contents])
+    seen = []
+    real = diagnosis_pkg.diagnose
+
+    def spy(*args, **kwargs):
+        seen.append(real(*args, **kwargs))
+        return seen[-1]
+
+    monkeypatch.setattr(diagnosis_pkg, "diagnose", spy)
+    options = {"candidates": ["leakage", "spool-overlap"], "f_max": 50.0,
+               "scheduler": "serial"}
+    c0 = time.process_time()
+    out = build_report(None, tmp_path / "r.pdf", progress=lambda *a: None,
+                       cache={"campaign": _small_campaign(), "diagnosis_options": options})
+    print(f"campaign report: {time.process_time() - c0:.1f} s CPU")
+    text = _flat(_text(out))
+    assert "1 Identification" in text and "2 Sim-to-real diagnosis" in text
+    assert text.rindex("1 Identification") < text.rindex("2 Sim-to-real diagnosis")
+    for phrase in PLACEHOLDERS:
+        assert phrase not in text, phrase
+    (d,) = seen
+    for sub in ("Where the gap lies", "Candidate effects", "Selected effects", "Remaining gap",
+                "Regions of the nominal held-out gap", "Gap after", "Shrink", "Significant"):
+        assert sub in text, sub
+    assert f"Nominal gap after calibration: {_fmt(d.nominal_gap)}" in text
+    assert len(d.candidates) == 2
+    for c in d.candidates:
+        shrink = re.escape(f"{c.shrink:+.2f}").replace(r"\-", "[-−]")
+        assert re.search(rf"{re.escape(c.name)} 1 {re.escape(_fmt(c.gap_after))} {shrink}",
+                         text), c
+    top = d.regions[0]
+    assert f"{100 * top.share:.1f}" in text and top.signal in text
+    assert f"Remaining held-out gap {_fmt(d.remaining_gap)}" in text
+    assert ("NOT explained" in text) == (not d.explained)
+    if not d.selected:
+        assert "No candidate was significant" in text
+
+
+def test_diagnosis_chapter_shows_a_selected_effect(tmp_path):
+    """The chapter of a hand-made Diagnosis with one selected effect: the regions and candidate
+    tables carry the given numbers, the selected effect's fitted parameter is listed, the
+    remaining gap is 'explained' and its largest remaining region is named."""
+    from hydrodesign.diagnosis.core import CandidateScore, Diagnosis, Region
+    from hydrodesign.report.diagnosis_chapter import diagnosis_chapter
+
+    regions = [Region("dp", 16.0, 32.0, 0.05, 0.575, -3.21, 12.3, 0.625, 7),
+               Region("x_m", 4.0, 8.0, 0.02, None, 0.5, -1.2, 0.125, 3)]
+    d = Diagnosis(
+        campaign="withheld leakage", nominal_gap=12.5, regions=regions,
+        candidates=[CandidateScore("leakage", {"actuator.C_li": 3.9e-12}, 2.5, 0.8, True,
+                                   True, 1),
+                    CandidateScore("spool-overlap", {"valve.d_m1": -1e-5}, 11.0, 0.12, False,
+                                   True, 1)],
+        selected=["leakage"], remaining_gap=2.5, explained=True,
+        train_runs=["runs/a.csv"], held_runs=["runs/b.csv"], calibration={"actuator.E": 1.3e9},
+        final_params={"actuator.C_li": 3.9e-12}, remaining_regions=[regions[1]],
+        nominal_train_gap=1.1, final_train_gap=1.05)
+    out = render_report(toy_system(), ToyInfo(), tmp_path / "d.pdf", progress=lambda *a: None,
+                        chapters=[lambda ctx: diagnosis_chapter(d, ctx)])
+    text = _flat(_text(out))
+    assert "Sim-to-real diagnosis" in text
+    assert re.search(r"1 dp 16[–-]+32 0\.05 575 [-−]3\.21 \+12\.3 62\.5 7", text), text
+    assert re.search(r"2 x_m 4[–-]+8 0\.02 valve alone \+0\.50 [-−]1\.2 12\.5 3", text)
+    assert "leakage 1 2.5 +0.80 selected yes" in text
+    assert "spool-overlap 1 11 +0.12 no yes" in text
+    assert "actuator.C_li 3.9e-12" in text
+    assert "Remaining held-out gap 2.5" in text and "NOT explained" not in text
+    assert "largest remaining region: x_m, 4–8 Hz" in text

@@ -11,6 +11,7 @@ user text into it. The assembler numbers the chapters as top-level sections; ins
 from .control import control_design
 from .cushioning import cushioning
 from .description import system_description
+from .diagnosis import sim_to_real_diagnosis
 from .identification import identification
 from .linear import linear_analysis
 from .lines import transmission_lines
@@ -23,8 +24,9 @@ DEFAULT_CHAPTERS = [title_page, contents, system_description, parameter_table, l
                     valve_nonlinearities, transmission_lines, control_design, cushioning]
 
 #: Appended when the report is given a measurement campaign (``hydrodesign report --campaign``).
-CAMPAIGN_CHAPTERS = [identification]
+CAMPAIGN_CHAPTERS = [identification, sim_to_real_diagnosis]
 
 __all__ = ["CAMPAIGN_CHAPTERS", "DEFAULT_CHAPTERS", "contents", "control_design", "cushioning",
-           "identification", "linear_analysis", "parameter_table", "system_description",
+           "identification", "linear_analysis", "parameter_table", "sim_to_real_diagnosis",
+           "system_description",
            "title_page", "transmission_lines", "valve_nonlinearities"]

@@ -172,8 +172,9 @@ def _report_available() -> str:
 
 
 @pytest.mark.skipif(bool(_report_available()), reason=_report_available() or "n/a")
-def test_report_writes_a_pdf(capsys, tmp_path):
-    pdf = tmp_path / "report.pdf"
-    code, _, _ = run(capsys, "report", "--out", str(pdf))
-    assert code == 0
-    assert Path(pdf).read_bytes()[:5] == b"%PDF-"
+def test_report_writes_a_pdf():
+    from test_report import DEFAULT_ARGV, cli_report  # the session's one default-report build
+
+    built = cli_report(DEFAULT_ARGV)   # `hydrodesign report --out report.pdf` through main()
+    assert built.code == 0
+    assert Path(built.pdf).read_bytes()[:5] == b"%PDF-"

@@ -115,7 +115,8 @@ def package_versions() -> dict[str, str]:
     rev = _git_revision(Path(__file__).resolve().parents[2])
     if rev:
         versions["hydrodesign"] += f" (git {rev})"
-    for pkg in ("casadi", "numpy", "scipy", "control", "matplotlib", "typst"):
+    for pkg in ("casadi", "numpy", "scipy", "control", "cvxpy", "pint", "dask", "matplotlib",
+                "typst"):
         try:
             versions[pkg] = importlib.metadata.version(pkg)
         except importlib.metadata.PackageNotFoundError:

@@ -357,6 +357,6 @@ def test_diagnosis_chapter_shows_a_selected_effect(tmp_path):
     assert re.search(r"2 x_m 4[–-]+8 0\.02 valve alone \+0\.50 [-−]1\.2 12\.5 3", text)
     assert "leakage 1 2.5 +0.80 selected yes" in text
     assert "spool-overlap 1 11 +0.12 no yes" in text
-    assert "actuator.C_li 3.9e-12" in text
+    assert re.search(r"actuator\.C_li 3\.9 ?[×x·] ?10 ?[-−]12", text), text
     assert "Remaining held-out gap 2.5" in text and "NOT explained" not in text
     assert "largest remaining region: x_m, 4–8 Hz" in text

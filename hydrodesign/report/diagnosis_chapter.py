@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from .document import ChapterContent, ReportContext
-from .markup import Column, Markup, bullet_list, code, heading, paragraph, table
+from .markup import Column, Markup, bullet_list, code, heading, number, paragraph, table
 
 TITLE = "Sim-to-real diagnosis"
 
@@ -69,7 +69,7 @@ def selected_table(diagnosis: Any) -> Markup:
     for name in diagnosis.selected:
         params = getattr(by_name.get(name), "params", {}) or {}
         for k, v in (params.items() or [("–", float("nan"))]):
-            rows.append([code(name), code(k), _g(v, 4)])
+            rows.append([code(name), code(k), number(v, 4) if math.isfinite(v) else "–"])
     return table([Column("Effect"), Column("Parameter"), Column("Fitted", align="right")],
                  rows, "Selected effects and their fitted parameters (SI units)",
                  "tab:diag-selected")

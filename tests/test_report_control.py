@@ -10,7 +10,6 @@ dynamic ΔP controller beats the best proportional gain, read back from the PDF'
 from __future__ import annotations
 
 import re
-import time
 
 import pytest
 
@@ -20,9 +19,7 @@ from hydrodesign.control.compare import compare  # noqa: E402
 from hydrodesign.control.dp_loop import critical_gain  # noqa: E402
 from hydrodesign.control.plant import plant_cases, stroke_positions  # noqa: E402
 from hydrodesign.modelfile import load_model  # noqa: E402
-from hydrodesign.report.chapters.control import N_POSITIONS, TITLE, control_design  # noqa: E402
-from hydrodesign.report.chapters.title import title_page  # noqa: E402
-from hydrodesign.report.document import render_report  # noqa: E402
+from hydrodesign.report.chapters.control import N_POSITIONS, TITLE  # noqa: E402
 from hydrodesign.report.markup import number  # noqa: E402
 
 
@@ -31,15 +28,13 @@ def _plain(markup: str) -> str:
     return re.sub(r"#super\[(.*?)\]", r"\1", markup).replace("\u2009", " ")
 
 
-def test_control_chapter_renders(tmp_path):
+def test_control_chapter_renders():
+    """Read from the session's one build of the default report (tests/test_report.py, which
+    also bounds its CPU time)."""
+    from test_report import DEFAULT_ARGV, cli_report
+
     system, info = load_model(None)
-    t0 = time.perf_counter()
-    pdf = render_report(system, info, tmp_path / "control.pdf",
-                        chapters=[title_page, control_design])
-    seconds = time.perf_counter() - t0
-    assert seconds < 40.0, f"control chapter took {seconds:.1f} s"
-    reader = pypdf.PdfReader(str(pdf))
-    text = " ".join(" ".join(p.extract_text() for p in reader.pages).split())
+    text = cli_report(DEFAULT_ARGV).text
     assert TITLE in text
     for sub in ("The ΔP loop", "Tracking"):
         assert sub in text

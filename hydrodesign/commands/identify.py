@@ -8,8 +8,16 @@ the actuator runs, the valve fixed. Then cross-validation
 used for fitting, and the physical reconstruction
 (:mod:`hydrodesign.identification.reconstruct`).
 
-Runs used for fitting (default): per setup (valve alone; actuator at its most frequent piston
-position) the stepped-sine runs except the one with the largest excitation; every other run
+Stage one fits the pilot sections, the main-loop gain and the pilot-flow limit
+(``valve.v_m_max``, through its describing function at the measured spool amplitude) to every
+valve-alone run; stage two the flow gain, bulk modulus, mass, friction, bearing leakage and the
+spool's radial clearance (``valve.c_rm``) to the actuator runs and to the rest values of the
+step runs (chamber pressures and holding command, :func:`~hydrodesign.identification.fit.
+static_points`).
+
+Runs used for fitting (default): every valve-alone stepped-sine run, and the actuator
+stepped-sine runs at the most frequent piston position except the one with the largest
+excitation; every other run
 (steps, other positions, the largest amplitudes) is held out for cross-validation. ``--fit-runs``
 overrides (file names as in ``campaign.toml``).
 
@@ -30,8 +38,14 @@ from collections import Counter
 from ..errors import InputError
 from ..io import write_text
 
-VALVE_PARAMETERS = ("valve.f_p1", "valve.zeta_p1", "valve.f_p2", "valve.zeta_p2", "valve.K_i")
-ACTUATOR_PARAMETERS = ("valve.h_m", "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb")
+VALVE_PARAMETERS = ("valve.f_p1", "valve.zeta_p1", "valve.f_p2", "valve.zeta_p2", "valve.K_i",
+                    "valve.v_m_max")
+ACTUATOR_PARAMETERS = ("valve.h_m", "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",
+                       "valve.c_rm")
+#: bounds (factors on the start) per stage: the datasheet sizing of the pilot sections and of
+#: the pilot-flow limit (v_m_max = K_i, full pilot command) is a guess, seen 6× off (example
+#: campaigns: 0.14 m/s against 0.82 m/s); the actuator facts are drawings and datasheets
+STAGE_BOUNDS = {"valve": (0.05, 20.0), "actuator": (0.25, 4.0)}
 
 
 def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
@@ -50,8 +64,9 @@ def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
 
 
 def default_fit_runs(campaign) -> list[str]:
-    """Per setup (valve alone; actuator at its most frequent piston position) the stepped-sine
-    runs except the one with the largest excitation (held out with every other run)."""
+    """Every valve-alone stepped-sine run (the largest amplitudes carry the pilot-flow limit)
+    and the actuator stepped-sine runs at the most frequent piston position except the one
+    with the largest excitation (held out with every other run)."""
     def size(r) -> float:
         return max((s.amplitude for s in r.segments), default=r.amplitude or 0.0)
 
@@ -61,7 +76,7 @@ def default_fit_runs(campaign) -> list[str]:
         if setup == "actuator" and runs:
             pos = Counter(round(r.piston_position or 0.0, 4) for r in runs).most_common(1)[0][0]
             runs = [r for r in runs if round(r.piston_position or 0.0, 4) == pos]
-        if len(runs) > 1:
+        if setup == "actuator" and len(runs) > 1:
             runs.remove(max(runs, key=size))
         out += [r.file for r in runs]
     return out
@@ -71,7 +86,7 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
              validation: bool = True) -> dict:
     """The whole procedure; returns the JSON-able result and keeps the objects under
     ``"_objects"`` (fits, validations, fitted DAE)."""
-    from ..identification.fit import GreyBoxFit, fit_points
+    from ..identification.fit import GreyBoxFit, fit_points, static_points
     from ..identification.reconstruct import reconstruct
     from ..identification.sidf import estimate_sidf
     from ..identification.validate import cross_validate
@@ -102,7 +117,11 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         pts = fit_points(campaign, table, runs=chosen)
         if not pts:
             continue
-        res = GreyBoxFit(current, pts, names).solve()
+        # the rest values of the step runs (chamber pressures, holding command) carry the
+        # valve's null leakage and the bearing leakage (module fit, StaticPoint)
+        statics = static_points(campaign) if setup == "actuator" else []
+        res = GreyBoxFit(current, pts, names, bounds=STAGE_BOUNDS[setup],
+                         statics=statics).solve()
         stages.append((label, res))
         params.update(res.params)
         unc.update(res.uncertainty)

@@ -82,6 +82,54 @@ class FitPoint:
     distortion: float = 0.0
 
 
+@dataclasses.dataclass(frozen=True)
+class StaticPoint:
+    """The rig at rest at one piston position: measured means of campaign columns (``values``,
+    SI) and their uncertainties (``sigma``), e.g. the chamber pressures and the command that
+    hold the load. The fit compares them with the model's trim at ``position``: they carry the
+    valve's null leakage (radial clearance, under/overlap) and the bearing leakage, which the
+    SIDF sees only through the damping."""
+
+    run: str
+    position: float
+    values: Mapping[str, float]
+    sigma: Mapping[str, float]
+
+
+#: uncertainty floors of a static value (SI): pressures 1 bar (0.5 % of a 200 bar supply: the
+#: model's static accuracy asked for, well above the standard error of a 0.2 s mean), the
+#: command 2e-4 (0.02 % of full scale)
+STATIC_FLOOR: dict[str, float] = {"p_1": 1e5, "p_2": 1e5, "dp": 1e5, "u": 2e-4}
+
+
+def static_points(campaign: Campaign, runs: Iterable[str] | None = None,
+                  columns: Sequence[str] = ("p_1", "p_2", "u"), min_duration: float = 0.05,
+                  floor: Mapping[str, float] | None = None) -> list[StaticPoint]:
+    """Rest windows of the actuator step runs (the samples before the first reference step,
+    at least ``min_duration`` long): per run the mean of ``columns`` and of x_p (the position),
+    with σ = max(standard error of the mean, ``floor`` (default :data:`STATIC_FLOOR`))."""
+    floor = dict(STATIC_FLOOR if floor is None else floor)
+    chosen = set(runs) if runs is not None else None
+    out: list[StaticPoint] = []
+    for run in campaign.runs_of("actuator", "step"):
+        if (chosen is not None and run.file not in chosen) or not run.steps \
+                or "x_p" not in run.data:
+            continue
+        t = run.t
+        k = t < min(s.t for s in run.steps)
+        if not k.any() or t[k][-1] - t[0] < min_duration:
+            continue
+        vals, sig = {}, {}
+        for c in columns:
+            if c in run.data:
+                y = run.data[c][k]
+                vals[c] = float(np.mean(y))
+                sig[c] = max(float(np.std(y)) / math.sqrt(y.size), floor.get(c, 0.0))
+        if vals:
+            out.append(StaticPoint(run.file, float(np.mean(run.data["x_p"][k])), vals, sig))
+    return out
+
+
 @dataclasses.dataclass
 class RunResidual:
     """Per run: weighted RMS residual, largest magnitude (dB) and phase (deg) error, points."""
@@ -117,6 +165,8 @@ class FitResult:
     seconds: float
     dae: Dae = dataclasses.field(repr=False)
     at_bound: list[str] = dataclasses.field(default_factory=list)
+    #: per static run and column: measured, model (trim at the fit) and σ
+    statics: dict[str, dict[str, dict[str, float]]] = dataclasses.field(default_factory=dict)
 
     @property
     def fitted_dae(self) -> Dae:
@@ -129,7 +179,8 @@ class FitResult:
                 "fit": {r: v.as_dict() for r, v in self.residuals.items()},
                 "converged": self.converged, "status": self.status,
                 "iterations": self.iterations, "cost": self.cost, "sigma2": self.sigma2,
-                "at_bound": list(self.at_bound), "seconds": self.seconds}
+                "at_bound": list(self.at_bound), "seconds": self.seconds,
+                "statics": self.statics}
 
     def errors(self) -> tuple[np.ndarray, np.ndarray]:
         """(dB, deg) error of the model FRF against each measured point."""
@@ -298,33 +349,72 @@ def _linear_blocks(dae: Dae, outputs: Sequence[str], u_index: int):
 
 #: nodes of the describing-function quadrature over one period of the spool motion
 DF_NODES = 12
+#: nodes of the pilot-flow-limit describing function (a sharper corner than the port flows)
+PILOT_NODES = 24
 
 
-def _equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float) -> list:
+def _equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float,
+                rate: tuple[int, object, ca.Function] | None = None,
+                rate_nodes: int = 0) -> list:
     """A, B, C, D of the equivalent (describing-function) linearisation for a sinusoidal spool
     motion of amplitude ``amp`` about the operating point (Gelb & Vander Velde 1968): the
     Jacobians are averaged over the phase θ of x_m = x_m0 + amp·sin θ, the spool column with
     the weight 2cos²θ (the exact first-harmonic gain of a static non-linearity,
     N = (1/π)∫q'(a sin θ)cos²θ dθ), every other column with the mean (the cycle-averaged
     slope, e.g. the valve's pressure-flow coefficient K_c, which grows with the opening).
-    ``amp = 0``: the plain Jacobians at the operating point."""
+    ``amp = 0``: the plain Jacobians at the operating point.
+
+    ``rate = (iy, A, col)``: in addition the column of state ``iy`` (the pilot flow that drives
+    the main spool through the pilot-flow limit) is replaced by its describing-function gain
+    for a sinusoid of amplitude ``A`` (an expression: :class:`GreyBoxFit` solves it from the
+    measured spool amplitude), the same 2cos²θ weight over ``rate_nodes`` nodes with only that
+    state varied (the saturation depends on it alone). ``col(x, z, u, p)`` gives that column
+    of A and C (the algebraic equations must not depend on the state, so that elimination
+    leaves the column as it is)."""
     if im is None or amp <= 0.0:
-        return list(lin(X, Z, U, p))
-    acc = None
-    col = None
-    for k in range(DF_NODES):
-        th = 2 * math.pi * (k + 0.5) / DF_NODES
-        Xk = ca.vertcat(X[:im], X[im] + amp * math.sin(th), X[im + 1:])
-        mats = lin(Xk, Z, U, p)
-        wc = 2 * math.cos(th) ** 2 - 1.0
-        acc = [m / DF_NODES for m in mats] if acc is None else \
-            [a + m / DF_NODES for a, m in zip(acc, mats, strict=True)]
-        cc = [mats[0][:, im] * wc / DF_NODES, mats[2][:, im] * wc / DF_NODES]
-        col = cc if col is None else [col[0] + cc[0], col[1] + cc[1]]
-    A, B, C, D = acc
-    A = ca.horzcat(A[:, :im], A[:, im] + col[0], A[:, im + 1:])
-    C = ca.horzcat(C[:, :im], C[:, im] + col[1], C[:, im + 1:])
+        mats = list(lin(X, Z, U, p))
+    else:
+        acc = None
+        col = None
+        for k in range(DF_NODES):
+            th = 2 * math.pi * (k + 0.5) / DF_NODES
+            Xk = ca.vertcat(X[:im], X[im] + amp * math.sin(th), X[im + 1:])
+            mk = lin(Xk, Z, U, p)
+            wc = 2 * math.cos(th) ** 2 - 1.0
+            acc = [m / DF_NODES for m in mk] if acc is None else \
+                [a + m / DF_NODES for a, m in zip(acc, mk, strict=True)]
+            cc = [mk[0][:, im] * wc / DF_NODES, mk[2][:, im] * wc / DF_NODES]
+            col = cc if col is None else [col[0] + cc[0], col[1] + cc[1]]
+        A, B, C, D = acc
+        A = ca.horzcat(A[:, :im], A[:, im] + col[0], A[:, im + 1:])
+        C = ca.horzcat(C[:, :im], C[:, im] + col[1], C[:, im + 1:])
+        mats = [A, B, C, D]
+    if rate is None:
+        return mats
+    iy, amp_y, colf = rate
+    n = rate_nodes or DF_NODES
+    ca_col, cc_col = 0, 0
+    for k in range(n):
+        th = 2 * math.pi * (k + 0.5) / n
+        Xk = ca.vertcat(X[:iy], X[iy] + amp_y * math.sin(th), X[iy + 1:])
+        a_k, c_k = colf(Xk, Z, U, p)
+        w = 2 * math.cos(th) ** 2 / n
+        ca_col = ca_col + a_k * w
+        cc_col = cc_col + c_k * w
+    A, B, C, D = mats
+    A = ca.horzcat(A[:, :iy], ca_col, A[:, iy + 1:])
+    C = ca.horzcat(C[:, :iy], cc_col, C[:, iy + 1:])
     return [A, B, C, D]
+
+
+def _first_harmonic(f: ca.Function, X, Z, U, p, iy: int, amp_y, n: int):
+    """First-harmonic (sine) amplitude of f(x with x_iy = x_iy0 + amp_y sin θ) over θ."""
+    acc = 0
+    for k in range(n):
+        th = 2 * math.pi * (k + 0.5) / n
+        Xk = ca.vertcat(X[:iy], X[iy] + amp_y * math.sin(th), X[iy + 1:])
+        acc = acc + f(Xk, Z, U, p) * (2.0 * math.sin(th) / n)
+    return acc
 
 
 def _frf_system(A, B, s: np.ndarray, omega: float):
@@ -343,6 +433,15 @@ class GreyBoxFit:
 
     ``bounds``: (lower, upper) factors on the start values (default 1/4 … 4); ``columns`` maps
     campaign columns to model quantities (default :data:`~hydrodesign.identification.rig.COLUMNS`).
+
+    ``statics``: rest values (:func:`static_points`) fitted with the SIDF: residual
+    (trim value − measured)/σ per value, the trim at the static's position part of the NLP.
+    ``additive``: parameters that may be zero or change sign (e.g. the underlaps ``d_m*``,
+    negative = overlap), name → (scale, lower, upper) in SI: value = start + scale·(θ − 1)
+    instead of start·θ. ``tied``: parameter → fitted parameter whose value it takes (e.g. the
+    four lands of a symmetric spool). ``df_pilot``: describing function of the pilot-flow limit
+    (the main-spool velocity saturation) at the measured spool amplitude of every point, as
+    ``df_spool`` does for the port flows (module docstring).
     """
 
     def __init__(self, dae: Dae, points: Sequence[FitPoint],
@@ -350,8 +449,11 @@ class GreyBoxFit:
                  start: Mapping[str, float] | None = None,
                  bounds: tuple[float, float] = (0.25, 4.0),
                  columns: Mapping[str, str] | None = None, eps_floor: float = 0.005,
-                 valve: str = "valve", df_spool: bool = True):
-        if not points:
+                 valve: str = "valve", df_spool: bool = True,
+                 statics: Sequence[StaticPoint] = (),
+                 additive: Mapping[str, tuple[float, float, float]] | None = None,
+                 tied: Mapping[str, str] | None = None, df_pilot: bool = True):
+        if not points and not statics:
             raise ValueError("no SIDF points to fit")
         self.dae = dae
         self.points = list(points)
@@ -366,14 +468,43 @@ class GreyBoxFit:
         self.eps_floor = eps_floor
         self.valve = valve
         self.df_spool = df_spool
+        self.df_pilot = df_pilot
+        self.statics = list(statics)
+        self.additive = {dae.canonical(k): tuple(map(float, v))
+                         for k, v in (additive or {}).items()}
+        self.tied = {dae.canonical(k): dae.canonical(v) for k, v in (tied or {}).items()}
+        for k, v in self.tied.items():
+            if v not in self.names or dae.kind_of(k)[0] != "parameter":
+                raise ValueError(f"tied: '{k}' must be a parameter and '{v}' a fitted one")
+        lo, hi = bounds
+        self._lo = np.full(len(self.names), lo, dtype=float)
+        self._hi = np.full(len(self.names), hi, dtype=float)
+        for k, n in enumerate(self.names):
+            if n in self.additive:
+                sc, a, b = self.additive[n]
+                self._lo[k] = 1.0 + (a - self.start[n]) / sc
+                self._hi[k] = 1.0 + (b - self.start[n]) / sc
         self._build()
 
     # -- construction --
+    def _value(self, k: int, th):
+        """Parameter ``k``'s value (SI) at the scaled variable ``th``."""
+        n = self.names[k]
+        if n in self.additive:
+            return self.start[n] + self.additive[n][0] * (th - 1.0)
+        return self.start[n] * th
+
+    def _scale(self, k: int) -> float:
+        n = self.names[k]
+        return self.additive[n][0] if n in self.additive else self.start[n]
+
     def _p_of(self, theta: ca.SX) -> ca.SX:
         idx = {n: self.dae.kind_of(n)[1] for n in self.names}
         entries = [ca.SX(float(v)) for v in self.dae.p_values]
         for k, n in enumerate(self.names):
-            entries[idx[n]] = self.start[n] * theta[k]
+            entries[idx[n]] = self._value(k, theta[k])
+        for t, n in self.tied.items():
+            entries[self.dae.kind_of(t)[1]] = entries[idx[n]]
         return ca.vertcat(*entries)
 
     def _group(self, key: tuple, theta: ca.SX, p: ca.SX,
@@ -433,36 +564,68 @@ class GreyBoxFit:
         p = self._p_of(theta)
         p_start = np.array(ca.Function("p", [theta], [p])(np.ones(n))).ravel()
         self._groups: list[_Group] = []
-        keys = list(dict.fromkeys(self._key(pt) for pt in self.points))
+        keys = list(dict.fromkeys([self._key(pt) for pt in self.points]
+                                  + [("actuator", round(st.position, 4))
+                                     for st in self.statics]))
         lifted: list[ca.SX] = []
         lifted0: list[np.ndarray] = []
         lcons: list[ca.SX] = []
         g_re: list[ca.SX] = [ca.SX(0)] * len(self.points)
         g_im: list[ca.SX] = [ca.SX(0)] * len(self.points)
+        static_r: list[ca.SX] = []
+        self._static_rows: list[tuple[int, str]] = []
+        static_expr: list[ca.SX] = []
         for key in keys:
             grp, Z = self._group(key, theta, p, p_start)
             self._groups.append(grp)
-            idx = [i for i, pt in enumerate(self.points) if self._key(pt) == key]
-            outs = list(dict.fromkeys(self.columns[self.points[i].output] for i in idx))
             dae = grp.dae
+            w_num = ca.Function("wn", [grp.w, theta], [grp.x_expr, Z, grp.u_expr])
+            X0, Z0, U0 = (np.array(v) for v in w_num(grp.w0, np.ones(n)))
+            for j, st in enumerate(self.statics):
+                if ("actuator", round(st.position, 4)) != key:
+                    continue
+                for col, val in st.values.items():
+                    e = ca.substitute(dae.expr(self.columns[col]),
+                                      ca.vertcat(dae.x, dae.z, dae.u, dae.p),
+                                      ca.vertcat(grp.x_expr, Z, grp.u_expr, p))
+                    static_r.append((e - val) / st.sigma[col])
+                    static_expr.append(e)
+                    self._static_rows.append((j, col))
+            idx = [i for i, pt in enumerate(self.points) if self._key(pt) == key]
+            if not idx:
+                continue
+            outs = list(dict.fromkeys(self.columns[self.points[i].output] for i in idx))
             iu = dae.kind_of(self.columns["u"])[1]
             A, B, C, D = _linear_blocks(dae, outs, iu)
             lin = ca.Function("lin", [dae.x, dae.z, dae.u, dae.p], [A, B, C, D])
             sx = dae.x_nominal()
             im, xscale = self._df_state(dae)
-            w_num = ca.Function("wn", [grp.w, theta], [grp.x_expr, Z, grp.u_expr])
-            X0, Z0, U0 = (np.array(v) for v in w_num(grp.w0, np.ones(n)))
+            pilot = self._pilot(dae, outs)
             cache: dict[tuple[float, float], tuple[ca.SX, ca.SX]] = {}
             for i in idx:
                 pt = self.points[i]
                 amp = pt.spool_amplitude * xscale if (im is not None and pt.setup != "valve") \
                     else 0.0
-                ck = (pt.frequency_hz, round(amp, 12))
+                ck = (pt.frequency_hz, round(amp, 12), round(pt.spool_amplitude, 12))
                 if ck not in cache:
                     om = 2 * math.pi * pt.frequency_hz
-                    mats = _equivalent(lin, grp.x_expr, Z, grp.u_expr, p, im, amp)
+                    rate = rate0 = None
+                    if pilot is not None and pt.spool_amplitude > 0:
+                        iy, fxm, colf, slope0, sc = pilot
+                        vel = om * pt.spool_amplitude * sc  # first harmonic of dx_m/dt
+                        a0 = vel / slope0
+                        alpha0 = self._pilot_alpha(fxm, X0, Z0, U0, p_start, iy, a0, vel)
+                        al = ca.SX.sym(f"a_{len(lifted)}")
+                        lifted.append(al)
+                        lifted0.append(np.array([alpha0]))
+                        lcons.append((_first_harmonic(fxm, grp.x_expr, Z, grp.u_expr, p, iy,
+                                                      al * a0, PILOT_NODES) - vel) / vel)
+                        rate = (iy, al * a0, colf)
+                        rate0 = (iy, alpha0 * a0, colf)
+                    mats = _equivalent(lin, grp.x_expr, Z, grp.u_expr, p, im, amp, rate,
+                                       PILOT_NODES)
                     mats0 = _equivalent(lin, ca.DM(X0), ca.DM(Z0), ca.DM(U0),
-                                        ca.DM(p_start), im, amp)
+                                        ca.DM(p_start), im, amp, rate0, PILOT_NODES)
                     Mq, rhs = _frf_system(*mats[:2], sx, om)
                     M0, rhs0 = (np.array(ca.DM(m)) for m in _frf_system(*mats0[:2], sx, om))
                     v0 = np.linalg.solve(M0, rhs0).ravel()
@@ -486,16 +649,64 @@ class GreyBoxFit:
             ri = (g_im[i] * m.real - g_re[i] * m.imag) / m2
             wgt = 1.0 / max(pt.eps, self.eps_floor)
             resid += [0.5 * ca.log(rr ** 2 + ri ** 2) * wgt, ca.atan2(ri, rr) * wgt]
+        resid += static_r
         self._theta = theta
         self._w = ca.vertcat(*[g.w for g in self._groups], *lifted)
         self._w0 = np.concatenate([g.w0 for g in self._groups] + lifted0)
         self._cons = ca.vertcat(*[g.cons for g in self._groups], *lcons)
         self._r = ca.vertcat(*resid)
-        self._gain = ca.vertcat(*[ca.vertcat(a, b) for a, b in zip(g_re, g_im, strict=True)])
+        self._gain = ca.vertcat(*[ca.vertcat(a, b) for a, b in zip(g_re, g_im, strict=True)],
+                                *static_expr)
         v = ca.vertcat(theta, self._w)
         self._funs = ca.Function("fit", [theta, self._w],
                                  [self._r, self._cons, self._gain,
                                   ca.jacobian(self._r, v), ca.jacobian(self._cons, v)])
+
+    def _pilot(self, dae: Dae, outs: Sequence[str]):
+        """(index of the pilot-flow state, f of the spool rate, its column function, small-
+        signal slope at the start, metres per normalised spool unit) when the spool rate
+        depends non-linearly on the pilot flow (pilot-flow limit) and ``df_pilot``; else None.
+        """
+        iy_name, im_name = f"{self.valve}.y_2", f"{self.valve}.x_m"
+        if not (self.df_pilot and iy_name in dae.state_names and im_name in dae.state_names):
+            return None
+        iy, im = dae.state_names.index(iy_name), dae.state_names.index(im_name)
+        y = dae.x[iy]
+        fxm = dae.f[im]
+        dfy = ca.jacobian(fxm, y)
+        if not ca.depends_on(dfy, y) or (dae.z.numel() and ca.depends_on(dae.g, y)):
+            return None
+        h = ca.vertcat(*[dae.expr(o) for o in outs])
+        colf = ca.Function("col", [dae.x, dae.z, dae.u, dae.p],
+                           [ca.jacobian(dae.f, y), ca.jacobian(h, y)])
+        f = ca.Function("fxm", [dae.x, dae.z, dae.u, dae.p], [fxm])
+        slope0 = float(ca.Function("d", [dae.x, dae.z, dae.u, dae.p], [dfy])(
+            np.zeros(dae.x.numel()), np.zeros(dae.z.numel()), dae.u_default(), dae.p_values))
+        full = self.dae
+        spool = ca.Function("s", [full.x, full.z, full.u, full.p],
+                            [ca.jacobian(full.expr(self.columns["x_m"]), full.x)])(
+            self.dae.x_start(), self.dae.z_start(), self.dae.u_default(), self.dae.p_values)
+        g = float(np.array(spool).ravel()[self.dae.state_names.index(im_name)])
+        if slope0 <= 0 or g == 0:
+            return None
+        return iy, f, colf, slope0, 1.0 / g
+
+    @staticmethod
+    def _pilot_alpha(f: ca.Function, X0, Z0, U0, p0, iy: int, a0: float, vel: float) -> float:
+        """Start value of the pilot-amplitude factor: F(α a0) = vel solved by bisection
+        (F, the first harmonic of the spool rate, grows monotonically with the amplitude)."""
+        def F(al: float) -> float:
+            return float(_first_harmonic(f, ca.DM(X0), ca.DM(Z0), ca.DM(U0), ca.DM(p0), iy,
+                                         al * a0, PILOT_NODES)) - vel
+        lo, hi = 1.0, 2.0
+        if F(lo) >= 0:
+            return 1.0
+        while F(hi) < 0 and hi < 1e4:
+            hi *= 2.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if F(mid) < 0 else (lo, mid)
+        return 0.5 * (lo + hi)
 
     def _key(self, pt: FitPoint) -> tuple:
         return (pt.setup, None if pt.position is None else round(pt.position, 4))
@@ -529,10 +740,9 @@ class GreyBoxFit:
                 "ipopt.sb": "yes", "ipopt.max_iter": max_iter, "ipopt.tol": tol,
                 "ipopt.hessian_approximation": hessian}
         solver = ca.nlpsol("greybox", "ipopt", nlp, opts)
-        lo, hi = self.bounds
         w0 = self._w0
-        lbx = np.concatenate([np.full(n, lo), np.full(w0.size, -np.inf)])
-        ubx = np.concatenate([np.full(n, hi), np.full(w0.size, np.inf)])
+        lbx = np.concatenate([self._lo, np.full(w0.size, -np.inf)])
+        ubx = np.concatenate([self._hi, np.full(w0.size, np.inf)])
         t0 = time.perf_counter()
         sol = solver(x0=np.concatenate([np.ones(n), w0]), lbx=lbx, ubx=ubx, lbg=0, ubg=0)
         seconds = time.perf_counter() - t0
@@ -555,7 +765,7 @@ class GreyBoxFit:
         S = jr[:, :n].toarray() + jr[:, n:] @ dw
         dof = max(r.size - n, 1)
         sigma2 = float(np.sum(r ** 2) / dof)
-        scale = np.array([self.start[k] for k in self.names])
+        scale = np.array([self._scale(k) for k in range(n)])
         try:
             cov = np.linalg.inv(S.T @ S) * sigma2
             std = np.sqrt(np.clip(np.diag(cov), 0, None))
@@ -564,7 +774,9 @@ class GreyBoxFit:
             std = np.full(n, np.inf)
             corr = np.full((n, n), np.nan)
         g = np.ravel(g)
-        gains = g[0::2] + 1j * g[1::2]
+        npt = len(self.points)
+        static_model = g[2 * npt:]
+        gains = g[0:2 * npt:2] + 1j * g[1:2 * npt:2]
         per: dict[str, list[int]] = {}
         for i, pt in enumerate(self.points):
             per.setdefault(pt.run, []).append(i)
@@ -576,21 +788,30 @@ class GreyBoxFit:
             residuals[run] = RunResidual(run, float(np.sqrt(np.mean(rr ** 2))),
                                          float(np.max(np.abs(db[idx]))),
                                          float(np.max(np.abs(deg[idx]))), len(idx))
-        lo, hi = self.bounds
-        at_bound = [k for k, t in zip(self.names, th, strict=True)
-                    if min(t - lo, hi - t) < 1e-4 * t]
+        at_bound = [k for k, t, lo, hi in zip(self.names, th, self._lo, self._hi, strict=True)
+                    if min(t - lo, hi - t) < 1e-4 * max(abs(t), 1e-3)]
+        params = {k: float(self._value(i, t)) for i, (k, t) in enumerate(zip(self.names, th,
+                                                                           strict=True))}
+        unc = {k: float(sd * s) for k, sd, s in zip(self.names, std, scale, strict=True)}
+        for t_name, src in self.tied.items():  # tied parameters take their source's value
+            params[t_name], unc[t_name] = params[src], unc[src]
+        statics = {}
+        for (j, col), val in zip(self._static_rows, static_model, strict=True):
+            st = self.statics[j]
+            statics.setdefault(st.run, {})[col] = {"measured": float(st.values[col]),
+                                                   "model": float(val),
+                                                   "sigma": float(st.sigma[col])}
         if np.max(np.abs(np.ravel(c)), initial=0.0) > 1e-6:
             converged = False
             status = f"{status} (trim constraints violated)"
         return FitResult(
-            params={k: float(t * s) for k, t, s in zip(self.names, th, scale, strict=True)},
+            params=params,
             start=dict(self.start),
-            uncertainty={k: float(sd * s) for k, sd, s in zip(self.names, std, scale,
-                                                             strict=True)},
+            uncertainty=unc,
             correlation=corr, residuals=residuals, points=list(self.points),
             model_gain=gains, converged=converged, status=status, iterations=iterations,
             cost=float(0.5 * np.sum(r ** 2)), sigma2=sigma2, seconds=seconds, dae=self.dae,
-            at_bound=at_bound)
+            at_bound=at_bound, statics=statics)
 
     # -- a plain residual function (for the least-squares baseline of the benchmark) --
     def reduced_residual(self):

@@ -7,8 +7,14 @@ build from the datasheets before any measurement (seed Chapter 3 starts from it)
 - the reduced 5th-order three-stage valve (seed Section 2.5) sized as
   :meth:`~hydrodesign.components.valve.reduced.ReducedThreeStageValve.from_datasheet` does, from
   ``valve.rated_flow``, ``valve.rated_pressure_drop``, ``valve.phase_90_frequency`` and
-  ``valve.spool_stroke``, with ideal critical-centre main-stage ports (no underlap, no radial
-  clearance, so no port leakage);
+  ``valve.spool_stroke``, with critical-centre main-stage lands (no under- or overlap) and the
+  radial clearance of a real spool, ``c_rm`` = 2 µm (seed p. 45: "order 2 µm"; the
+  ``[rig]`` facts do not state it). The clearance is what a real valve leaks at null: it sets
+  the chamber pressures at rest (the measured p_1/p_2 = 121/56 bar of example_c, where
+  ideal ports with c_rm = 0 trim at 68/2.7 bar: chamber 2 drains to the return pressure) and
+  the valve's pressure-flow coefficient K_c at null, hence the damping of the hydraulic
+  resonance. The grey-box fit identifies it (``hydrodesign identify``: chamber pressures at
+  rest and the SIDF);
 - the actuator with the listed areas, stroke, viscous friction and bearing leakage (to the
   tank); the lines as volume only: π d²/4 · L of each line added to the chamber's dead volume
   (PHYSICS.md §3: "dead volumes incl. lines if lines are not modelled");
@@ -78,7 +84,7 @@ def model_from_campaign(campaign: Campaign) -> str:
     src = "campaign [rig] "
     q_n, dp_n, f90, stroke_v = (_fact(campaign, k) for k in _VALVE_KEYS)
     valve = ReducedThreeStageValve.from_datasheet("valve", q_n, dp_n, f90, stroke_v,
-                                                  c_rm=0.0)
+                                                  c_rm=2.0e-6)
     sized = src + ", ".join(_VALVE_KEYS) + " (sized as ReducedThreeStageValve.from_datasheet)"
 
     def line_volume(i: int) -> float:
@@ -96,7 +102,7 @@ def model_from_campaign(campaign: Campaign) -> str:
     lines = [
         f"# Nominal model of the rig of campaign {campaign.name!r} ({where}), written by",
         "# hydrodesign.identification.rig_model.model_from_campaign from its [rig] facts:",
-        "# reduced three-stage valve (datasheet sizing, ideal critical-centre ports), lines as",
+        "# reduced three-stage valve (datasheet sizing, critical centre, 2 µm clearance), lines as",
         "# volume only, constant supply and return pressure (taken as absolute).",
         "",
         "connections = [",
@@ -132,11 +138,12 @@ def model_from_campaign(campaign: Campaign) -> str:
         "",
         "[components.valve]",
         'type = "reduced-three-stage-valve"',
-        "effects = { port_leakage = false, pilot_flow_limit = true }",
+        "effects = { port_leakage = true, pilot_flow_limit = true }",
         "[components.valve.parameters]",
         *(_entry(n, valve.values[n], _UNITS[n], sized) for n in _VALVE_SIZED),
-        _entry("c_rm", 0.0, "m", src + "valve.kind (nominal: ideal critical-centre ports)"),
-        *(_entry(f"d_m{i}", 0.0, "m", src + "valve.kind (nominal: ideal critical-centre ports)")
+        _entry("c_rm", 2.0e-6, "m", "seed text: radial clearance of order 2 µm (p. 45); not "
+               "in the campaign's [rig] facts, identified by the fit"),
+        *(_entry(f"d_m{i}", 0.0, "m", src + "valve.kind (nominal: critical-centre lands)")
           for i in range(1, 5)),
         "",
         "[components.actuator]",

@@ -177,3 +177,129 @@ def test_fitted_model_text_adds_missing_entries(nominal):
     _, info = loads_model(new, "new")
     assert info.dae.parameter_value("actuator.E") == pytest.approx(1.2e9)
     assert info.dae.parameter_value("valve.zeta_p1") == pytest.approx(0.55)
+
+
+# ---- static non-linearities from the amplitude dependence (issue 4, item 5) -----------------
+def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal):
+    """A valve whose pilot-flow limit (largest main-spool velocity) is set to 0.15 m/s, 5.5×
+    below the datasheet sizing: stepped sines at 2 %, 10 % and 40 % command measured on the
+    virtual rig (default sensor noise), fitted with the describing function of the limit at
+    each point's measured spool amplitude. The limit comes back within 3 % (the σ from the
+    noise is ~0.3 %) and the fitted model's SIDF matches every point within 1 dB and 5°."""
+    _, _, nom = nominal
+    truth = nom.with_parameters(**{"valve.v_m_max": 0.15})
+    f = np.geomspace(5.0, 160.0, 8)
+    runs = [rig.stepped_sine_run(f"runs/v{a}.csv", "valve", f, a, ["x_m"], t_min_settle=0.05,
+                                 t_min_measure=0.1) for a in (0.02, 0.1, 0.4)]
+    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
+    pts = fit_points(camp, estimate_sidf(camp), distortion_max=0.3)
+    v0 = nom.parameter_value("valve.v_m_max")
+    res = GreyBoxFit(nom, pts, ["valve.f_p1", "valve.f_p2", "valve.K_i", "valve.v_m_max"],
+                     additive={"valve.v_m_max": (v0, 0.02 * v0, 4 * v0)}).solve()
+    assert res.converged, res.status
+    assert res.params["valve.v_m_max"] == pytest.approx(0.15, rel=0.03)
+    assert abs(res.params["valve.v_m_max"] - 0.15) < 3 * res.uncertainty["valve.v_m_max"] \
+        or res.params["valve.v_m_max"] == pytest.approx(0.15, rel=0.005)
+    db, deg = res.errors()
+    assert np.max(np.abs(db)) < 1.0 and np.max(np.abs(deg)) < 5.0
+    # the largest run is saturated: without the limit the linear model misses it by > 1 dB
+    big = [i for i, p in enumerate(res.points) if p.run == "runs/v0.4.csv"]
+    assert max(abs(20 * math.log10(abs(res.points[i].gain))) for i in big) > 1.0
+
+
+LANDS = [f"valve.d_m{i}" for i in range(1, 5)]
+
+
+@pytest.mark.xfail(strict=True, reason="measured: overlap −25 µm (2.5 % of the stroke) on a "
+                   "virtual rig (3 actuator stepped sines, 2 %/4 %/8 % command, 2–6 Hz) comes "
+                   "back as −40.7 ± 5.7 µm (+63 %), the fitted SIDF 3.6 dB / 13° off: the "
+                   "describing function about the static trim misses the shift of the mean "
+                   "spool position under excitation (a dual-input DF is needed)")
+def test_overlap_identified_from_the_amplitude_dependence(nominal):
+    _, _, nom = nominal
+    d = -0.025 * nom.parameter_value("valve.x_m_max")
+    truth = nom.with_parameters(**{k: d for k in LANDS})
+    fa = [2.0, 3.5, 6.0]
+    runs = [rig.stepped_sine_run(f"runs/a{a}.csv", "actuator", fa, a, ["x_m", "dp", "x_p"],
+                                 0.575, t_min_settle=0.5, t_min_measure=0.3)
+            for a in (0.02, 0.04, 0.08)]
+    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
+    pts = fit_points(camp, estimate_sidf(camp), distortion_max=1.0)
+    res = GreyBoxFit(nom, pts, ["valve.d_m1"], additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
+                     tied={k: "valve.d_m1" for k in LANDS[1:]}).solve()
+    assert res.converged, res.status
+    assert res.params["valve.d_m1"] == pytest.approx(d, rel=0.10)
+
+
+# ---- example_c: every stepped-sine run and the step runs (issue 4, must show) ----------------
+def test_example_c_rest_values_need_the_radial_clearance(nominal):
+    """The chamber pressures at rest of example_c's step runs (121.6 / 56.1 bar, command
+    0.00247 holding the 9.81 kN load) are what a critical-centre valve with a radial clearance
+    of ~4 µm leaks at null (seed (2.24): open area h√(s² + c_r²)); ideal ports (c_r = 0) trim
+    at 68 / 2.7 bar: chamber 2 drains to the return line."""
+    from hydrodesign.core.trim import trim
+    from hydrodesign.identification.fit import static_points
+
+    c0, _, nom = nominal
+    st = static_points(c0)
+    assert len(st) == 2
+    meas = st[0].values
+    assert meas["p_1"] - meas["p_2"] == pytest.approx(9810 / 1.5e-3, rel=0.01)
+
+    def rest(c_rm: float) -> tuple[float, float, float]:
+        op = trim(nom.with_parameters(**{"valve.c_rm": c_rm}), at={"x": st[0].position,
+                                                                   "F": 0.0})
+        return op.value("actuator.p_1"), op.value("actuator.p_2"), op.value("valve.u")
+
+    p1, p2, _ = rest(0.0)
+    assert p2 < 5e5 and abs(p1 - meas["p_1"]) > 40e5
+    p1, p2, u = rest(4e-6)
+    assert p1 == pytest.approx(meas["p_1"], abs=2e5)
+    assert p2 == pytest.approx(meas["p_2"], abs=2e5)
+    assert u == pytest.approx(meas["u"], rel=0.15)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured (23:20 UTC): with the clearance, rest values "
+                   "and pilot-flow limit fitted, example_c's actuator runs stay 2–5 dB / 6–10° "
+                   "off at the 9.8 Hz flank of the hydraulic resonance (a015 −2.2 dB, a150 "
+                   "+5.0 dB: the measured damping grows faster with amplitude than the model's), "
+                   "the valve run a040 8.9° off at 58 Hz; the step runs are limit cycles on the "
+                   "rig too (8 Hz, ±5 mm, kp = 5 1/m beyond the loop's stability limit) and the "
+                   "model's cycle drifts in phase: NRMSE x_p 18–136 %, dp 105–176 %")
+def test_example_c_fits_every_run_and_validates_the_steps():
+    from hydrodesign.commands.identify import identify
+
+    camp = read_campaign(f"{DATA}/example_c")
+    runs = [r.file for r in camp.runs if r.excitation == "stepped-sine"]
+    out = identify(camp, model_from_campaign(camp), "nominal", runs, validation=True)
+    for _, res in out["_objects"]["stages"]:
+        db, deg = res.errors()
+        low = np.array([p.frequency_hz <= 100.0 for p in res.points])
+        assert np.max(np.abs(db[low])) < 1.0 and np.max(np.abs(deg[low])) < 5.0
+    for r in camp.runs_of(excitation="step"):
+        assert out["validation"][r.file]["x_p"] < 0.10
+        assert out["validation"][r.file]["dp"] < 0.10
+
+
+def test_underlap_identified_from_the_amplitude_dependence(nominal):
+    """An underlap of 20 µm (2 % of the stroke) on every land, measured on the virtual rig
+    (3 actuator stepped sines at 2 %/4 %/8 % command, 2–6 Hz, default sensor noise),
+    identified through the describing function of the port flows at each point's measured
+    spool amplitude: within 10 % (measured −9.9 %, σ from the noise 0.5 %: the rest is the
+    single-input DF's approximation, see the overlap test)."""
+    _, _, nom = nominal
+    d = 0.02 * nom.parameter_value("valve.x_m_max")
+    truth = nom.with_parameters(**{k: d for k in LANDS})
+    fa = [2.0, 3.5, 6.0]
+    runs = [rig.stepped_sine_run(f"runs/a{a}.csv", "actuator", fa, a, ["x_m", "dp", "x_p"],
+                                 0.575, t_min_settle=0.5, t_min_measure=0.3)
+            for a in (0.02, 0.04, 0.08)]
+    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
+    pts = fit_points(camp, estimate_sidf(camp), distortion_max=1.0)
+    res = GreyBoxFit(nom, pts, ["valve.d_m1"], additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
+                     tied={k: "valve.d_m1" for k in LANDS[1:]}).solve()
+    assert res.converged, res.status
+    assert res.params["valve.d_m1"] == pytest.approx(d, rel=0.10)
+    db, deg = res.errors()
+    assert np.max(np.abs(db)) < 1.0 and np.max(np.abs(deg)) < 5.0

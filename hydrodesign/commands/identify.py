@@ -42,10 +42,10 @@ VALVE_PARAMETERS = ("valve.f_p1", "valve.zeta_p1", "valve.f_p2", "valve.zeta_p2"
                     "valve.v_m_max")
 ACTUATOR_PARAMETERS = ("valve.h_m", "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",
                        "valve.c_rm")
-#: bounds (factors on the start) per stage: the datasheet sizing of the pilot sections and of
-#: the pilot-flow limit (v_m_max = K_i, full pilot command) is a guess, seen 6× off (example
-#: campaigns: 0.14 m/s against 0.82 m/s); the actuator facts are drawings and datasheets
-STAGE_BOUNDS = {"valve": (0.05, 20.0), "actuator": (0.25, 4.0)}
+#: range (factors on the start) of the pilot-flow limit: the datasheet sizing v_m_max = K_i
+#: (full pilot command) is a guess, seen 6× off (example campaigns: 0.14 against 0.82 m/s);
+#: the other parameters keep the default bounds 1/4 … 4
+VELOCITY_LIMIT_RANGE = (0.02, 4.0)
 
 
 def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
@@ -120,8 +120,22 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         # the rest values of the step runs (chamber pressures, holding command) carry the
         # valve's null leakage and the bearing leakage (module fit, StaticPoint)
         statics = static_points(campaign) if setup == "actuator" else []
-        res = GreyBoxFit(current, pts, names, bounds=STAGE_BOUNDS[setup],
-                         statics=statics).solve()
+        additive = {}
+        if setup == "valve" and "valve.v_m_max" in names:
+            # the linear valve first, on the two smallest runs up to 100 Hz (unsaturated),
+            # then with the pilot-flow limit over its wide range (VELOCITY_LIMIT_RANGE)
+            small = sorted(chosen, key=lambda f: max((s.amplitude for s in by_file[f].segments),
+                                                     default=by_file[f].amplitude or 0.0))[:2]
+            lin_names = [n for n in names if n != "valve.v_m_max"]
+            pts_lin = fit_points(campaign, table, runs=small, f_max=100.0)
+            if pts_lin and lin_names:
+                pre = GreyBoxFit(current, pts_lin, lin_names).solve()
+                if pre.converged:
+                    current = current.with_parameters(**pre.params)
+            v0 = current.parameter_value("valve.v_m_max")
+            lo, hi = VELOCITY_LIMIT_RANGE
+            additive = {"valve.v_m_max": (v0, lo * v0, hi * v0)}
+        res = GreyBoxFit(current, pts, names, statics=statics, additive=additive).solve()
         stages.append((label, res))
         params.update(res.params)
         unc.update(res.uncertainty)

@@ -80,6 +80,7 @@ class FitPoint:
     position: float | None
     spool_amplitude: float = 0.0  # measured first-harmonic amplitude of x_m (normalised)
     distortion: float = 0.0
+    spool_mean: float | None = None  # measured mean of x_m over the window (normalised)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -241,20 +242,28 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
                runs: Iterable[str] | None = None,
                outputs: Mapping[str, Sequence[str]] | None = None,
                f_max: float | None = None, eps_max: float = 0.2,
-               distortion_max: float = 0.1) -> list[FitPoint]:
+               distortion_max: float = 0.1, ringing: bool = False) -> list[FitPoint]:
     """The SIDF points a fit uses: stepped-sine runs ``runs`` (default all), the outputs per
     setup (default ``valve``: x_m; ``actuator``: x_p, dp, a_p, x_m), frequencies up to
     ``f_max``, points whose relative noise is below ``eps_max`` (a noise-dominated point
     biases a log error) and whose harmonic distortion (HOSIDF, module ``sidf``) is below
     ``distortion_max`` (a strongly non-linear point, e.g. a saturated pilot, is not described
     by the quasi-linear model). Each point carries the measured spool amplitude of its
-    segment (the x_m row of the same run and frequency) for the equivalent linearisation."""
+    segment (the x_m row of the same run and frequency) for the equivalent linearisation.
+
+    ``ringing``: also take as a point's uncertainty the bias that a narrow-band component of
+    the residual (not a harmonic of the excitation) leaks into the first harmonic
+    (:func:`_ringing`): a lightly damped closed-loop mode of the run's position loop rings
+    through the measured windows (example campaigns: ζ ≈ 0.002 at k_p = 2 1/m)."""
     outputs = dict(outputs or {"valve": ("x_m",), "actuator": ("x_p", "dp", "a_p", "x_m")})
     table = table if table is not None else estimate_sidf(campaign, runs)
     chosen = set(runs) if runs is not None else None
     by_file = {r.file: r for r in campaign.runs}
     spool = {(r.run, r.frequency_hz): r.output_amplitude for r in table.rows if r.output == "x_m"}
     drift = _nonstationarity(campaign, table)
+    if ringing:
+        for k, v in _ringing(campaign, table).items():
+            drift[k] = max(drift.get(k, 0.0), v)
     pts: list[FitPoint] = []
     for row in table.rows:
         run = by_file.get(row.run)
@@ -275,8 +284,14 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
         if run.setup == "actuator":
             pos = float(np.mean(run.data["x_p"])) if "x_p" in run.data else run.piston_position
         x_amp = spool.get((row.run, row.frequency_hz), row.input_amplitude)
+        x_mean = None
+        if "x_m" in run.data:
+            seg = next((s for s in run.segments if s.frequency == row.frequency_hz), None)
+            if seg is not None:
+                k = (run.t >= seg.t_measure) & (run.t < seg.t_end)
+                x_mean = float(np.mean(run.data["x_m"][k])) if k.any() else None
         pts.append(FitPoint(row.run, row.output, row.frequency_hz, complex(row.gain), eps,
-                            run.setup, pos, float(x_amp), float(dist)))
+                            run.setup, pos, float(x_amp), float(dist), x_mean))
     return pts
 
 
@@ -316,6 +331,72 @@ def _nonstationarity(campaign: Campaign, table: SidfTable) -> dict[tuple, float]
                 if len(ns) == 2 and np.all(np.isfinite(ns)) and abs(ns[1]) > 0:
                     out[(run.file, o, seg.frequency)] = 0.5 * float(abs(ns[0] - ns[1])
                                                                     / abs(ns[1]))
+    return out
+
+
+def _ringing(campaign: Campaign, table: SidfTable, harmonics: int = 5,
+             band: tuple[float, float] = (0.25, 4.0), grid: int = 64) -> dict[tuple, float]:
+    """Per (run, output, frequency): the largest bias of N = Y₁/U₁ from a sinusoidal component
+    of the residual (samples minus mean and the first ``harmonics`` harmonics, least squares
+    over the SIDF's window of whole periods) at a frequency f' in ``band``·f that is not a
+    harmonic: ε = max_f' |R(f')|·L(f', f)/|Y₁| with R(f') the residual's Fourier coefficient
+    at f' and L the leakage of a unit sinusoid at f' into the coefficient at f over the window
+    (rectangular window); output and input combined in quadrature. White noise gives ≈ 2× the
+    SIDF's own ε here; a closed-loop mode ringing through the window gives its true leak."""
+    by_file = {r.file: r for r in campaign.runs}
+    out: dict[tuple, float] = {}
+    for run_name in table.runs:
+        run = by_file.get(run_name)
+        if run is None:
+            continue
+        t = run.t
+        for seg in run.segments:
+            k = np.flatnonzero((t >= seg.t_measure) & (t < seg.t_end))
+            if k.size < 8:
+                continue
+            per = 1.0 / seg.frequency
+            n_per = int(np.floor((t[k[-1]] - t[k[0]]) / per + 1e-9))
+            if n_per < 2:
+                continue
+            k = k[t[k] >= t[k[-1]] - n_per * per - 1e-12]
+            tt = t[k] - t[k[0]]
+            span = tt[-1] - tt[0]
+            nh = [h for h in range(1, harmonics + 1) if h * seg.frequency
+                  < 0.5 * campaign.sample_rate]
+            basis = np.column_stack([np.ones_like(tt)] + [f(2 * np.pi * h * seg.frequency * tt)
+                                                        for h in nh for f in (np.cos, np.sin)])
+            fp = np.linspace(band[0], band[1], grid) * seg.frequency
+            fp = fp[np.min(np.abs(fp[:, None] / seg.frequency - np.array(nh)[None, :]),
+                           axis=1) * seg.frequency * span > 1.0]
+            if fp.size == 0:
+                continue
+            ph = np.exp(-2j * np.pi * fp[:, None] * tt[None, :])
+            w = np.full(tt.size, 1.0)
+            w[0] = w[-1] = 0.5
+            # leakage of cos(2π f' t + φ) into the coefficient at f: worst phase
+            e_f = np.exp(-2j * np.pi * seg.frequency * tt)
+            lk_c = (2.0 / span) * (np.cos(2 * np.pi * fp[:, None] * tt) * w) @ e_f * (span
+                                                                                   / (tt.size - 1))
+            lk_s = (2.0 / span) * (np.sin(2 * np.pi * fp[:, None] * tt) * w) @ e_f * (span
+                                                                                   / (tt.size - 1))
+            leak = np.sqrt(np.abs(lk_c) ** 2 + np.abs(lk_s) ** 2) / math.sqrt(2.0)
+            rel = {}
+            for name in [run.input, *run.outputs]:
+                if name not in run.data:
+                    continue
+                y = run.data[name][k]
+                coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
+                res = y - basis @ coef
+                y1 = math.hypot(coef[1], coef[2])
+                if y1 == 0:
+                    continue
+                r_f = np.abs((2.0 / span) * (ph * w) @ res * (span / (tt.size - 1)))
+                rel[name] = float(np.max(r_f * leak)) / y1
+            if run.input not in rel:
+                continue
+            for o in run.outputs:
+                if o in rel:
+                    out[(run.file, o, seg.frequency)] = math.hypot(rel[o], rel[run.input])
     return out
 
 
@@ -608,6 +689,7 @@ class GreyBoxFit:
                     else 0.0
                 ck = (pt.frequency_hz, round(amp, 12), round(pt.spool_amplitude, 12))
                 if ck not in cache:
+                    Xc, Xc0 = grp.x_expr, ca.DM(X0)
                     om = 2 * math.pi * pt.frequency_hz
                     rate = rate0 = None
                     if pilot is not None and pt.spool_amplitude > 0:
@@ -622,10 +704,9 @@ class GreyBoxFit:
                                                       al * a0, PILOT_NODES) - vel) / vel)
                         rate = (iy, al * a0, colf)
                         rate0 = (iy, alpha0 * a0, colf)
-                    mats = _equivalent(lin, grp.x_expr, Z, grp.u_expr, p, im, amp, rate,
-                                       PILOT_NODES)
-                    mats0 = _equivalent(lin, ca.DM(X0), ca.DM(Z0), ca.DM(U0),
-                                        ca.DM(p_start), im, amp, rate0, PILOT_NODES)
+                    mats = _equivalent(lin, Xc, Z, grp.u_expr, p, im, amp, rate, PILOT_NODES)
+                    mats0 = _equivalent(lin, Xc0, ca.DM(Z0), ca.DM(U0), ca.DM(p_start), im, amp,
+                                        rate0, PILOT_NODES)
                     Mq, rhs = _frf_system(*mats[:2], sx, om)
                     M0, rhs0 = (np.array(ca.DM(m)) for m in _frf_system(*mats0[:2], sx, om))
                     v0 = np.linalg.solve(M0, rhs0).ravel()

@@ -214,25 +214,49 @@ def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal):
 LANDS = [f"valve.d_m{i}" for i in range(1, 5)]
 
 
-@pytest.mark.xfail(strict=True, reason="measured: overlap −25 µm (2.5 % of the stroke) on a "
-                   "virtual rig (3 actuator stepped sines, 2 %/4 %/8 % command, 2–6 Hz) comes "
-                   "back as −40.7 ± 5.7 µm (+63 %), the fitted SIDF 3.6 dB / 13° off: the "
-                   "describing function about the static trim misses the shift of the mean "
-                   "spool position under excitation (a dual-input DF is needed)")
-def test_overlap_identified_from_the_amplitude_dependence(nominal):
-    _, _, nom = nominal
-    d = -0.025 * nom.parameter_value("valve.x_m_max")
+def _land_fit(nom, d: float, amplitudes):
+    """Virtual rig with the width ``d`` on every land (negative = overlap): actuator stepped
+    sines at 2–6 Hz, default sensor noise; the common land width fitted (four lands tied)
+    with the two-input describing function centred on the measured means."""
     truth = nom.with_parameters(**{k: d for k in LANDS})
-    fa = [2.0, 3.5, 6.0]
-    runs = [rig.stepped_sine_run(f"runs/a{a}.csv", "actuator", fa, a, ["x_m", "dp", "x_p"],
-                                 0.575, t_min_settle=0.5, t_min_measure=0.3)
-            for a in (0.02, 0.04, 0.08)]
+    runs = [rig.stepped_sine_run(f"runs/a{a}.csv", "actuator", [2.0, 3.5, 6.0], a,
+                                 ["x_m", "dp", "x_p", "p_1", "p_2"], 0.575, t_min_settle=0.5,
+                                 t_min_measure=0.3) for a in amplitudes]
     camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
     pts = fit_points(camp, estimate_sidf(camp), distortion_max=1.0)
-    res = GreyBoxFit(nom, pts, ["valve.d_m1"], additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
-                     tied={k: "valve.d_m1" for k in LANDS[1:]}).solve()
+    return GreyBoxFit(nom, pts, ["valve.d_m1"], additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
+                      tied={k: "valve.d_m1" for k in LANDS[1:]}, df_centre="measured").solve()
+
+
+def test_overlap_identified_from_the_amplitude_dependence(nominal):
+    """An overlap of 25 µm (2.5 % of the stroke, example_a's) on every land, commands of
+    2 %, 4 % and 8 %: the spool rests at the edge of land P→A to hold the load, and under
+    excitation its mean and the chamber pressures move (measured: x_m from 0.020 at rest to
+    0.002–0.008), so the describing function is centred on the measured means and the
+    measured pressure swing is averaged with the spool's (two-input DF). Within 10 %
+    (measured −0.9 %, σ from the noise 0.3 %); centred on the trim instead, +63 %."""
+    _, _, nom = nominal
+    d = -0.025 * nom.parameter_value("valve.x_m_max")
+    res = _land_fit(nom, d, (0.02, 0.04, 0.08))
     assert res.converged, res.status
     assert res.params["valve.d_m1"] == pytest.approx(d, rel=0.10)
+    db, deg = res.errors()
+    assert np.max(np.abs(db)) < 1.0 and np.max(np.abs(deg)) < 5.0
+
+
+def test_underlap_identified_from_the_amplitude_dependence(nominal):
+    """An underlap of 20 µm (2 % of the stroke) on every land, commands of 1 %, 3 % and 8 %
+    (spool amplitudes below and above the underlap, where the flow gain halves): within 10 %
+    (measured −0.4 %, σ from the noise 2 %). Measured limits of the method: without an
+    amplitude below the underlap (2/4/8 %) it comes out −20 %; with a 1 % run added to the
+    overlap case (amplitude inside the dead band, only clearance leakage) the fit fails."""
+    _, _, nom = nominal
+    d = 0.02 * nom.parameter_value("valve.x_m_max")
+    res = _land_fit(nom, d, (0.01, 0.03, 0.08))
+    assert res.converged, res.status
+    assert res.params["valve.d_m1"] == pytest.approx(d, rel=0.10)
+    db, deg = res.errors()
+    assert np.max(np.abs(db)) < 1.0 and np.max(np.abs(deg)) < 5.0
 
 
 # ---- example_c: every stepped-sine run and the step runs (issue 4, must show) ----------------
@@ -285,25 +309,3 @@ def test_example_c_fits_every_run_and_validates_the_steps():
         assert out["validation"][r.file]["x_p"] < 0.10
         assert out["validation"][r.file]["dp"] < 0.10
 
-
-def test_underlap_identified_from_the_amplitude_dependence(nominal):
-    """An underlap of 20 µm (2 % of the stroke) on every land, measured on the virtual rig
-    (3 actuator stepped sines at 2 %/4 %/8 % command, 2–6 Hz, default sensor noise),
-    identified through the describing function of the port flows at each point's measured
-    spool amplitude: within 10 % (measured −9.9 %, σ from the noise 0.5 %: the rest is the
-    single-input DF's approximation, see the overlap test)."""
-    _, _, nom = nominal
-    d = 0.02 * nom.parameter_value("valve.x_m_max")
-    truth = nom.with_parameters(**{k: d for k in LANDS})
-    fa = [2.0, 3.5, 6.0]
-    runs = [rig.stepped_sine_run(f"runs/a{a}.csv", "actuator", fa, a, ["x_m", "dp", "x_p"],
-                                 0.575, t_min_settle=0.5, t_min_measure=0.3)
-            for a in (0.02, 0.04, 0.08)]
-    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
-    pts = fit_points(camp, estimate_sidf(camp), distortion_max=1.0)
-    res = GreyBoxFit(nom, pts, ["valve.d_m1"], additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
-                     tied={k: "valve.d_m1" for k in LANDS[1:]}).solve()
-    assert res.converged, res.status
-    assert res.params["valve.d_m1"] == pytest.approx(d, rel=0.10)
-    db, deg = res.errors()
-    assert np.max(np.abs(db)) < 1.0 and np.max(np.abs(deg)) < 5.0

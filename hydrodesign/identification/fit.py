@@ -22,6 +22,21 @@ dynamics of the reduced, physically structured model in the frequency domain. He
   segment's measured spool amplitude (:func:`_equivalent`; Gelb & Vander Velde 1968), since
   a critical-centre valve's flow gain and pressure-flow coefficient at null depend on the
   opening amplitude, which the plain Jacobian at the trim does not see;
+- the describing function can be centred on the measured window means of x_m, p_1, p_2
+  with the measured pressure swing averaged along (``df_centre="measured"``, a two-input
+  DF): a spool that rests at the edge of an overlapped land to hold the load moves its mean
+  under excitation, which the trim does not see (virtual rig: overlap 25 µm recovered
+  within 1 % this way, +63 % centred on the trim);
+- the pilot-flow limit (main-spool velocity saturation ``v_m_max``) enters through its own
+  describing function: the amplitude A of the pilot flow that feeds the limit is an NLP
+  variable per point, fixed by the measured spool amplitude a (the first harmonic of
+  ẋ_m = sat(K_i y) equals ω·a, quadrature over ``PILOT_NODES``), and the pilot-flow column
+  of A and C is replaced by its 2cos²θ-weighted average over y = A sin θ;
+- rest values (:class:`StaticPoint`: the chamber pressures and the holding command before
+  the first step of a step run) are residuals of the trim at their position: they carry the
+  valve's null leakage (radial clearance, under/overlap) and the bearing leakage;
+- parameters that may be zero or change sign (land widths) are fitted additively
+  (``additive``), parameters may be tied to a fitted one (``tied``: four lands of one width);
 - residual per point: the log-complex error log(G_model/G_meas) = ln|ratio| + j·arg(ratio),
   i.e. magnitude in nepers (1 Np = 8.69 dB) and phase in radians weighed alike (1 rad ↔ 1 Np),
   with arg by atan2 of the ratio (no phase unwrapping needed while the error is below 180°),
@@ -80,7 +95,10 @@ class FitPoint:
     position: float | None
     spool_amplitude: float = 0.0  # measured first-harmonic amplitude of x_m (normalised)
     distortion: float = 0.0
-    spool_mean: float | None = None  # measured mean of x_m over the window (normalised)
+    #: measured means over the window, (column, SI value): x_m, p_1, p_2 where measured
+    means: tuple[tuple[str, float], ...] = ()
+    #: measured first harmonics of p_1, p_2 relative to that of x_m, (column, Y/X_m), SI per 1
+    harmonics: tuple[tuple[str, complex], ...] = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -242,28 +260,21 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
                runs: Iterable[str] | None = None,
                outputs: Mapping[str, Sequence[str]] | None = None,
                f_max: float | None = None, eps_max: float = 0.2,
-               distortion_max: float = 0.1, ringing: bool = False) -> list[FitPoint]:
+               distortion_max: float = 0.1) -> list[FitPoint]:
     """The SIDF points a fit uses: stepped-sine runs ``runs`` (default all), the outputs per
     setup (default ``valve``: x_m; ``actuator``: x_p, dp, a_p, x_m), frequencies up to
     ``f_max``, points whose relative noise is below ``eps_max`` (a noise-dominated point
     biases a log error) and whose harmonic distortion (HOSIDF, module ``sidf``) is below
     ``distortion_max`` (a strongly non-linear point, e.g. a saturated pilot, is not described
     by the quasi-linear model). Each point carries the measured spool amplitude of its
-    segment (the x_m row of the same run and frequency) for the equivalent linearisation.
-
-    ``ringing``: also take as a point's uncertainty the bias that a narrow-band component of
-    the residual (not a harmonic of the excitation) leaks into the first harmonic
-    (:func:`_ringing`): a lightly damped closed-loop mode of the run's position loop rings
-    through the measured windows (example campaigns: ζ ≈ 0.002 at k_p = 2 1/m)."""
+    segment (the x_m row of the same run and frequency) for the equivalent linearisation."""
     outputs = dict(outputs or {"valve": ("x_m",), "actuator": ("x_p", "dp", "a_p", "x_m")})
     table = table if table is not None else estimate_sidf(campaign, runs)
     chosen = set(runs) if runs is not None else None
     by_file = {r.file: r for r in campaign.runs}
     spool = {(r.run, r.frequency_hz): r.output_amplitude for r in table.rows if r.output == "x_m"}
+    first = {(r.run, r.output, r.frequency_hz): r.gain for r in table.rows}
     drift = _nonstationarity(campaign, table)
-    if ringing:
-        for k, v in _ringing(campaign, table).items():
-            drift[k] = max(drift.get(k, 0.0), v)
     pts: list[FitPoint] = []
     for row in table.rows:
         run = by_file.get(row.run)
@@ -284,14 +295,17 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
         if run.setup == "actuator":
             pos = float(np.mean(run.data["x_p"])) if "x_p" in run.data else run.piston_position
         x_amp = spool.get((row.run, row.frequency_hz), row.input_amplitude)
-        x_mean = None
-        if "x_m" in run.data:
-            seg = next((s for s in run.segments if s.frequency == row.frequency_hz), None)
-            if seg is not None:
-                k = (run.t >= seg.t_measure) & (run.t < seg.t_end)
-                x_mean = float(np.mean(run.data["x_m"][k])) if k.any() else None
+        seg = next((s for s in run.segments if s.frequency == row.frequency_hz), None)
+        means: tuple[tuple[str, float], ...] = ()
+        if seg is not None:
+            k = (run.t >= seg.t_measure) & (run.t < seg.t_end)
+            means = tuple((c, float(np.mean(run.data[c][k]))) for c in ("x_m", "p_1", "p_2")
+                          if c in run.data and k.any())
+        gx = first.get((row.run, "x_m", row.frequency_hz))
+        harm = tuple((c, complex(first[(row.run, c, row.frequency_hz)] / gx))
+                     for c in ("p_1", "p_2") if gx and (row.run, c, row.frequency_hz) in first)
         pts.append(FitPoint(row.run, row.output, row.frequency_hz, complex(row.gain), eps,
-                            run.setup, pos, float(x_amp), float(dist), x_mean))
+                            run.setup, pos, float(x_amp), float(dist), means, harm))
     return pts
 
 
@@ -334,72 +348,6 @@ def _nonstationarity(campaign: Campaign, table: SidfTable) -> dict[tuple, float]
     return out
 
 
-def _ringing(campaign: Campaign, table: SidfTable, harmonics: int = 5,
-             band: tuple[float, float] = (0.25, 4.0), grid: int = 64) -> dict[tuple, float]:
-    """Per (run, output, frequency): the largest bias of N = Y₁/U₁ from a sinusoidal component
-    of the residual (samples minus mean and the first ``harmonics`` harmonics, least squares
-    over the SIDF's window of whole periods) at a frequency f' in ``band``·f that is not a
-    harmonic: ε = max_f' |R(f')|·L(f', f)/|Y₁| with R(f') the residual's Fourier coefficient
-    at f' and L the leakage of a unit sinusoid at f' into the coefficient at f over the window
-    (rectangular window); output and input combined in quadrature. White noise gives ≈ 2× the
-    SIDF's own ε here; a closed-loop mode ringing through the window gives its true leak."""
-    by_file = {r.file: r for r in campaign.runs}
-    out: dict[tuple, float] = {}
-    for run_name in table.runs:
-        run = by_file.get(run_name)
-        if run is None:
-            continue
-        t = run.t
-        for seg in run.segments:
-            k = np.flatnonzero((t >= seg.t_measure) & (t < seg.t_end))
-            if k.size < 8:
-                continue
-            per = 1.0 / seg.frequency
-            n_per = int(np.floor((t[k[-1]] - t[k[0]]) / per + 1e-9))
-            if n_per < 2:
-                continue
-            k = k[t[k] >= t[k[-1]] - n_per * per - 1e-12]
-            tt = t[k] - t[k[0]]
-            span = tt[-1] - tt[0]
-            nh = [h for h in range(1, harmonics + 1) if h * seg.frequency
-                  < 0.5 * campaign.sample_rate]
-            basis = np.column_stack([np.ones_like(tt)] + [f(2 * np.pi * h * seg.frequency * tt)
-                                                        for h in nh for f in (np.cos, np.sin)])
-            fp = np.linspace(band[0], band[1], grid) * seg.frequency
-            fp = fp[np.min(np.abs(fp[:, None] / seg.frequency - np.array(nh)[None, :]),
-                           axis=1) * seg.frequency * span > 1.0]
-            if fp.size == 0:
-                continue
-            ph = np.exp(-2j * np.pi * fp[:, None] * tt[None, :])
-            w = np.full(tt.size, 1.0)
-            w[0] = w[-1] = 0.5
-            # leakage of cos(2π f' t + φ) into the coefficient at f: worst phase
-            e_f = np.exp(-2j * np.pi * seg.frequency * tt)
-            lk_c = (2.0 / span) * (np.cos(2 * np.pi * fp[:, None] * tt) * w) @ e_f * (span
-                                                                                   / (tt.size - 1))
-            lk_s = (2.0 / span) * (np.sin(2 * np.pi * fp[:, None] * tt) * w) @ e_f * (span
-                                                                                   / (tt.size - 1))
-            leak = np.sqrt(np.abs(lk_c) ** 2 + np.abs(lk_s) ** 2) / math.sqrt(2.0)
-            rel = {}
-            for name in [run.input, *run.outputs]:
-                if name not in run.data:
-                    continue
-                y = run.data[name][k]
-                coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
-                res = y - basis @ coef
-                y1 = math.hypot(coef[1], coef[2])
-                if y1 == 0:
-                    continue
-                r_f = np.abs((2.0 / span) * (ph * w) @ res * (span / (tt.size - 1)))
-                rel[name] = float(np.max(r_f * leak)) / y1
-            if run.input not in rel:
-                continue
-            for o in run.outputs:
-                if o in rel:
-                    out[(run.file, o, seg.frequency)] = math.hypot(rel[o], rel[run.input])
-    return out
-
-
 # ---- the NLP ----------------------------------------------------------------------------------
 @dataclasses.dataclass
 class _Group:
@@ -436,14 +384,17 @@ PILOT_NODES = 24
 
 def _equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float,
                 rate: tuple[int, object, ca.Function] | None = None,
-                rate_nodes: int = 0) -> list:
+                rate_nodes: int = 0, co: Sequence[tuple[int, complex]] = ()) -> list:
     """A, B, C, D of the equivalent (describing-function) linearisation for a sinusoidal spool
     motion of amplitude ``amp`` about the operating point (Gelb & Vander Velde 1968): the
     Jacobians are averaged over the phase θ of x_m = x_m0 + amp·sin θ, the spool column with
     the weight 2cos²θ (the exact first-harmonic gain of a static non-linearity,
     N = (1/π)∫q'(a sin θ)cos²θ dθ), every other column with the mean (the cycle-averaged
     slope, e.g. the valve's pressure-flow coefficient K_c, which grows with the opening).
-    ``amp = 0``: the plain Jacobians at the operating point.
+    ``amp = 0``: the plain Jacobians at the operating point. ``co = [(j, c), ...]``: states
+    that move with the spool over the averaging, x_j = x_j0 + |c|·amp·sin(θ + arg c) (the
+    chamber pressures, with c their measured first harmonic relative to the spool's: a
+    two-input describing function, the pressure swing changing the flow gain over the cycle).
 
     ``rate = (iy, A, col)``: in addition the column of state ``iy`` (the pilot flow that drives
     the main spool through the pilot-flow limit) is replaced by its describing-function gain
@@ -460,6 +411,9 @@ def _equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float,
         for k in range(DF_NODES):
             th = 2 * math.pi * (k + 0.5) / DF_NODES
             Xk = ca.vertcat(X[:im], X[im] + amp * math.sin(th), X[im + 1:])
+            for j, cj in co:
+                Xk = ca.vertcat(Xk[:j], Xk[j] + abs(cj) * amp * math.sin(th + np.angle(cj)),
+                                Xk[j + 1:])
             mk = lin(Xk, Z, U, p)
             wc = 2 * math.cos(th) ** 2 - 1.0
             acc = [m / DF_NODES for m in mk] if acc is None else \
@@ -522,7 +476,13 @@ class GreyBoxFit:
     instead of start·θ. ``tied``: parameter → fitted parameter whose value it takes (e.g. the
     four lands of a symmetric spool). ``df_pilot``: describing function of the pilot-flow limit
     (the main-spool velocity saturation) at the measured spool amplitude of every point, as
-    ``df_spool`` does for the port flows (module docstring).
+    ``df_spool`` does for the port flows (module docstring). ``df_centre``: where the spool's
+    describing function is centred for actuator points: ``"trim"`` (the rest state at the
+    point's position) or ``"measured"`` (the measured window means of x_m, p_1 and p_2, the
+    other states at the trim): an asymmetric characteristic, such as a spool that rests at the
+    edge of an overlapped land to hold the load, moves the mean spool position and chamber
+    pressures under excitation (dual-input describing function, Gelb & Vander Velde 1968
+    Ch. 6, with the bias taken from the measurement instead of solved for).
     """
 
     def __init__(self, dae: Dae, points: Sequence[FitPoint],
@@ -533,7 +493,8 @@ class GreyBoxFit:
                  valve: str = "valve", df_spool: bool = True,
                  statics: Sequence[StaticPoint] = (),
                  additive: Mapping[str, tuple[float, float, float]] | None = None,
-                 tied: Mapping[str, str] | None = None, df_pilot: bool = True):
+                 tied: Mapping[str, str] | None = None, df_pilot: bool = True,
+                 df_centre: str = "trim"):
         if not points and not statics:
             raise ValueError("no SIDF points to fit")
         self.dae = dae
@@ -550,6 +511,9 @@ class GreyBoxFit:
         self.valve = valve
         self.df_spool = df_spool
         self.df_pilot = df_pilot
+        if df_centre not in ("trim", "measured"):
+            raise ValueError(f"df_centre: 'trim' or 'measured', not {df_centre!r}")
+        self.df_centre = df_centre
         self.statics = list(statics)
         self.additive = {dae.canonical(k): tuple(map(float, v))
                          for k, v in (additive or {}).items()}
@@ -687,9 +651,15 @@ class GreyBoxFit:
                 pt = self.points[i]
                 amp = pt.spool_amplitude * xscale if (im is not None and pt.setup != "valve") \
                     else 0.0
-                ck = (pt.frequency_hz, round(amp, 12), round(pt.spool_amplitude, 12))
+                centre = self._centre(dae, pt, xscale) if (
+                    self.df_centre == "measured" and pt.setup != "valve" and amp > 0) else {}
+                ck = (pt.frequency_hz, round(amp, 12), round(pt.spool_amplitude, 12),
+                      tuple(sorted(centre.items())))
                 if ck not in cache:
                     Xc, Xc0 = grp.x_expr, ca.DM(X0)
+                    for j, val in centre.items():
+                        Xc = ca.vertcat(Xc[:j], ca.SX(val), Xc[j + 1:])
+                        Xc0 = ca.vertcat(Xc0[:j], ca.DM(val), Xc0[j + 1:])
                     om = 2 * math.pi * pt.frequency_hz
                     rate = rate0 = None
                     if pilot is not None and pt.spool_amplitude > 0:
@@ -704,9 +674,11 @@ class GreyBoxFit:
                                                       al * a0, PILOT_NODES) - vel) / vel)
                         rate = (iy, al * a0, colf)
                         rate0 = (iy, alpha0 * a0, colf)
-                    mats = _equivalent(lin, Xc, Z, grp.u_expr, p, im, amp, rate, PILOT_NODES)
+                    co = self._co(dae, pt, xscale) if centre else []
+                    mats = _equivalent(lin, Xc, Z, grp.u_expr, p, im, amp, rate, PILOT_NODES,
+                                       co)
                     mats0 = _equivalent(lin, Xc0, ca.DM(Z0), ca.DM(U0), ca.DM(p_start), im, amp,
-                                        rate0, PILOT_NODES)
+                                        rate0, PILOT_NODES, co)
                     Mq, rhs = _frf_system(*mats[:2], sx, om)
                     M0, rhs0 = (np.array(ca.DM(m)) for m in _frf_system(*mats0[:2], sx, om))
                     v0 = np.linalg.solve(M0, rhs0).ravel()
@@ -742,6 +714,27 @@ class GreyBoxFit:
         self._funs = ca.Function("fit", [theta, self._w],
                                  [self._r, self._cons, self._gain,
                                   ca.jacobian(self._r, v), ca.jacobian(self._cons, v)])
+
+    def _centre(self, dae: Dae, pt: FitPoint, xscale: float) -> dict[int, float]:
+        """State index → measured window mean (state units) for ``df_centre="measured"``."""
+        out: dict[int, float] = {}
+        for col, val in pt.means:
+            if col == "x_m":
+                name = f"{self.valve}.x_m"
+                if name in dae.state_names:
+                    out[dae.state_names.index(name)] = val * xscale
+            elif col in self.columns and self.columns[col] in dae.state_names:
+                out[dae.state_names.index(self.columns[col])] = val
+        return out
+
+    def _co(self, dae: Dae, pt: FitPoint, xscale: float) -> list[tuple[int, complex]]:
+        """(state index, first harmonic per unit of the spool state) of the measured chamber
+        pressures, for the two-input describing function of ``df_centre="measured"``."""
+        out = []
+        for col, ratio in pt.harmonics:
+            if col in self.columns and self.columns[col] in dae.state_names:
+                out.append((dae.state_names.index(self.columns[col]), complex(ratio) / xscale))
+        return out
 
     def _pilot(self, dae: Dae, outs: Sequence[str]):
         """(index of the pilot-flow state, f of the spool rate, its column function, small-

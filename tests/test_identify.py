@@ -259,6 +259,30 @@ def test_underlap_identified_from_the_amplitude_dependence(nominal):
     assert np.max(np.abs(db)) < 1.0 and np.max(np.abs(deg)) < 5.0
 
 
+@pytest.mark.xfail(strict=True, reason="measured: on example_a (README: overlap 2.5 % of the "
+                   "stroke on every land) the common land width, clearance, bearing leakage "
+                   "and port width fitted to the mid-stroke actuator runs up to 8 Hz and the "
+                   "rest values come out d = −18.8 µm (1.9 %), c_rm 0.75 µm at its bound, the "
+                   "rest values 17–23σ off, the SIDF 4.2 dB / 9.6° off (centred on the trim: "
+                   "−14.5 µm); the shaped commands keep the spool mostly inside the overlap "
+                   "below 6 Hz, where the virtual-rig test shows the method fails too")
+def test_example_a_overlap_from_the_amplitude_dependence():
+    from hydrodesign.identification.fit import static_points
+
+    camp = read_campaign(f"{DATA}/example_a")
+    _, info = loads_model(model_from_campaign(camp), "example_a")
+    start = info.dae.with_parameters(**{k: -0.02e-3 for k in LANDS}, **{"valve.c_rm": 3e-6})
+    runs = [r.file for r in camp.runs_of("actuator", "stepped-sine") if "x057_a" in r.file]
+    pts = fit_points(camp, estimate_sidf(camp, runs), runs=runs, f_max=8.0,
+                     distortion_max=1.0)
+    res = GreyBoxFit(start, pts, ["valve.d_m1", "valve.c_rm", "actuator.C_lb", "valve.h_m"],
+                     additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
+                     tied={k: "valve.d_m1" for k in LANDS[1:]}, df_centre="measured",
+                     statics=static_points(camp)).solve()
+    assert res.converged, res.status
+    assert res.params["valve.d_m1"] == pytest.approx(-0.025e-3, rel=0.10)
+
+
 # ---- example_c: every stepped-sine run and the step runs (issue 4, must show) ----------------
 def test_example_c_rest_values_need_the_radial_clearance(nominal):
     """The chamber pressures at rest of example_c's step runs (121.6 / 56.1 bar, command
@@ -288,13 +312,18 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (23:20 UTC): with the clearance, rest values "
-                   "and pilot-flow limit fitted, example_c's actuator runs stay 2–5 dB / 6–10° "
-                   "off at the 9.8 Hz flank of the hydraulic resonance (a015 −2.2 dB, a150 "
-                   "+5.0 dB: the measured damping grows faster with amplitude than the model's), "
-                   "the valve run a040 8.9° off at 58 Hz; the step runs are limit cycles on the "
-                   "rig too (8 Hz, ±5 mm, kp = 5 1/m beyond the loop's stability limit) and the "
-                   "model's cycle drifts in phase: NRMSE x_p 18–136 %, dp 105–176 %")
+@pytest.mark.xfail(strict=True, reason="measured (identify on every stepped-sine run, trim-"
+                   "centred DF): valve runs within 1 dB / 5° up to 100 Hz except a040 "
+                   "(0.57 dB, 7.9° at 58 Hz, the onset of the pilot-flow limit, "
+                   "v_m_max = 0.142 m/s); actuator runs 0.8–3.7 dB / 5.5–10.1° off, worst at "
+                   "the 9.8 Hz flank of the hydraulic resonance (a015 −1.9 dB, a150 +4.6 dB "
+                   "although the two commands are proportional: x_p/x_m there is amplitude-"
+                   "dependent in the data, 5 dB, not at 3.9/6.2/15.4 Hz); the fit then trades "
+                   "b = 4.9 kN s/m against the force balance of the data (A·Δp = M a + b v + "
+                   "F_g: M = 1040 kg, b = 2300 N s/m) and misses the rest values (u 0.00026 "
+                   "against 0.00247). Step runs: limit cycles on the rig itself (10.93 Hz, "
+                   "kp = 5 1/m beyond the loop's stability limit; model 10.89 Hz), the model's "
+                   "cycle drifts in phase: NRMSE x_p 101 % / 21 %, dp 129 % / 123 %")
 def test_example_c_fits_every_run_and_validates_the_steps():
     from hydrodesign.commands.identify import identify
 

@@ -305,6 +305,11 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal):
 
     p1, p2, _ = rest(0.0)
     assert p2 < 5e5 and abs(p1 - meas["p_1"]) > 40e5
+    # the same with the ideal-port nominal model (clearance=0: no port leakage at all)
+    _, info0 = loads_model(model_from_campaign(c0, clearance=0.0), "ideal ports")
+    op0 = trim(info0.dae, at={"x": st[0].position, "F": 0.0})
+    assert op0.value("actuator.p_1") == pytest.approx(68.1e5, rel=0.01)
+    assert op0.value("actuator.p_2") == pytest.approx(2.7e5, rel=0.05)
     p1, p2, u = rest(4e-6)
     assert p1 == pytest.approx(meas["p_1"], abs=2e5)
     assert p2 == pytest.approx(meas["p_2"], abs=2e5)

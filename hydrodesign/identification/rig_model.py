@@ -71,10 +71,18 @@ def _entry(name: str, value: float, unit: str, source: str) -> str:
     return f"{name} = {{ value = {_s(text)}, source = {_s(source)} }}"
 
 
-def model_from_campaign(campaign: Campaign) -> str:
+#: the nominal radial clearance of the main spool (seed p. 45: "order 2 µm")
+CLEARANCE = 2.0e-6
+
+
+def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE) -> str:
     """TOML text (``hydrodesign.modelfile`` format) of the rig's nominal model (module
-    docstring). Raises :class:`~hydrodesign.errors.InputError` if a needed fact is missing or
-    the valve is not a three-stage valve (the only nominal valve structure here)."""
+    docstring). ``clearance``: the main spool's radial clearance c_rm [m]; 0 gives ideal
+    critical-centre ports without port leakage (the nominal model before the clearance was
+    added). Raises :class:`~hydrodesign.errors.InputError` if a needed fact is missing or the
+    valve is not a three-stage valve (the only nominal valve structure here)."""
+    if not clearance >= 0.0:
+        raise ValueError(f"clearance must be >= 0, not {clearance!r}")
     where = campaign.path or campaign.name
     kind = campaign.rig.get("valve.kind", "three-stage")
     if kind != "three-stage":
@@ -84,7 +92,7 @@ def model_from_campaign(campaign: Campaign) -> str:
     src = "campaign [rig] "
     q_n, dp_n, f90, stroke_v = (_fact(campaign, k) for k in _VALVE_KEYS)
     valve = ReducedThreeStageValve.from_datasheet("valve", q_n, dp_n, f90, stroke_v,
-                                                  c_rm=2.0e-6)
+                                                  c_rm=clearance)
     sized = src + ", ".join(_VALVE_KEYS) + " (sized as ReducedThreeStageValve.from_datasheet)"
 
     def line_volume(i: int) -> float:
@@ -102,7 +110,8 @@ def model_from_campaign(campaign: Campaign) -> str:
     lines = [
         f"# Nominal model of the rig of campaign {campaign.name!r} ({where}), written by",
         "# hydrodesign.identification.rig_model.model_from_campaign from its [rig] facts:",
-        "# reduced three-stage valve (datasheet sizing, critical centre, 2 µm clearance), lines as",
+        f"# reduced three-stage valve (datasheet sizing, critical centre, clearance "
+        f"{clearance * 1e6:g} µm), lines as",
         "# volume only, constant supply and return pressure (taken as absolute).",
         "",
         "connections = [",
@@ -138,11 +147,13 @@ def model_from_campaign(campaign: Campaign) -> str:
         "",
         "[components.valve]",
         'type = "reduced-three-stage-valve"',
-        "effects = { port_leakage = true, pilot_flow_limit = true }",
+        f"effects = {{ port_leakage = {'true' if clearance > 0 else 'false'}, "
+        "pilot_flow_limit = true }",
         "[components.valve.parameters]",
         *(_entry(n, valve.values[n], _UNITS[n], sized) for n in _VALVE_SIZED),
-        _entry("c_rm", 2.0e-6, "m", "seed text: radial clearance of order 2 µm (p. 45); not "
-               "in the campaign's [rig] facts, identified by the fit"),
+        _entry("c_rm", clearance, "m", "seed text: radial clearance of order 2 µm (p. 45); "
+               "not in the campaign's [rig] facts, identified by the fit"
+               if clearance > 0 else src + "valve.kind (ideal critical-centre ports)"),
         *(_entry(f"d_m{i}", 0.0, "m", src + "valve.kind (nominal: critical-centre lands)")
           for i in range(1, 5)),
         "",

@@ -177,3 +177,169 @@ def test_fitted_model_text_adds_missing_entries(nominal):
     _, info = loads_model(new, "new")
     assert info.dae.parameter_value("actuator.E") == pytest.approx(1.2e9)
     assert info.dae.parameter_value("valve.zeta_p1") == pytest.approx(0.55)
+
+
+# ---- static non-linearities from the amplitude dependence (issue 4, item 5) -----------------
+def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal):
+    """A valve whose pilot-flow limit (largest main-spool velocity) is set to 0.15 m/s, 5.5×
+    below the datasheet sizing: stepped sines at 2 %, 10 % and 40 % command measured on the
+    virtual rig (default sensor noise), fitted with the describing function of the limit at
+    each point's measured spool amplitude. The limit comes back within 3 % (the σ from the
+    noise is ~0.05 %; measured 0.1 %) and the fitted model's SIDF matches every point within
+    1 dB and 5° whose harmonic distortion is below 5 % (measured: the one point beyond, 40 %
+    at 97.5 Hz, deep in the limit with 10 % distortion, is 3.0 dB off: the pilot flow is no
+    longer sinusoidal inside the spool loop, the single-sinusoid DF's assumption)."""
+    _, _, nom = nominal
+    truth = nom.with_parameters(**{"valve.v_m_max": 0.15})
+    f = np.geomspace(5.0, 160.0, 8)
+    runs = [rig.stepped_sine_run(f"runs/v{a}.csv", "valve", f, a, ["x_m"], t_min_settle=0.05,
+                                 t_min_measure=0.1) for a in (0.02, 0.1, 0.4)]
+    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
+    pts = fit_points(camp, estimate_sidf(camp), distortion_max=0.3)
+    v0 = nom.parameter_value("valve.v_m_max")
+    res = GreyBoxFit(nom, pts, ["valve.f_p1", "valve.f_p2", "valve.K_i", "valve.v_m_max"],
+                     additive={"valve.v_m_max": (v0, 0.02 * v0, 4 * v0)}).solve()
+    assert res.converged, res.status
+    assert res.params["valve.v_m_max"] == pytest.approx(0.15, rel=0.03)
+    assert abs(res.params["valve.v_m_max"] - 0.15) < 3 * res.uncertainty["valve.v_m_max"] \
+        or res.params["valve.v_m_max"] == pytest.approx(0.15, rel=0.005)
+    db, deg = res.errors()
+    quasi = np.array([p.distortion < 0.05 for p in res.points])
+    assert np.max(np.abs(db[quasi])) < 1.0 and np.max(np.abs(deg[quasi])) < 5.0
+    # the largest run is saturated: without the limit the linear model misses it by > 1 dB
+    big = [i for i, p in enumerate(res.points) if p.run == "runs/v0.4.csv"]
+    assert max(abs(20 * math.log10(abs(res.points[i].gain))) for i in big) > 1.0
+
+
+LANDS = [f"valve.d_m{i}" for i in range(1, 5)]
+
+
+def _land_fit(nom, d: float, amplitudes):
+    """Virtual rig with the width ``d`` on every land (negative = overlap): actuator stepped
+    sines at 2–6 Hz, default sensor noise; the common land width fitted (four lands tied)
+    with the two-input describing function centred on the measured means."""
+    truth = nom.with_parameters(**{k: d for k in LANDS})
+    runs = [rig.stepped_sine_run(f"runs/a{a}.csv", "actuator", [2.0, 3.5, 6.0], a,
+                                 ["x_m", "dp", "x_p", "p_1", "p_2"], 0.575, t_min_settle=0.5,
+                                 t_min_measure=0.3) for a in amplitudes]
+    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
+    pts = fit_points(camp, estimate_sidf(camp), distortion_max=1.0)
+    return GreyBoxFit(nom, pts, ["valve.d_m1"], additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
+                      tied={k: "valve.d_m1" for k in LANDS[1:]}, df_centre="measured").solve()
+
+
+def test_overlap_identified_from_the_amplitude_dependence(nominal):
+    """An overlap of 25 µm (2.5 % of the stroke, example_a's) on every land, commands of
+    2 %, 4 % and 8 %: the spool rests at the edge of land P→A to hold the load, and under
+    excitation its mean and the chamber pressures move (measured: x_m from 0.020 at rest to
+    0.002–0.008), so the describing function is centred on the measured means and the
+    measured pressure swing is averaged with the spool's (two-input DF). Within 10 %
+    (measured −0.9 %, σ from the noise 0.3 %); centred on the trim instead, +63 %."""
+    _, _, nom = nominal
+    d = -0.025 * nom.parameter_value("valve.x_m_max")
+    res = _land_fit(nom, d, (0.02, 0.04, 0.08))
+    assert res.converged, res.status
+    assert res.params["valve.d_m1"] == pytest.approx(d, rel=0.10)
+    db, deg = res.errors()
+    assert np.max(np.abs(db)) < 1.0 and np.max(np.abs(deg)) < 5.0
+
+
+def test_underlap_identified_from_the_amplitude_dependence(nominal):
+    """An underlap of 20 µm (2 % of the stroke) on every land, commands of 1 %, 3 % and 8 %
+    (spool amplitudes below and above the underlap, where the flow gain halves): within 10 %
+    (measured −0.4 %, σ from the noise 2 %). Measured limits of the method: without an
+    amplitude below the underlap (2/4/8 %) it comes out −20 %; with a 1 % run added to the
+    overlap case (amplitude inside the dead band, only clearance leakage) the fit fails."""
+    _, _, nom = nominal
+    d = 0.02 * nom.parameter_value("valve.x_m_max")
+    res = _land_fit(nom, d, (0.01, 0.03, 0.08))
+    assert res.converged, res.status
+    assert res.params["valve.d_m1"] == pytest.approx(d, rel=0.10)
+    db, deg = res.errors()
+    assert np.max(np.abs(db)) < 1.0 and np.max(np.abs(deg)) < 5.0
+
+
+@pytest.mark.xfail(strict=True, reason="measured: on example_a (README: overlap 2.5 % of the "
+                   "stroke on every land) the common land width, clearance, bearing leakage "
+                   "and port width fitted to the mid-stroke actuator runs up to 8 Hz and the "
+                   "rest values come out d = −18.8 µm (1.9 %), c_rm 0.75 µm at its bound, the "
+                   "rest values 17–23σ off, the SIDF 4.2 dB / 9.6° off (centred on the trim: "
+                   "−14.5 µm); the shaped commands keep the spool mostly inside the overlap "
+                   "below 6 Hz, where the virtual-rig test shows the method fails too")
+def test_example_a_overlap_from_the_amplitude_dependence():
+    from hydrodesign.identification.fit import static_points
+
+    camp = read_campaign(f"{DATA}/example_a")
+    _, info = loads_model(model_from_campaign(camp), "example_a")
+    start = info.dae.with_parameters(**{k: -0.02e-3 for k in LANDS}, **{"valve.c_rm": 3e-6})
+    runs = [r.file for r in camp.runs_of("actuator", "stepped-sine") if "x057_a" in r.file]
+    pts = fit_points(camp, estimate_sidf(camp, runs), runs=runs, f_max=8.0,
+                     distortion_max=1.0)
+    res = GreyBoxFit(start, pts, ["valve.d_m1", "valve.c_rm", "actuator.C_lb", "valve.h_m"],
+                     additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
+                     tied={k: "valve.d_m1" for k in LANDS[1:]}, df_centre="measured",
+                     statics=static_points(camp)).solve()
+    assert res.converged, res.status
+    assert res.params["valve.d_m1"] == pytest.approx(-0.025e-3, rel=0.10)
+
+
+# ---- example_c: every stepped-sine run and the step runs (issue 4, must show) ----------------
+def test_example_c_rest_values_need_the_radial_clearance(nominal):
+    """The chamber pressures at rest of example_c's step runs (121.6 / 56.1 bar, command
+    0.00247 holding the 9.81 kN load) are what a critical-centre valve with a radial clearance
+    of ~4 µm leaks at null (seed (2.24): open area h√(s² + c_r²)); ideal ports (c_r = 0) trim
+    at 68 / 2.7 bar: chamber 2 drains to the return line."""
+    from hydrodesign.core.trim import trim
+    from hydrodesign.identification.fit import static_points
+
+    c0, _, nom = nominal
+    st = static_points(c0)
+    assert len(st) == 2
+    meas = st[0].values
+    assert meas["p_1"] - meas["p_2"] == pytest.approx(9810 / 1.5e-3, rel=0.01)
+
+    def rest(c_rm: float) -> tuple[float, float, float]:
+        op = trim(nom.with_parameters(**{"valve.c_rm": c_rm}), at={"x": st[0].position,
+                                                                   "F": 0.0})
+        return op.value("actuator.p_1"), op.value("actuator.p_2"), op.value("valve.u")
+
+    p1, p2, _ = rest(0.0)
+    assert p2 < 5e5 and abs(p1 - meas["p_1"]) > 40e5
+    # the same with the ideal-port nominal model (clearance=0: no port leakage at all)
+    _, info0 = loads_model(model_from_campaign(c0, clearance=0.0), "ideal ports")
+    op0 = trim(info0.dae, at={"x": st[0].position, "F": 0.0})
+    assert op0.value("actuator.p_1") == pytest.approx(68.1e5, rel=0.01)
+    assert op0.value("actuator.p_2") == pytest.approx(2.7e5, rel=0.05)
+    p1, p2, u = rest(4e-6)
+    assert p1 == pytest.approx(meas["p_1"], abs=2e5)
+    assert p2 == pytest.approx(meas["p_2"], abs=2e5)
+    assert u == pytest.approx(meas["u"], rel=0.15)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured (identify on every stepped-sine run, trim-"
+                   "centred DF): valve runs within 1 dB / 5° up to 100 Hz except a040 "
+                   "(0.57 dB, 7.9° at 58 Hz, the onset of the pilot-flow limit, "
+                   "v_m_max = 0.142 m/s); actuator runs 0.8–3.7 dB / 5.5–10.1° off, worst at "
+                   "the 9.8 Hz flank of the hydraulic resonance (a015 −1.9 dB, a150 +4.6 dB "
+                   "although the two commands are proportional: x_p/x_m there is amplitude-"
+                   "dependent in the data, 5 dB, not at 3.9/6.2/15.4 Hz); the fit then trades "
+                   "b = 4.9 kN s/m against the force balance of the data (A·Δp = M a + b v + "
+                   "F_g: M = 1040 kg, b = 2300 N s/m) and misses the rest values (u 0.00026 "
+                   "against 0.00247). Step runs: limit cycles on the rig itself (10.93 Hz, "
+                   "kp = 5 1/m beyond the loop's stability limit; model 10.89 Hz), the model's "
+                   "cycle drifts in phase: NRMSE x_p 101 % / 21 %, dp 129 % / 123 %")
+def test_example_c_fits_every_run_and_validates_the_steps():
+    from hydrodesign.commands.identify import identify
+
+    camp = read_campaign(f"{DATA}/example_c")
+    runs = [r.file for r in camp.runs if r.excitation == "stepped-sine"]
+    out = identify(camp, model_from_campaign(camp), "nominal", runs, validation=True)
+    for _, res in out["_objects"]["stages"]:
+        db, deg = res.errors()
+        low = np.array([p.frequency_hz <= 100.0 for p in res.points])
+        assert np.max(np.abs(db[low])) < 1.0 and np.max(np.abs(deg[low])) < 5.0
+    for r in camp.runs_of(excitation="step"):
+        assert out["validation"][r.file]["x_p"] < 0.10
+        assert out["validation"][r.file]["dp"] < 0.10
+

@@ -8,8 +8,16 @@ the actuator runs, the valve fixed. Then cross-validation
 used for fitting, and the physical reconstruction
 (:mod:`hydrodesign.identification.reconstruct`).
 
-Runs used for fitting (default): per setup (valve alone; actuator at its most frequent piston
-position) the stepped-sine runs except the one with the largest excitation; every other run
+Stage one fits the pilot sections, the main-loop gain and the pilot-flow limit
+(``valve.v_m_max``, through its describing function at the measured spool amplitude) to every
+valve-alone run; stage two the flow gain, bulk modulus, mass, friction, bearing leakage and the
+spool's radial clearance (``valve.c_rm``) to the actuator runs and to the rest values of the
+step runs (chamber pressures and holding command, :func:`~hydrodesign.identification.fit.
+static_points`).
+
+Runs used for fitting (default): every valve-alone stepped-sine run, and the actuator
+stepped-sine runs at the most frequent piston position except the one with the largest
+excitation; every other run
 (steps, other positions, the largest amplitudes) is held out for cross-validation. ``--fit-runs``
 overrides (file names as in ``campaign.toml``).
 
@@ -30,8 +38,14 @@ from collections import Counter
 from ..errors import InputError
 from ..io import write_text
 
-VALVE_PARAMETERS = ("valve.f_p1", "valve.zeta_p1", "valve.f_p2", "valve.zeta_p2", "valve.K_i")
-ACTUATOR_PARAMETERS = ("valve.h_m", "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb")
+VALVE_PARAMETERS = ("valve.f_p1", "valve.zeta_p1", "valve.f_p2", "valve.zeta_p2", "valve.K_i",
+                    "valve.v_m_max")
+ACTUATOR_PARAMETERS = ("valve.h_m", "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",
+                       "valve.c_rm")
+#: range (factors on the start) of the pilot-flow limit: the datasheet sizing v_m_max = K_i
+#: (full pilot command) is a guess, seen 6× off (example campaigns: 0.14 against 0.82 m/s);
+#: the other parameters keep the default bounds 1/4 … 4
+VELOCITY_LIMIT_RANGE = (0.02, 4.0)
 
 
 def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
@@ -50,8 +64,9 @@ def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
 
 
 def default_fit_runs(campaign) -> list[str]:
-    """Per setup (valve alone; actuator at its most frequent piston position) the stepped-sine
-    runs except the one with the largest excitation (held out with every other run)."""
+    """Every valve-alone stepped-sine run (the largest amplitudes carry the pilot-flow limit)
+    and the actuator stepped-sine runs at the most frequent piston position except the one
+    with the largest excitation (held out with every other run)."""
     def size(r) -> float:
         return max((s.amplitude for s in r.segments), default=r.amplitude or 0.0)
 
@@ -61,7 +76,7 @@ def default_fit_runs(campaign) -> list[str]:
         if setup == "actuator" and runs:
             pos = Counter(round(r.piston_position or 0.0, 4) for r in runs).most_common(1)[0][0]
             runs = [r for r in runs if round(r.piston_position or 0.0, 4) == pos]
-        if len(runs) > 1:
+        if setup == "actuator" and len(runs) > 1:
             runs.remove(max(runs, key=size))
         out += [r.file for r in runs]
     return out
@@ -71,7 +86,7 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
              validation: bool = True) -> dict:
     """The whole procedure; returns the JSON-able result and keeps the objects under
     ``"_objects"`` (fits, validations, fitted DAE)."""
-    from ..identification.fit import GreyBoxFit, fit_points
+    from ..identification.fit import GreyBoxFit, fit_points, static_points
     from ..identification.reconstruct import reconstruct
     from ..identification.sidf import estimate_sidf
     from ..identification.validate import cross_validate
@@ -102,7 +117,25 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         pts = fit_points(campaign, table, runs=chosen)
         if not pts:
             continue
-        res = GreyBoxFit(current, pts, names).solve()
+        # the rest values of the step runs (chamber pressures, holding command) carry the
+        # valve's null leakage and the bearing leakage (module fit, StaticPoint)
+        statics = static_points(campaign) if setup == "actuator" else []
+        additive = {}
+        if setup == "valve" and "valve.v_m_max" in names:
+            # the linear valve first, on the two smallest runs up to 100 Hz (unsaturated),
+            # then with the pilot-flow limit over its wide range (VELOCITY_LIMIT_RANGE)
+            small = sorted(chosen, key=lambda f: max((s.amplitude for s in by_file[f].segments),
+                                                     default=by_file[f].amplitude or 0.0))[:2]
+            lin_names = [n for n in names if n != "valve.v_m_max"]
+            pts_lin = fit_points(campaign, table, runs=small, f_max=100.0)
+            if pts_lin and lin_names:
+                pre = GreyBoxFit(current, pts_lin, lin_names).solve()
+                if pre.converged:
+                    current = current.with_parameters(**pre.params)
+            v0 = current.parameter_value("valve.v_m_max")
+            lo, hi = VELOCITY_LIMIT_RANGE
+            additive = {"valve.v_m_max": (v0, lo * v0, hi * v0)}
+        res = GreyBoxFit(current, pts, names, statics=statics, additive=additive).solve()
         stages.append((label, res))
         params.update(res.params)
         unc.update(res.uncertainty)

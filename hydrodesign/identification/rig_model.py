@@ -7,8 +7,14 @@ build from the datasheets before any measurement (seed Chapter 3 starts from it)
 - the reduced 5th-order three-stage valve (seed Section 2.5) sized as
   :meth:`~hydrodesign.components.valve.reduced.ReducedThreeStageValve.from_datasheet` does, from
   ``valve.rated_flow``, ``valve.rated_pressure_drop``, ``valve.phase_90_frequency`` and
-  ``valve.spool_stroke``, with ideal critical-centre main-stage ports (no underlap, no radial
-  clearance, so no port leakage);
+  ``valve.spool_stroke``, with critical-centre main-stage lands (no under- or overlap) and the
+  radial clearance of a real spool, ``c_rm`` = 2 µm (seed p. 45: "order 2 µm"; the
+  ``[rig]`` facts do not state it). The clearance is what a real valve leaks at null: it sets
+  the chamber pressures at rest (the measured p_1/p_2 = 121/56 bar of example_c, where
+  ideal ports with c_rm = 0 trim at 68/2.7 bar: chamber 2 drains to the return pressure) and
+  the valve's pressure-flow coefficient K_c at null, hence the damping of the hydraulic
+  resonance. The grey-box fit identifies it (``hydrodesign identify``: chamber pressures at
+  rest and the SIDF);
 - the actuator with the listed areas, stroke, viscous friction and bearing leakage (to the
   tank); the lines as volume only: π d²/4 · L of each line added to the chamber's dead volume
   (PHYSICS.md §3: "dead volumes incl. lines if lines are not modelled");
@@ -65,10 +71,18 @@ def _entry(name: str, value: float, unit: str, source: str) -> str:
     return f"{name} = {{ value = {_s(text)}, source = {_s(source)} }}"
 
 
-def model_from_campaign(campaign: Campaign) -> str:
+#: the nominal radial clearance of the main spool (seed p. 45: "order 2 µm")
+CLEARANCE = 2.0e-6
+
+
+def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE) -> str:
     """TOML text (``hydrodesign.modelfile`` format) of the rig's nominal model (module
-    docstring). Raises :class:`~hydrodesign.errors.InputError` if a needed fact is missing or
-    the valve is not a three-stage valve (the only nominal valve structure here)."""
+    docstring). ``clearance``: the main spool's radial clearance c_rm [m]; 0 gives ideal
+    critical-centre ports without port leakage (the nominal model before the clearance was
+    added). Raises :class:`~hydrodesign.errors.InputError` if a needed fact is missing or the
+    valve is not a three-stage valve (the only nominal valve structure here)."""
+    if not clearance >= 0.0:
+        raise ValueError(f"clearance must be >= 0, not {clearance!r}")
     where = campaign.path or campaign.name
     kind = campaign.rig.get("valve.kind", "three-stage")
     if kind != "three-stage":
@@ -78,7 +92,7 @@ def model_from_campaign(campaign: Campaign) -> str:
     src = "campaign [rig] "
     q_n, dp_n, f90, stroke_v = (_fact(campaign, k) for k in _VALVE_KEYS)
     valve = ReducedThreeStageValve.from_datasheet("valve", q_n, dp_n, f90, stroke_v,
-                                                  c_rm=0.0)
+                                                  c_rm=clearance)
     sized = src + ", ".join(_VALVE_KEYS) + " (sized as ReducedThreeStageValve.from_datasheet)"
 
     def line_volume(i: int) -> float:
@@ -96,7 +110,8 @@ def model_from_campaign(campaign: Campaign) -> str:
     lines = [
         f"# Nominal model of the rig of campaign {campaign.name!r} ({where}), written by",
         "# hydrodesign.identification.rig_model.model_from_campaign from its [rig] facts:",
-        "# reduced three-stage valve (datasheet sizing, ideal critical-centre ports), lines as",
+        f"# reduced three-stage valve (datasheet sizing, critical centre, clearance "
+        f"{clearance * 1e6:g} µm), lines as",
         "# volume only, constant supply and return pressure (taken as absolute).",
         "",
         "connections = [",
@@ -132,11 +147,14 @@ def model_from_campaign(campaign: Campaign) -> str:
         "",
         "[components.valve]",
         'type = "reduced-three-stage-valve"',
-        "effects = { port_leakage = false, pilot_flow_limit = true }",
+        f"effects = {{ port_leakage = {'true' if clearance > 0 else 'false'}, "
+        "pilot_flow_limit = true }",
         "[components.valve.parameters]",
         *(_entry(n, valve.values[n], _UNITS[n], sized) for n in _VALVE_SIZED),
-        _entry("c_rm", 0.0, "m", src + "valve.kind (nominal: ideal critical-centre ports)"),
-        *(_entry(f"d_m{i}", 0.0, "m", src + "valve.kind (nominal: ideal critical-centre ports)")
+        _entry("c_rm", clearance, "m", "seed text: radial clearance of order 2 µm (p. 45); "
+               "not in the campaign's [rig] facts, identified by the fit"
+               if clearance > 0 else src + "valve.kind (ideal critical-centre ports)"),
+        *(_entry(f"d_m{i}", 0.0, "m", src + "valve.kind (nominal: critical-centre lands)")
           for i in range(1, 5)),
         "",
         "[components.actuator]",

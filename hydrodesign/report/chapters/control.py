@@ -246,7 +246,8 @@ def _control_design(ctx: ReportContext) -> ChapterContent:
         + ("the specific-force bandwidths of a/a#sub[ref] are the same at every position. "
            if same else "the specific-force bandwidths differ and are in the JSON of "
            f"{code('hydrodesign control compare')}. ")
-        + f"The cascades here use a proportional ΔP loop at 0.4 times the critical gain. This "
+        + f"The cascades here use the largest proportional ΔP gain with ‖S‖ ≤ 2 and ‖T‖ ≤ 2 "
+          f"over the stroke ({code('compare.dp_gain')}). This "
           f"table is linear analysis only; the non-linear tracking of the four standard "
           f"references is left to {code('hydrodesign control compare')} (it would take most of "
           f"a minute), and the report simulates one reference below.")))

@@ -224,8 +224,10 @@ def transmission_lines(ctx: ReportContext) -> ChapterContent:
             f"{ref('tab:lines-modal')} lists the poles of the linearised model with "
             f"{code(MODAL)} lines at mid-stroke (states with participation ≥ 10 % of the "
             f"largest; line states: {code('p_0')} mean pressure, {code('pi_k')}/"
-            f"{code('phi_k')} mode k, {code('pi_rem')}/{code('phi_rem')} remainder, "
-            f"{code('qf_a')}/{code('qf_b')} static correction).")))
+            f"{code('phi_k')} mode k (k = N + 1: the exact residual mode), {code('psi_k_j')} "
+            f"friction memory of mode k, {code('pi_rem1')}/{code('phi_rem1')} and "
+            f"{code('pi_rem2')}/{code('phi_rem2')} the Gauss-quadrature residual modes of the "
+            f"truncated tail, {code('qf_b')} static correction).")))
         body.append(table([Column("f", "Hz", align="right"), Column("ζ", "1", align="right"),
                            Column("States (participation)", width="1fr")], rows,
                           caption=f"Poles and modes with {MODAL} lines at mid-stroke",

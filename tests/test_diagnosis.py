@@ -1,19 +1,30 @@
-"""Sim-to-real gap diagnosis (issue 5) on virtual-rig campaigns with a withheld effect.
+"""Sim-to-real gap diagnosis (issue 5) on virtual-rig campaigns with a withheld effect and on
+the example campaigns of ``../shared/data``.
 
 Facts from outside the code: the effect that was switched on in the virtual rig that measured
-the campaign (withheld from the diagnosis, which sees the campaign and the nominal model only),
-and, for the clean campaign, that nothing but ordinary parameter error was put in.
+the campaign (withheld from the diagnosis, which sees the campaign and the nominal model only);
+for the clean campaign, that nothing but ordinary parameter error was put in; for the
+out-of-library campaign, that the injected effect (a span error of the piston-position
+logging channel: the recorded x_p is 1.08 × the true position, the loop itself is closed on
+the true one) is one no model extension can mimic (x_p and a_p = d²x_p/dt² are locked together
+in every model of the library); for the example campaigns, their README; for the noise floor,
+the variance of second differences of white noise (6σ²); for the significance rule, its
+definition on hand-made scores.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 
 import numpy as np
 import pytest
 
 from hydrodesign.cli import main
 from hydrodesign.diagnosis import LIBRARY, build_extended, diagnose
+from hydrodesign.diagnosis import timedomain as td
+from hydrodesign.diagnosis.core import Score, combine, explained_by, significant, spread
 from hydrodesign.identification import rig
 from hydrodesign.identification.campaign import read_campaign, write_campaign
 from hydrodesign.identification.rig_model import model_from_campaign
@@ -25,11 +36,21 @@ DEVIATION = {"actuator.E": 0.93, "actuator.M": 1.04}
 NOMINAL = ["valve.K_i", "actuator.E", "actuator.M", "actuator.b"]
 SCHEMA = {"campaign": str, "nominal_gap": float, "regions": list, "candidates": list,
           "selected": list, "remaining_gap": float, "explained": bool}
+REGION = {"signal": str, "f_lo_hz": float, "f_hi_hz": float, "amplitude": float,
+          "position_m": (float, type(None)), "gain_error_db": float, "phase_error_deg": float}
+CANDIDATE = {"name": str, "params": dict, "gap_after": float, "shrink": float,
+             "significant": bool}
 
 
 @pytest.fixture(scope="module")
 def nominal_text():
     return model_from_campaign(read_campaign(f"{DATA}/example_c"))
+
+
+@pytest.fixture(scope="module")
+def clean(nominal_text):
+    """The virtual rig with ordinary parameter error only."""
+    return _campaign(nominal_text, {})
 
 
 def _runs(nom) -> list:
@@ -58,6 +79,26 @@ def _campaign(text: str, effects: dict[str, dict[str, float]], seed: int = 1):
                                 sensors=rig.Sensors(seed=seed))
 
 
+def _check_schema(out: dict) -> None:
+    assert set(out) == set(SCHEMA)
+    for k, t in SCHEMA.items():
+        assert isinstance(out[k], t), k
+    for g in out["regions"]:
+        assert set(g) == set(REGION)
+        for k, t in REGION.items():
+            assert isinstance(g[k], t), (k, g)
+    for c in out["candidates"]:
+        assert set(c) == set(CANDIDATE)
+        for k, t in CANDIDATE.items():
+            assert isinstance(c[k], t), (k, c)
+        assert all(isinstance(k, str) and isinstance(v, float) for k, v in c["params"].items())
+        assert c["name"] in LIBRARY
+        assert math.isclose(c["shrink"], 1 - c["gap_after"] / out["nominal_gap"],
+                            rel_tol=1e-9, abs_tol=1e-12)
+    assert all(s in LIBRARY for s in out["selected"])
+    json.dumps(out, allow_nan=False)
+
+
 def test_library_names_and_meanings():
     for name, c in LIBRARY.items():
         assert name == c.name and c.meaning and 1 <= len(c.params) <= 2
@@ -65,45 +106,114 @@ def test_library_names_and_meanings():
             "supply-sag"} <= set(LIBRARY)
 
 
-def test_withheld_internal_leakage_is_found_and_clean_selects_nothing(nominal_text, tmp_path):
+def _score(units: dict[str, float]) -> Score:
+    g = float(math.sqrt(np.mean(np.square(list(units.values())))))
+    return Score(None, [], g, math.nan, g, dict(units))
+
+
+def test_significance_rule_and_explained_on_hand_made_scores():
+    """Definitions: the reduction must exceed the after-model's spread across held-out
+    units; a unit far above the others is unexplained; the two views weigh ½ each."""
+    assert combine(3.0, 4.0) == pytest.approx(math.sqrt(12.5))
+    assert combine(3.0, math.nan) == 3.0
+    even = _score({"a": 2.0, "b": 2.2, "c": 1.8, "d": 2.1})
+    assert spread(even.units) == pytest.approx(np.std([2.0, 2.2, 1.8, 2.1], ddof=1))
+    # a concentrated gap (one run at 20, others 2: gap ≈ 10.2) removed: significant
+    assert significant(10.2, even, 1)
+    # a small reduction of an even gap (2.3 → 2.03): within the spread, not significant
+    assert not significant(2.2, even, 1)
+    assert explained_by(even)
+    assert not explained_by(_score({"a": 2.0, "b": 2.2, "c": 1.8, "d": 12.0}))
+
+
+def test_time_domain_noise_floor_is_the_white_noise_std():
+    """var(y[k+1] − 2y[k] + y[k−1]) = 6σ² for white noise on a signal smooth at the rate."""
+    t = np.arange(0.0, 4.0, 1 / 2000.0)
+    rng = np.random.default_rng(3)
+    y = 0.1 * np.sin(2 * np.pi * 0.7 * t) + rng.normal(0.0, 2e-4, t.size)
+    assert td.noise_std(y) == pytest.approx(2e-4, rel=0.03)
+
+
+def test_withheld_internal_leakage_is_found_and_clean_selects_nothing(nominal_text, clean):
     """Internal leakage C_li = 4e-12 m³/(s Pa) withheld: selected, shrink ≥ 0.6, its
     parameter within a factor 3 (it trades off against the viscous friction b, which is
-    calibrated with it: seen 1.7e-12); the clean campaign (same rig, no effect) selects nothing."""
+    calibrated with it); the clean campaign (same rig, no effect) selects nothing."""
     leaky = _campaign(nominal_text, {"leakage": {"actuator.C_li": 4e-12}})
     d = diagnose(leaky, nominal_text, candidates=["leakage", "spool-overlap"],
                  nominal_params=NOMINAL, scheduler="serial", max_effects=2)
-    assert d.selected == ["leakage"], d.as_json()
     print(json.dumps({k: v for k, v in d.as_json().items() if k != "regions"}))
+    assert d.selected == ["leakage"], d.as_json()
     top = next(c for c in d.candidates if c.name == "leakage")
     assert top.significant and top.shrink >= 0.6
     assert 4e-12 / 3 < top.params["actuator.C_li"] < 3 * 4e-12
     assert d.explained
-    out = d.as_json()
-    for k, t in SCHEMA.items():
-        assert isinstance(out[k], t), k
-    json.dumps(out)
+    _check_schema(d.as_json())
     # where: the leakage acts at low frequency (it damps the integrator): the worst region
     # lies below the hydraulic resonance
     assert d.regions[0].f_hi_hz <= 64.0
 
-    clean = _campaign(nominal_text, {})
     d0 = diagnose(clean, nominal_text, candidates=["leakage", "spool-overlap"],
                   nominal_params=NOMINAL, scheduler="serial", max_effects=2)
+    print(json.dumps({k: v for k, v in d0.as_json().items() if k != "regions"}))
     assert d0.selected == [], d0.as_json()
     assert d0.explained
+    _check_schema(d0.as_json())
 
 
-def test_cli_writes_the_json(nominal_text, tmp_path):
-    camp = _campaign(nominal_text, {})
+def test_effect_outside_the_library_is_unexplained(nominal_text, clean):
+    """A span error of the x_p logging channel (recorded x_p = 1.08 × true): no candidate
+    can raise x_p/u by 0.67 dB while a_p/u stays, so nothing is selected, the gap is
+    reported unexplained, and the worst remaining region is in x_p."""
+    runs = []
+    for r in clean.runs:
+        data = dict(r.data)
+        if "x_p" in data:
+            data["x_p"] = 1.08 * data["x_p"]
+        runs.append(dataclasses.replace(r, data=data))
+    camp = dataclasses.replace(clean, runs=runs)
+    d = diagnose(camp, nominal_text, candidates=["leakage", "spool-overlap", "entrained-air"],
+                 nominal_params=NOMINAL, scheduler="serial")
+    print(json.dumps({k: v for k, v in d.as_json().items() if k != "regions"}))
+    assert d.selected == [], d.as_json()
+    assert d.explained is False
+    assert d.remaining_regions[0].signal == "x_p"
+    _check_schema(d.as_json())
+
+
+def test_cli_writes_the_json_and_the_report(nominal_text, clean, tmp_path):
+    from pypdf import PdfReader
+
+    camp = clean
     folder = tmp_path / "camp"
     write_campaign(camp, str(folder))
     model = tmp_path / "nominal.toml"
     model.write_text(nominal_text)
     out = tmp_path / "d.json"
+    pdf = tmp_path / "d.pdf"
     rc = main(["diagnose", str(folder), "--model", str(model), "--json", str(out),
-               "--candidates", "leakage", "--nominal-params", *NOMINAL,
+               "--report", str(pdf), "--candidates", "leakage", "--nominal-params", *NOMINAL,
                "--scheduler", "serial"])
     assert rc == 0
     data = json.loads(out.read_text())
-    assert set(data) == set(SCHEMA)
+    _check_schema(data)
     assert data["selected"] == []
+    text = " ".join(p.extract_text() for p in PdfReader(str(pdf)).pages)
+    assert "gap diagnosis" in text and "leakage" in text
+
+
+# ---- the example campaigns (their README states what each rig has) ------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("name, effect", [("example_a", "spool-overlap"),
+                                          ("example_b", "supply-sag"), ("example_c", None)])
+def test_example_campaigns_as_their_readme_states(name, effect):
+    """example_a: spool overlap 2.5 % of the stroke; example_b: supply sag (pump ≈ 30 L/min);
+    example_c: nothing. The whole library, default split, default calibration."""
+    d = diagnose(read_campaign(f"{DATA}/{name}"), workers=2,
+                 progress=lambda s: print(s, flush=True))
+    print(json.dumps({k: v for k, v in d.as_json().items() if k != "regions"}))
+    assert d.selected == ([effect] if effect else []), d.as_json()
+    if effect:
+        c = next(c for c in d.candidates if c.name == effect)
+        assert c.shrink >= 0.6
+    assert d.explained
+    _check_schema(d.as_json())

@@ -1,11 +1,13 @@
-"""``hydrodesign diagnose CAMPAIGN [--model MODEL] [--json FILE] [--workers N]
-[--scheduler ADDRESS]``: sim-to-real gap diagnosis (:mod:`hydrodesign.diagnosis`).
+"""``hydrodesign diagnose CAMPAIGN [--model MODEL] [--json FILE] [--report FILE.pdf]
+[--workers N] [--scheduler ADDRESS]``: sim-to-real gap diagnosis (:mod:`hydrodesign.diagnosis`).
 
 Calibrates the nominal model (MODEL, else the one built from the campaign's ``[rig]`` facts)
-on the training runs, localises the held-out gap, refits every candidate effect of the library
-(in parallel: a local process pool, or the dask cluster at ``--scheduler``; ``serial`` for a
-plain loop), selects effects greedily under the significance rule and writes the JSON of the
-fixed schema. ``--report FILE.pdf`` is not available yet (the report chapter is not built).
+on the training runs in two stages, localises the held-out gap (SIDF and time domain),
+refits every candidate effect of the library (in parallel: a local process pool, or the dask
+cluster at ``--scheduler``; ``serial`` for a plain loop), selects effects greedily under the
+significance rule and writes the JSON of the fixed schema (``--json``) and a PDF with the
+diagnosis chapter and its heat maps (``--report``, Typst, written atomically). Progress goes to
+stderr.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
     p.add_argument("--model", metavar="MODEL",
                    help="nominal model file (default: built from the campaign's [rig] facts)")
     p.add_argument("--json", metavar="FILE", help="write the diagnosis as JSON")
+    p.add_argument("--report", metavar="FILE.pdf",
+                   help="write a PDF report of the diagnosis (tables, heat maps)")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="dask scheduler address (or 'serial', 'local'; default local)")
@@ -39,9 +43,12 @@ def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
 def cmd_diagnose(args: argparse.Namespace) -> int:
     """``hydrodesign diagnose``."""
     from ..diagnosis import diagnose
+    from ..diagnosis.calibration import DEFAULT_NOMINAL
     from ..identification.campaign import read_campaign
-    from ..identification.fit import DEFAULT_PARAMETERS
 
+    if args.report and not args.report.lower().endswith(".pdf"):
+        raise InputError(f"--report {args.report}: the report is a PDF; give a file name "
+                         f"ending in .pdf")
     campaign = read_campaign(args.campaign)
     text, where = None, "<model>"
     if args.model:
@@ -52,7 +59,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
             raise InputError(f"--model {args.model}: cannot read ({err})") from None
         where = args.model
     d = diagnose(campaign, text, where, candidates=args.candidates,
-                 nominal_params=args.nominal_params or DEFAULT_PARAMETERS, f_max=args.f_max,
+                 nominal_params=args.nominal_params or DEFAULT_NOMINAL, f_max=args.f_max,
                  scheduler=args.scheduler, workers=args.workers,
                  progress=lambda s: print(s, file=sys.stderr))
     out = d.as_json()
@@ -71,4 +78,28 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     if args.json:
         with atomic_write(args.json) as fh:
             json.dump(out, fh, indent=2)
+        print(f"wrote {args.json}")
+    if args.report:
+        write_report(d, text, where, args.report, campaign)
+        print(f"wrote {args.report}")
     return 0
+
+
+def write_report(d, model_text: str | None, where: str, path: str, campaign) -> None:
+    """The PDF of the diagnosis ``d``: title page, contents and the diagnosis chapter of
+    :mod:`hydrodesign.report.diagnosis_chapter`, typeset by the report machinery (atomic)."""
+    from ..identification.rig_model import model_from_campaign
+    from ..modelfile import loads_model
+    from ..report.chapters import contents, title_page
+    from ..report.diagnosis_chapter import chapter_of
+    from ..report.document import render_report
+
+    if model_text is None:
+        model_text, where = model_from_campaign(campaign), f"nominal model of {campaign.name}"
+    system, info = loads_model(model_text, where)
+
+    def progress(message: str, done: int, total: int) -> None:
+        print(f"report [{done}/{total}] {message}", file=sys.stderr)
+
+    render_report(system, info, path, progress=progress,
+                  chapters=[title_page, contents, chapter_of(d)])

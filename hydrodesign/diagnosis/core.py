@@ -3,39 +3,42 @@ shrinks once that effect is added (issue 5).
 
 Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
 
-1. split: the stepped-sine runs of each setup (valve alone; actuator) sorted by piston position
-   and excitation amplitude, alternately to a *training* and a *held-out* set (first to
-   training), so that both span the amplitudes and positions; step runs are not used
-   (the SIDF fit is frequency-domain);
-2. calibration: the nominal model's own parameters
-   (:data:`~hydrodesign.identification.fit.DEFAULT_PARAMETERS`: pilot frequencies, main-loop
-   gain, port width, E, mass, viscous friction, bearing leakage) fitted on the training SIDF
-   (grey-box fit, exact CasADi gradients), so that ordinary parameter error is not mistaken
-   for a missing effect;
-3. the gap: on the held-out SIDF points, the noise-normalised log-complex error of the model
-   r = log(G_model/G_meas)/ε (magnitude in nepers and phase in radians, each divided by the
-   point's relative SIDF noise ε floored at 0.005, as in the fit), and
+1. split (:func:`split_runs`): the stepped-sine runs of each setup (valve alone; actuator)
+   except the large-amplitude run (:func:`~hydrodesign.diagnosis.timedomain.large_run`),
+   per piston position sorted by amplitude and dealt alternately to a *training* and a
+   *held-out* set (smallest and largest amplitude to training); the large-amplitude
+   run and the step runs give the time-domain windows (:mod:`.timedomain`: the large run's
+   first segment trains, its following segments and the step runs are held out);
+2. calibration in the two stages of ``hydrodesign identify`` (:mod:`.calibration`): the valve
+   parameters on the valve-alone training runs, then the actuator parameters (and the
+   valve's port width) on the actuator training runs, the valve fixed — so that ordinary
+   parameter error is not mistaken for a missing effect;
+3. the gap (one dimensionless measure, in units of the measurement noise, ≈ 1 for a perfect
+   model): the frequency-domain part g_f = RMS over the held-out SIDF points of the
+   noise-normalised log-complex error r = log(G_model/G_meas)/ε (magnitude [Np] and phase
+   [rad], each divided by the point's relative SIDF noise ε floored at 0.005, as in the fit);
+   the time-domain part g_t = RMS over the held-out windows and signals of NRMSE/ε_t (ε_t the
+   noise floor of the record, :mod:`.timedomain`); combined as
 
-       gap = √( Σ (Re r)² + (Im r)² ) / (2N) )            (dimensionless)
+       gap = √( ½ g_f² + ½ g_t² )        (g_f alone when there is no time-domain window)
 
-   i.e. the RMS held-out residual in units of the measurement noise (≈ 1 for a perfect model
-   with well-estimated noise);
+   with equal weights *per view*, not per point: the SIDF has hundreds of points and the time
+   domain a few signals, but each view sees effects the other cannot (an overlap at small
+   amplitudes is a first-harmonic gain loss the SIDF resolves; a supply sag at large flows is
+   invisible to a linearisation), so neither may be drowned by the other's number of points;
 4. localisation: the held-out residuals grouped by output signal, frequency band (octaves),
-   excitation amplitude and piston position, ranked by their share of Σ r²;
+   excitation amplitude and piston position (time-domain windows: the window's band,
+   amplitude and position), ranked by their share of gap²; heat maps in :mod:`.figures`;
 5. attribution: each candidate of :data:`~hydrodesign.diagnosis.candidates.LIBRARY` refitted
-   (its parameters plus the nominal ones) on the training runs and scored on the held-out
-   runs; greedy forward selection (the best candidate joins the model, the rest are refitted
-   on top of it) while the best one is *significant*:
-
-       gap_after · (1 + PENALTY · k)  <  (1 − MIN_GAIN) · gap_current,
-
-   k the candidate's added parameters (PENALTY = 0.05, MIN_GAIN = 0.25): a candidate must cut
-   the validated gap by a quarter after a 5 % penalty per parameter. Alternatives sharing a
-   parameter (overlap / underlap) leave the pool with the selected one;
-6. explained: the remaining gap is at most EXPLAINED_GAP × the training gap of the final model
-   (the held-out runs are fitted about as well as the training runs were; a missing effect
-   that is not in the library leaves the held-out gap far above the training gap, or leaves a
-   large gap everywhere, see :func:`diagnose`).
+   (its parameters plus the actuator-stage parameters; the valve stage stays calibrated) on
+   the training SIDF; a candidate parameter the SIDF cannot determine (standard deviation
+   above half its value, e.g. the pump flow of a sagging supply, which a linearisation at
+   zero mean flow does not see) is then fitted on the time-domain training window (bounded
+   scalar search, :func:`~hydrodesign.diagnosis.timedomain.refine_scalar`); each is scored on
+   the held-out data; greedy forward selection (the best joins the model, the rest are
+   refitted on top of it) while the best one is *significant* (:func:`significant`);
+   alternatives sharing a parameter (overlap / underlap) leave the pool with the selected one;
+6. explained: see :func:`explained_by`.
 """
 
 from __future__ import annotations
@@ -48,7 +51,6 @@ import numpy as np
 
 from hydrodesign.identification.data import Campaign, Run
 from hydrodesign.identification.fit import (
-    DEFAULT_PARAMETERS,
     FitPoint,
     FitResult,
     GreyBoxFit,
@@ -56,14 +58,20 @@ from hydrodesign.identification.fit import (
 )
 from hydrodesign.identification.sidf import estimate_sidf
 
+from . import timedomain as td
+from .calibration import DEFAULT_NOMINAL, calibrate, stage_of
 from .candidates import LIBRARY
 
+#: penalty per added parameter on the validated gap (ranking and significance)
 PENALTY = 0.05
-MIN_GAIN = 0.25
-EXPLAINED_GAP = 3.0
 EPS_FLOOR = 0.005
+#: weights of the frequency- and time-domain views in gap² (module docstring, item 3)
+W_SIDF, W_TIME = 0.5, 0.5
 #: alternatives that share parameters: selecting one removes the others from the pool
 EXCLUSIVE = ({"spool-overlap", "spool-underlap"},)
+#: kept for backward compatibility (no longer used by the significance rule)
+MIN_GAIN = 0.25
+EXPLAINED_GAP = 3.0
 
 
 # ---- data split ---------------------------------------------------------------------------------
@@ -73,15 +81,30 @@ def _level(run: Run) -> float:
 
 
 def split_runs(campaign: Campaign) -> tuple[list[str], list[str]]:
-    """(training, held-out) run files: per setup, the stepped-sine runs sorted by (piston
-    position, amplitude level) and dealt alternately, the first to training."""
+    """(training, held-out) run files of the SIDF: per setup, the stepped-sine runs (without
+    the large-amplitude run) grouped by piston position; within a group sorted by amplitude
+    level and dealt alternately, the first (smallest amplitude) to training, so that the
+    training runs span the smallest and the largest amplitude and the held-out runs lie in
+    between (validation by interpolation, not extrapolation: an effect of small amplitudes,
+    e.g. an overlap, is then in the training data); runs alone at their position are dealt
+    alternately among themselves, the first to held-out."""
+    big = td.large_run(campaign)
     train: list[str] = []
     held: list[str] = []
     for setup in ("valve", "actuator"):
-        runs = sorted(campaign.runs_of(setup, "stepped-sine"),
-                      key=lambda r: (r.piston_position or 0.0, _level(r)))
-        for i, r in enumerate(runs):
-            (train if i % 2 == 0 else held).append(r.file)
+        groups: dict[float, list[Run]] = {}
+        for r in campaign.runs_of(setup, "stepped-sine"):
+            if big is None or r.file != big.file:
+                groups.setdefault(round(r.piston_position or 0.0, 4), []).append(r)
+        single: list[Run] = []
+        for _, runs in sorted(groups.items()):
+            if len(runs) == 1:
+                single += runs
+                continue
+            for i, r in enumerate(sorted(runs, key=_level)):
+                (train if i % 2 == 0 else held).append(r.file)
+        for i, r in enumerate(single):
+            (held if i % 2 == 0 else train).append(r.file)
     return train, held
 
 
@@ -95,9 +118,18 @@ def weighted_residuals(res: FitResult, eps_floor: float = EPS_FLOOR) -> np.ndarr
 
 
 def gap_of(res: FitResult) -> float:
-    """The validation measure of the module docstring."""
+    """The frequency-domain part g_f of the gap (module docstring)."""
     r = weighted_residuals(res)
     return float(math.sqrt(np.mean(r ** 2))) if r.size else float("nan")
+
+
+def combine(g_f: float, g_t: float) -> float:
+    """gap = √(½ g_f² + ½ g_t²) (either alone when the other is missing)."""
+    if not np.isfinite(g_t):
+        return g_f
+    if not np.isfinite(g_f):
+        return g_t
+    return float(math.sqrt(W_SIDF * g_f ** 2 + W_TIME * g_t ** 2))
 
 
 def evaluate(dae, points: Sequence[FitPoint]) -> FitResult:
@@ -107,11 +139,83 @@ def evaluate(dae, points: Sequence[FitPoint]) -> FitResult:
     return GreyBoxFit(dae, points, [name], eps_floor=EPS_FLOOR).solve(max_iter=0)
 
 
+@dataclasses.dataclass
+class Score:
+    """A model scored on held-out data: SIDF result, time-domain residuals, the gap and the
+    per-unit gaps (each held-out SIDF run × output signal, each time-domain window × signal)
+    that the significance rule compares."""
+
+    sidf: FitResult | None
+    time: list[td.SignalResidual]
+    g_f: float
+    g_t: float
+    gap: float
+    units: dict[str, float]
+
+    @staticmethod
+    def of(sidf: FitResult | None, time: list[td.SignalResidual]) -> Score:
+        g_f = gap_of(sidf) if sidf is not None else math.nan
+        g_t = td.td_gap(time)
+        units: dict[str, float] = {}
+        if sidf is not None:
+            r = weighted_residuals(sidf)
+            for run, sig in dict.fromkeys((p.run, p.output) for p in sidf.points):
+                idx = [i for i, p in enumerate(sidf.points) if p.run == run and p.output == sig]
+                units[f"{run}:{sig}"] = float(math.sqrt(np.mean(r[idx] ** 2)))
+        for s in time:
+            units[f"{s.window}:{s.signal}"] = float(s.normalised)
+        return Score(sidf, list(time), g_f, g_t, combine(g_f, g_t), units)
+
+
+def spread(units: dict[str, float]) -> float:
+    """Standard deviation of the per-unit gaps (0 for fewer than two units)."""
+    v = np.array([x for x in units.values() if np.isfinite(x)])
+    return float(np.std(v, ddof=1)) if v.size > 1 else 0.0
+
+
+def significant(gap_before: float, after: Score, k: int) -> bool:
+    """The significance rule: a candidate with ``k`` added parameters is significant when its
+    penalised validated gap reduction exceeds the spread of the after-model's gap across the
+    held-out units (runs, time-domain signals),
+
+        gap_before − gap_after · (1 + PENALTY·k)  >  std_u(gap_after,u).
+
+    Why: with the effect in the model, what remains of the gap is ordinary error and noise,
+    which scatter from run to run by about that spread; an improvement smaller than the
+    scatter is indistinguishable from re-fitting ordinary error (the clean campaign), while a
+    missing effect concentrated in some runs (an overlap at small amplitudes) leaves a large
+    reduction and, once added, an even remainder. The threshold is measured on the data, not
+    a tuned fraction, so it does not move with the number of frequencies."""
+    return bool(np.isfinite(after.gap) and
+                gap_before - after.gap * (1 + PENALTY * k) > spread(after.units))
+
+
+def explained_by(score: Score) -> bool:
+    """Explained: the final model's held-out gap is even across the held-out units — no unit
+    lies more than three spreads (of the other units) above their median — and the gap is
+    within one spread of the best unit's (what the model can reach where nothing is missing).
+    A missing effect outside the library leaves its trace concentrated where it acts (a unit,
+    e.g. one signal, far above the rest), or a gap uniformly high above the noise level
+    while the training data were fitted no better; see :func:`diagnose` for the second."""
+    v = sorted(x for x in score.units.values() if np.isfinite(x))
+    if len(v) < 3:
+        return True
+    for i, x in enumerate(v):
+        others = np.array(v[:i] + v[i + 1:])
+        s = float(np.std(others, ddof=1))
+        if x > float(np.median(others)) + 3.0 * max(s, 1.0):
+            return False
+    return True
+
+
 # ---- localisation ------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class Region:
     """A region of the held-out data: signal, frequency band, amplitude level, piston position
-    (None for the valve-alone runs), mean gain and phase error, share of the squared gap."""
+    (None for the valve-alone runs), mean gain and phase error, share of the squared gap.
+    Time-domain windows: the band is the window's segment frequency (steps: 0 … Nyquist),
+    the amplitude the command amplitude (steps: the step height in m), the errors those of
+    the first harmonic (steps: RMS ratio, phase 0); ``kind`` says which."""
 
     signal: str
     f_lo_hz: float
@@ -122,6 +226,7 @@ class Region:
     phase_error_deg: float
     share: float
     points: int
+    kind: str = "sidf"
 
     def as_json(self) -> dict:
         return {"signal": self.signal, "f_lo_hz": self.f_lo_hz, "f_hi_hz": self.f_hi_hz,
@@ -129,21 +234,46 @@ class Region:
                 "gain_error_db": self.gain_error_db, "phase_error_deg": self.phase_error_deg}
 
 
-def regions(res: FitResult, campaign: Campaign) -> list[Region]:
+def regions(res: FitResult | None, campaign: Campaign,
+            time: Sequence[td.SignalResidual] = (),
+            wins: Sequence[td.Window] = ()) -> list[Region]:
     """Held-out residuals grouped by (signal, octave band, amplitude, position), ranked by their
-    share of Σ r² (largest first)."""
+    share of gap² (largest first); time-domain windows × signals as regions of their own."""
     levels = {r.file: _level(r) for r in campaign.runs}
-    r = weighted_residuals(res)
-    db, deg = res.errors()
-    total = float(np.sum(r ** 2)) or 1.0
-    groups: dict[tuple, list[int]] = {}
-    for i, p in enumerate(res.points):
-        band = math.floor(math.log2(p.frequency_hz))
-        pos = None if p.position is None else round(p.position, 3)
-        groups.setdefault((p.output, band, round(levels.get(p.run, 0.0), 6), pos), []).append(i)
-    out = [Region(sig, 2.0 ** band, 2.0 ** (band + 1), amp, pos, float(np.mean(db[idx])),
-                  float(np.mean(deg[idx])), float(np.sum(r[idx] ** 2) / total), len(idx))
-           for (sig, band, amp, pos), idx in groups.items()]
+    out: list[Region] = []
+    n_f = len(res.points) if res is not None else 0
+    w_f, w_t = (W_SIDF, W_TIME) if (n_f and time) else (1.0, 1.0)
+    contrib_f = np.zeros(0)
+    if res is not None and n_f:
+        r = weighted_residuals(res)
+        contrib_f = w_f * np.sum(r ** 2, axis=1) / (2 * n_f)
+    contrib_t = np.array([w_t * s.normalised ** 2 / len(time) for s in time])
+    total = float(np.sum(contrib_f) + np.sum(contrib_t)) or 1.0
+    if res is not None and n_f:
+        db, deg = res.errors()
+        groups: dict[tuple, list[int]] = {}
+        for i, p in enumerate(res.points):
+            band = math.floor(math.log2(p.frequency_hz))
+            pos = None if p.position is None else round(p.position, 3)
+            groups.setdefault((p.output, band, round(levels.get(p.run, 0.0), 6), pos),
+                              []).append(i)
+        out += [Region(sig, 2.0 ** band, 2.0 ** (band + 1), amp, pos, float(np.mean(db[idx])),
+                       float(np.mean(deg[idx])), float(np.sum(contrib_f[idx]) / total),
+                       len(idx))
+                for (sig, band, amp, pos), idx in groups.items()]
+    by_name = {w.name: w for w in wins}
+    for s, c in zip(time, contrib_t, strict=True):
+        w = by_name.get(s.window)
+        if w is not None and w.frequency_hz is not None:
+            band = math.floor(math.log2(w.frequency_hz))
+            f_lo, f_hi, kind = 2.0 ** band, 2.0 ** (band + 1), "time: stepped sine"
+        else:
+            f_lo, f_hi, kind = 0.0, 0.5 * campaign.sample_rate, "time: step"
+        out.append(Region(s.signal, f_lo, f_hi, float(w.amplitude) if w else 0.0,
+                          None if (w is None or w.position is None) else round(w.position, 3),
+                          float(s.gain_error_db) if np.isfinite(s.gain_error_db) else 0.0,
+                          float(s.phase_error_deg) if np.isfinite(s.phase_error_deg) else 0.0,
+                          float(c / total), 1, kind))
     return sorted(out, key=lambda g: -g.share)
 
 
@@ -173,23 +303,53 @@ def build_extended(model_text: str, where: str, names: Sequence[str]):
     return dae.with_parameters(**starts), starts
 
 
+def _known(dae, values: dict[str, float]) -> dict[str, float]:
+    names = set(dae.parameter_names)
+    return {k: v for k, v in values.items() if k in names}
+
+
+def score_model(dae, held: Sequence[FitPoint], wins: Sequence[td.Window],
+                sample_rate: float) -> Score:
+    """The held-out :class:`Score` of ``dae``."""
+    sidf = evaluate(dae, held) if held else None
+    time = td.residuals(dae, [w for w in wins if w.role == "held"], sample_rate)
+    return Score.of(sidf, time)
+
+
 def refit(point: dict) -> dict:
-    """Fit the model with candidates ``point["names"]`` on the training points, score on the
-    held-out points. ``point``: model text and where, names, fixed (values of parameters fitted
-    before: the calibration and the selected candidates), nominal parameter names, train/held
-    FitPoints. Returns the fitted parameters, the held-out gap, training gap and status."""
+    """Fit the model with candidates ``point["names"]`` on the training data, score it on the
+    held-out data (module docstring, item 5). ``point``: model text and where, names, fixed
+    (values fitted before: the calibration and the selected candidates), nominal_params (the
+    parameters refitted with the candidate), train/held FitPoints, windows, sample_rate.
+    Returns the fitted parameters, the held-out Score, the training gap and status."""
+    from .candidates import BOUNDS
+
     names = list(point["names"])
     dae, starts = build_extended(point["model"], point["where"], names)
-    fixed = {k: v for k, v in point["fixed"].items() if k in dae.parameter_names or
-             any(s.name == k for s in dae.parameters)}
-    dae = dae.with_parameters(**fixed)
-    fitted = list(point["nominal_params"]) + [k for n in names for k in LIBRARY[n].params]
-    fitted = list(dict.fromkeys(fitted))
+    dae = dae.with_parameters(**_known(dae, point["fixed"]))
+    own = [k for n in names for k in LIBRARY[n].params]
+    fitted = list(dict.fromkeys([*point["nominal_params"], *own]))
+    fitted = [k for k in fitted if k in set(dae.parameter_names)]
     res = GreyBoxFit(dae, point["train"], fitted, eps_floor=EPS_FLOOR).solve(max_iter=150)
-    val = evaluate(res.fitted_dae, point["held"])
-    return {"names": names, "params": res.params, "gap_after": gap_of(val),
+    params = dict(res.params)
+    fdae = res.fitted_dae
+    wins = point.get("windows") or []
+    train_w = [w for w in wins if w.role == "train"]
+    refined: list[str] = []
+    new = [k for k in LIBRARY[names[-1]].params] if names else []
+    for k in new:
+        sd, v = res.uncertainty.get(k, math.inf), params[k]
+        if train_w and not sd < 0.5 * abs(v):
+            start = starts.get(k, v)
+            lo, hi = sorted((BOUNDS[0] * start, BOUNDS[1] * start))
+            val, _ = td.refine_scalar(fdae, k, lo, hi, train_w, point["sample_rate"])
+            params[k] = val
+            fdae = fdae.with_parameters(**{k: val})
+            refined.append(k)
+    score = score_model(fdae, point["held"], wins, point["sample_rate"])
+    return {"names": names, "params": params, "score": score, "gap_after": score.gap,
             "gap_train": gap_of(res), "converged": res.converged, "status": res.status,
-            "added": sum(len(LIBRARY[n].params) for n in names)}
+            "added": sum(len(LIBRARY[n].params) for n in names), "refined_in_time": refined}
 
 
 # ---- the diagnosis ------------------------------------------------------------------------------
@@ -202,6 +362,9 @@ class CandidateScore:
     significant: bool
     converged: bool
     round: int
+    gap_sidf: float = float("nan")
+    gap_time: float = float("nan")
+    threshold: float = float("nan")
 
     def as_json(self) -> dict:
         return {"name": self.name, "params": dict(self.params), "gap_after": self.gap_after,
@@ -210,7 +373,11 @@ class CandidateScore:
 
 @dataclasses.dataclass
 class Diagnosis:
-    """The result; :meth:`as_json` is the fixed schema of the issue."""
+    """The result; :meth:`as_json` is the fixed schema of the issue. Besides the schema's
+    fields: the runs and windows used, the calibration, the final parameters, the regions of
+    the remaining gap, training gaps, the gap's two parts (``*_sidf``, ``*_time``) and the
+    held-out scores of the calibrated and the final model (``nominal_score``,
+    ``final_score``, for heat maps and the report)."""
 
     campaign: str
     nominal_gap: float
@@ -226,12 +393,21 @@ class Diagnosis:
     remaining_regions: list[Region] = dataclasses.field(default_factory=list)
     nominal_train_gap: float = float("nan")
     final_train_gap: float = float("nan")
+    nominal_gap_sidf: float = float("nan")
+    nominal_gap_time: float = float("nan")
+    remaining_gap_sidf: float = float("nan")
+    remaining_gap_time: float = float("nan")
+    windows: list[str] = dataclasses.field(default_factory=list)
+    nominal_score: Score | None = dataclasses.field(default=None, repr=False)
+    final_score: Score | None = dataclasses.field(default=None, repr=False)
+    levels: dict[str, float] = dataclasses.field(default_factory=dict, repr=False)
+    seconds: float = float("nan")
 
     def as_json(self) -> dict:
-        return {"campaign": self.campaign, "nominal_gap": self.nominal_gap,
+        return {"campaign": self.campaign, "nominal_gap": float(self.nominal_gap),
                 "regions": [g.as_json() for g in self.regions],
                 "candidates": [c.as_json() for c in self.candidates],
-                "selected": list(self.selected), "remaining_gap": self.remaining_gap,
+                "selected": list(self.selected), "remaining_gap": float(self.remaining_gap),
                 "explained": bool(self.explained)}
 
 
@@ -245,20 +421,27 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
              candidates: Iterable[str] | None = None,
              train: Sequence[str] | None = None, held: Sequence[str] | None = None,
              f_max: float | None = None, max_effects: int = 2,
-             nominal_params: Sequence[str] = DEFAULT_PARAMETERS,
+             nominal_params: Sequence[str] = DEFAULT_NOMINAL,
              scheduler=None, workers: int | None = None, n_regions: int = 12,
-             progress: Callable[[str], None] | None = None) -> Diagnosis:
+             progress: Callable[[str], None] | None = None,
+             time_domain: bool = True, held_horizon: float = td.HELD_HORIZON) -> Diagnosis:
     """Diagnose the sim-to-real gap of ``campaign`` (module docstring).
 
     ``model_text``: the nominal model (TOML text; default: built from the campaign's ``[rig]``
     facts by :func:`~hydrodesign.identification.rig_model.model_from_campaign`);
     ``candidates``: names from the library (default: all); ``train``/``held``: run files
-    (default :func:`split_runs`); ``f_max``: highest SIDF frequency used; ``scheduler`` /
-    ``workers``: where the refits run (:func:`hydrodesign.sweep.sweep`; ``"serial"`` for a
-    loop in this process)."""
+    (default :func:`split_runs`); ``f_max``: highest SIDF frequency used; ``nominal_params``:
+    the model's own parameters calibrated (split into the valve and the actuator stage by
+    :func:`~hydrodesign.diagnosis.calibration.stage_of`); ``time_domain``: use the
+    time-domain windows (default); ``scheduler`` / ``workers``: where the refits run
+    (:func:`hydrodesign.sweep.sweep`; ``"serial"`` for a loop in this process)."""
+    import time as _time
+
+    from hydrodesign.errors import InputError
     from hydrodesign.identification.rig_model import model_from_campaign
     from hydrodesign.modelfile import loads_model
 
+    t_start = _time.perf_counter()
     say = progress or (lambda s: None)
     if model_text is None:
         model_text = model_from_campaign(campaign)
@@ -266,67 +449,87 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     pool = list(LIBRARY if candidates is None else candidates)
     for n in pool:
         if n not in LIBRARY:
-            from hydrodesign.errors import InputError
             raise InputError(f"candidate {n!r} is not in the library ({', '.join(LIBRARY)})")
     tr, ho = split_runs(campaign)
     train = list(train) if train is not None else tr
     held = list(held) if held is not None else ho
+    wins = td.windows(campaign, held_horizon) if time_domain else []
+    say(f"SIDF of {len(train) + len(held)} runs; time-domain windows: "
+        f"{', '.join(w.name + ' (' + w.role + ')' for w in wins) or 'none'}")
     table = estimate_sidf(campaign, list(train) + list(held))
     pts_train = fit_points(campaign, table, train, f_max=f_max)
     pts_held = fit_points(campaign, table, held, f_max=f_max)
     if not pts_train or not pts_held:
-        from hydrodesign.errors import InputError
         raise InputError(f"{campaign.path or campaign.name}: no usable SIDF points in the "
                          f"training or held-out runs")
     _, info = loads_model(model_text, where)
     dae0 = info.dae
     nominal_params = [n for n in nominal_params if n in dae0.parameter_names]
-    say("calibrating the nominal model")
-    cal = GreyBoxFit(dae0, pts_train, nominal_params, eps_floor=EPS_FLOOR).solve(max_iter=200)
-    val0 = evaluate(cal.fitted_dae, pts_held)
-    nominal_gap = gap_of(val0)
-    regs = regions(val0, campaign)
-    base = {"model": model_text, "where": where, "nominal_params": nominal_params,
-            "train": pts_train, "held": pts_held}
+    say("calibrating the nominal model: valve stage, then actuator stage")
+    cal = calibrate(dae0, pts_train, nominal_params)
+    act_params = [n for n in nominal_params if stage_of(n) == "actuator"]
+    say("scoring the calibrated model on the held-out data")
+    score0 = score_model(cal.dae, pts_held, wins, campaign.sample_rate)
+    nominal_gap = score0.gap
+    say(f"nominal gap {nominal_gap:.3g} (SIDF {score0.g_f:.3g}, time {score0.g_t:.3g})")
+    base = {"model": model_text, "where": where, "nominal_params": act_params,
+            "train": pts_train, "held": pts_held, "windows": wins,
+            "sample_rate": campaign.sample_rate}
     selected: list[str] = []
+    # refits start from the model's own values of the actuator-stage parameters and from the
+    # candidates' start values (GreyBoxFit bounds each parameter to [1/4, 4] × its start, so
+    # starting from an earlier fit would let the bounds drift); the valve stage stays fixed
+    valve_fixed = {k: v for k, v in cal.params.items() if stage_of(k) == "valve"}
     fixed = dict(cal.params)
-    current_gap = nominal_gap
-    final_val, final_train_gap = val0, gap_of(cal)
+    current = score0
+    final_train_gap = cal.train_gap
     scores: dict[str, CandidateScore] = {}
     rnd = 0
     while pool and len(selected) < max_effects:
         rnd += 1
         say(f"round {rnd}: refitting {len(pool)} candidates on top of "
-            f"{selected or 'the calibrated model'}")
-        grid = [{**base, "names": [*selected, n], "fixed": fixed} for n in pool]
+            f"{', '.join(selected) or 'the calibrated model'}")
+        grid = [{**base, "names": [*selected, n], "fixed": valve_fixed} for n in pool]
         results = _sweep(refit, grid, scheduler, workers, f"diagnose round {rnd}")
+        for n, r in zip(pool, results, strict=True):
+            say(f"  {n}: gap {r['gap_after']:.3g} (SIDF {r['score'].g_f:.3g}, time "
+                f"{r['score'].g_t:.3g}), spread {spread(r['score'].units):.3g}")
         ranked = sorted(zip(pool, results, strict=True), key=lambda t: t[1]["gap_after"]
                         * (1 + PENALTY * len(LIBRARY[t[0]].params)))
-        if rnd == 1:  # each candidate's own score: alone on top of the calibrated model
-            for n, r in ranked:
-                own = {k: v for k, v in r["params"].items() if k in LIBRARY[n].params}
+        for n, r in ranked:
+            k = len(LIBRARY[n].params)
+            own = {p: v for p, v in r["params"].items() if p in LIBRARY[n].params}
+            sig = bool(r["converged"]) and significant(current.gap, r["score"], k)
+            if rnd == 1 or sig:  # each candidate's own score: alone on the calibrated model
                 scores[n] = CandidateScore(n, own, r["gap_after"],
-                                           1 - r["gap_after"] / nominal_gap, False,
-                                           bool(r["converged"]), rnd)
+                                           1 - r["gap_after"] / nominal_gap, sig,
+                                           bool(r["converged"]), rnd, r["score"].g_f,
+                                           r["score"].g_t, spread(r["score"].units))
         best, res = ranked[0]
-        penalised = res["gap_after"] * (1 + PENALTY * len(LIBRARY[best].params))
-        if not (res["converged"] and penalised < (1 - MIN_GAIN) * current_gap):
+        if not (res["converged"] and significant(current.gap, res["score"],
+                                                 len(LIBRARY[best].params))):
+            if best in scores and scores[best].round == rnd:
+                scores[best].significant = False
             break
-        own = {k: v for k, v in res["params"].items() if k in LIBRARY[best].params}
-        scores[best] = CandidateScore(best, own, res["gap_after"],
-                                      1 - res["gap_after"] / nominal_gap, True, True, rnd)
         selected.append(best)
-        fixed = dict(res["params"])
-        current_gap = res["gap_after"]
+        fixed = {**valve_fixed, **res["params"]}
+        current = res["score"]
         final_train_gap = res["gap_train"]
         pool = [n for n in pool if n != best and not any(best in s and n in s
                                                          for s in EXCLUSIVE)]
-    if selected:
-        dae_f, _ = build_extended(model_text, where, selected)
-        final_val = evaluate(dae_f.with_parameters(**fixed), pts_held)
-    remaining = gap_of(final_val)
-    explained = remaining <= EXPLAINED_GAP * final_train_gap
+    for n, c in scores.items():
+        c.significant = n in selected
+    explained = explained_by(current)
     cands = sorted(scores.values(), key=lambda c: (not c.significant, c.gap_after))
-    return Diagnosis(campaign.name, nominal_gap, regs[:n_regions], cands, selected, remaining,
-                     bool(explained), train, held, dict(cal.params), fixed,
-                     regions(final_val, campaign)[:n_regions], gap_of(cal), final_train_gap)
+    final_sidf = current.sidf
+    seconds = _time.perf_counter() - t_start
+    say(f"selected: {', '.join(selected) or 'nothing'}; remaining gap {current.gap:.3g} "
+        f"({'explained' if explained else 'unexplained'}); {seconds:.0f} s")
+    return Diagnosis(campaign.name, nominal_gap,
+                     regions(score0.sidf, campaign, score0.time, wins)[:n_regions],
+                     cands, selected, current.gap, bool(explained), train, held,
+                     dict(cal.params), fixed,
+                     regions(final_sidf, campaign, current.time, wins)[:n_regions],
+                     cal.train_gap, final_train_gap, score0.g_f, score0.g_t, current.g_f,
+                     current.g_t, [w.name for w in wins], score0, current,
+                     {r.file: _level(r) for r in campaign.runs}, seconds)

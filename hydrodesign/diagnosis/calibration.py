@@ -1,0 +1,82 @@
+"""Calibration of the nominal model before the diagnosis, in the two stages of
+``hydrodesign identify`` (:mod:`hydrodesign.commands.identify`, PHYSICS.md §5): the valve
+parameters on the valve-alone runs, then the actuator parameters (and the valve's port width,
+which only the actuator runs see) on the actuator runs, the valve fixed at its stage-1 values.
+
+Fitting the valve on its own data first keeps the valve's pilot dynamics from trading off
+against the hydraulic resonance (seen on ``example_a``: fitted in one stage, the valve-alone
+gap at 100–250 Hz stayed at 3 dB), so that ordinary parameter error is not mistaken for a
+missing effect.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from hydrodesign.commands.identify import ACTUATOR_PARAMETERS, VALVE_PARAMETERS
+from hydrodesign.core.system import Dae
+from hydrodesign.identification.fit import FitPoint, FitResult, GreyBoxFit
+
+#: the parameters calibrated by default: both stages of ``hydrodesign identify``
+DEFAULT_NOMINAL: tuple[str, ...] = (*VALVE_PARAMETERS, *ACTUATOR_PARAMETERS)
+EPS_FLOOR = 0.005
+
+
+def stage_of(name: str) -> str:
+    """``"valve"`` for a parameter of the valve stage (those of ``identify``'s valve stage and
+    any other ``valve.*`` parameter except the port width), else ``"actuator"``."""
+    if name in VALVE_PARAMETERS:
+        return "valve"
+    if name in ACTUATOR_PARAMETERS:
+        return "actuator"
+    return "valve" if name.startswith("valve.") else "actuator"
+
+
+@dataclasses.dataclass
+class Calibration:
+    """The calibrated parameters (SI), the stage fits, the calibrated Dae."""
+
+    params: dict[str, float]
+    stages: list[tuple[str, FitResult]]
+    dae: Dae
+
+    @property
+    def converged(self) -> bool:
+        return all(r.converged for _, r in self.stages)
+
+    @property
+    def train_gap(self) -> float:
+        """RMS noise-normalised residual over the training points of both stages."""
+        sq = []
+        for _, r in self.stages:
+            g = np.array([p.gain for p in r.points])
+            ratio = r.model_gain / g
+            w = np.array([max(p.eps, EPS_FLOOR) for p in r.points])
+            sq.append(np.log(np.abs(ratio)) ** 2 / w ** 2 + np.angle(ratio) ** 2 / w ** 2)
+        if not sq:
+            return math.nan
+        v = np.concatenate(sq)
+        return float(math.sqrt(np.sum(v) / (2 * v.size)))
+
+
+def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
+              max_iter: int = 200) -> Calibration:
+    """The two-stage fit of ``params`` on the training ``points`` (module docstring). A stage
+    without points or parameters is skipped."""
+    current = dae
+    out: dict[str, float] = {}
+    stages: list[tuple[str, FitResult]] = []
+    for setup in ("valve", "actuator"):
+        names = [n for n in params if stage_of(n) == setup and n in current.parameter_names]
+        pts = [p for p in points if p.setup == setup]
+        if not names or not pts:
+            continue
+        res = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR).solve(max_iter=max_iter)
+        stages.append((setup, res))
+        out.update(res.params)
+        current = current.with_parameters(**res.params)
+    return Calibration(out, stages, current)

@@ -1,0 +1,213 @@
+"""Time-domain residuals of the diagnosis: the large-amplitude and step runs simulated on the
+model with their measured excitation and their own position controller
+(:func:`hydrodesign.identification.validate.validate_run`), compared signal by signal.
+
+Why: the SIDF fit linearises the model about a trim (with the describing function of the
+spool amplitude only), so an effect that shows only at large flows, e.g. a supply that sags
+when the demand exceeds the pump (PHYSICS.md §8), is invisible to it; the simulated large
+runs see it.
+
+Windows (short horizons, so that a refit stays affordable):
+
+- the stepped-sine actuator run with the largest excitation (per campaign; it is left out of
+  the SIDF split) is simulated from its start (its steady state at r = 0), so that slow
+  states (an accumulator's charge) carry their history; its first segment is the *training*
+  window (used only to fit parameters the SIDF cannot see, see :func:`refine_scalar`), the
+  following segments up to :data:`HELD_HORIZON` s after it the *held-out* window, scored
+  from the end of the training window on;
+- every step run is a ``report`` window: simulated and compared whole, shown in the regions
+  and the report but not in the score (see :data:`STEP_SIGNALS`).
+
+Measure per window and signal: NRMSE = ‖y_sim − y‖ / ‖y − ȳ‖ (``validate.nrmse``) divided by
+its noise floor ε = max(σ̂/std(y), EPS_FLOOR), σ̂ the sensor noise estimated from the record
+itself (second differences: for a signal smooth at the sampling rate,
+var(y[k+1] − 2y[k] + y[k−1]) = 6σ²), so that — like the SIDF gap — a perfect model scores
+≈ 1 (noise units); the floor 0.5 % is the same as the SIDF points' (the relative resolution
+either measure is asked for).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from hydrodesign.core.system import Dae
+from hydrodesign.identification.data import Campaign, Run
+from hydrodesign.identification.validate import nrmse, validate_run
+
+#: held-out horizon of the large run after its training window [s]
+HELD_HORIZON = 8.0
+#: signals compared in the score: the kinematic ones (spool and piston position). The
+#: pressures and the acceleration of a large motion carry the damping that the small-signal
+#: SIDF calibration sets (measured on example_c, clean: calibrated b = 3.1 x the listed
+#: friction, large-run dp NRMSE 0.75 against x_p 0.026), so they would charge the clean model
+#: for the calibration's small-signal compromise; they are reported, not scored.
+SIGNALS = ("x_m", "x_p")
+#: signals of the step runs in the score: none by default. The steps of a proportional loop
+#: with kp = 5 1/m excite a lightly damped oscillation (±200 bar at ≈ 1 Hz in the example
+#: campaigns) whose phase is not reproducible sample by sample: the calibrated clean model
+#: scores x_p NRMSE 1.02 on the 5 mm step. They are simulated and reported.
+STEP_SIGNALS: tuple[str, ...] = ()
+EPS_FLOOR = 0.005
+#: sampling rate the large-amplitude run is simulated and compared at [Hz]: its segments are
+#: at 0.5–4 Hz, so 250 Hz keeps ≥ 60 samples per period; the simulation's largest step is
+#: one sample (``rig.simulate_run``), 8 × fewer steps than at the campaign's 2 kHz
+SIM_RATE = 250.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Window:
+    """A run cropped to [0, t_stop], scored on [t_score, t_stop]; ``role`` train | held."""
+
+    run: Run
+    t_score: float
+    t_stop: float
+    role: str
+    frequency_hz: float | None  # the segment frequency (stepped sine) or None (steps)
+    amplitude: float  # command amplitude (stepped sine) or step height [m] (steps)
+    position: float | None
+
+    @property
+    def name(self) -> str:
+        return f"{self.run.file}[{self.t_score:g}-{self.t_stop:g} s]"
+
+
+def _crop(run: Run, t_stop: float, step: int = 1) -> Run:
+    k = np.flatnonzero(run.data["t"] <= t_stop + 1e-12)[::step]
+    return dataclasses.replace(run, data={n: v[k] for n, v in run.data.items()})
+
+
+def decimation(sample_rate: float, rate: float = SIM_RATE) -> int:
+    """Every how many samples the large run is kept for its simulation (≥ ``rate``)."""
+    return max(1, int(sample_rate // rate))
+
+
+def _level(run: Run) -> float:
+    amps = [s.amplitude for s in run.segments]
+    return float(np.max(amps)) if amps else float(run.amplitude or 0.0)
+
+
+def large_run(campaign: Campaign) -> Run | None:
+    """The actuator stepped-sine run with the largest excitation that is larger than every
+    other actuator run's (None if there is no such clear 'large-amplitude' run)."""
+    runs = [r for r in campaign.runs_of("actuator", "stepped-sine") if "t" in r.data]
+    if len(runs) < 2:
+        return None
+    runs = sorted(runs, key=_level)
+    return runs[-1] if _level(runs[-1]) > 1.2 * _level(runs[-2]) else None
+
+
+def windows(campaign: Campaign, held_horizon: float = HELD_HORIZON) -> list[Window]:
+    """The time-domain windows of the module docstring."""
+    out: list[Window] = []
+    q = decimation(campaign.sample_rate)
+    big = large_run(campaign)
+    if big is not None and big.segments and big.controller is not None:
+        segs = sorted(big.segments, key=lambda s: s.t_start)
+        s0 = segs[0]
+        pos = big.piston_position
+        out.append(Window(_crop(big, s0.t_end, q), s0.t_measure, s0.t_end, "train",
+                          s0.frequency, s0.amplitude, pos))
+        t_stop = next((s.t_end for s in segs[1:] if s.t_end >= s0.t_end + held_horizon),
+                      segs[-1].t_end)
+        held = [s for s in segs[1:] if s.t_end <= t_stop + 1e-9]
+        if held:
+            out.append(Window(_crop(big, t_stop, q), s0.t_end, t_stop, "held",
+                              held[0].frequency, float(np.median([s.amplitude for s in held])),
+                              pos))
+    for r in campaign.runs_of("actuator", "step"):
+        if "t" not in r.data or r.controller is None:
+            continue
+        height = max((abs(s.x_ref - r.controller.x_ref) for s in r.steps), default=0.0)
+        out.append(Window(r, 0.0, float(r.data["t"][-1]), "report", None, height,
+                          r.piston_position))
+    return out
+
+
+def noise_std(y: np.ndarray) -> float:
+    """Sensor noise estimated from second differences (module docstring)."""
+    d2 = np.diff(np.asarray(y, dtype=float), 2)
+    return float(np.std(d2) / math.sqrt(6.0)) if d2.size > 2 else 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SignalResidual:
+    """One window and signal: NRMSE, its noise floor, the noise-normalised residual
+    NRMSE/ε, and the first-harmonic (stepped sine) or RMS (steps) gain error [dB] and the
+    phase error [deg] (0 for steps) of the simulated signal against the measured one."""
+
+    window: str
+    signal: str
+    nrmse: float
+    floor: float
+    gain_error_db: float
+    phase_error_deg: float
+
+    @property
+    def normalised(self) -> float:
+        return self.nrmse / self.floor
+
+
+def _harmonic(t: np.ndarray, y: np.ndarray, f: float) -> complex:
+    return complex(2.0 * np.mean(y * np.exp(-2j * math.pi * f * t)))
+
+
+def residuals(dae: Dae, wins: Sequence[Window], sample_rate: float,
+              signals: Sequence[str] = SIGNALS,
+              progress: Callable[[str], None] | None = None) -> list[SignalResidual]:
+    """Simulate every window on ``dae`` and compare (module docstring). A window whose
+    simulation fails scores NRMSE = inf (reported, never hidden)."""
+    out: list[SignalResidual] = []
+    for w in wins:
+        if progress:
+            progress(f"simulating {w.name}")
+        names = [s for s in signals if s in w.run.data and s in w.run.outputs]
+        try:
+            v = validate_run(dae, w.run, sample_rate, names)
+            sim = v.simulated.data
+        except Exception:  # noqa: BLE001 - a model that cannot be simulated scores inf
+            sim = None
+        t = w.run.data["t"]
+        k = (t >= w.t_score) & (t <= w.t_stop + 1e-12)
+        for s in names:
+            y = w.run.data[s][k]
+            floor = max(noise_std(y) / max(float(np.std(y)), 1e-300), EPS_FLOOR)
+            if sim is None or not np.all(np.isfinite(sim[s][k])):
+                out.append(SignalResidual(w.name, s, math.inf, floor, math.nan, math.nan))
+                continue
+            ys = sim[s][k]
+            e = nrmse(ys, y)
+            if w.frequency_hz is not None and w.role == "train":
+                ratio = _harmonic(t[k], ys, w.frequency_hz) / _harmonic(t[k], y, w.frequency_hz)
+            else:
+                ratio = complex(np.linalg.norm(ys - ys.mean()) /
+                                max(np.linalg.norm(y - y.mean()), 1e-300))
+            out.append(SignalResidual(w.name, s, e, floor, 20 * math.log10(abs(ratio)),
+                                      math.degrees(math.atan2(ratio.imag, ratio.real))))
+    return out
+
+
+def td_gap(res: Sequence[SignalResidual]) -> float:
+    """RMS of the noise-normalised NRMSE over windows and signals (nan if none)."""
+    if not res:
+        return math.nan
+    return float(math.sqrt(np.mean([r.normalised ** 2 for r in res])))
+
+
+def refine_scalar(dae: Dae, name: str, lo: float, hi: float, wins: Sequence[Window],
+                  sample_rate: float, max_evals: int = 10) -> tuple[float, float]:
+    """Fit one parameter ``name`` in [lo, hi] (log scale, bounded Brent: a scalar search,
+    no derivative needed) to minimise the time-domain gap of the training windows ``wins``;
+    returns (value, gap). Used for parameters the SIDF fit cannot see (see core)."""
+    from scipy.optimize import minimize_scalar
+
+    def cost(s: float) -> float:
+        g = td_gap(residuals(dae.with_parameters(**{name: math.exp(s)}), wins, sample_rate))
+        return g if np.isfinite(g) else 1e12
+
+    r = minimize_scalar(cost, bounds=(math.log(lo), math.log(hi)), method="bounded",
+                        options={"maxiter": max_evals, "xatol": 0.03})
+    return float(math.exp(r.x)), float(r.fun)

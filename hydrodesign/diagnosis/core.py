@@ -87,7 +87,7 @@ def split_runs(campaign: Campaign) -> tuple[list[str], list[str]]:
     training runs span the smallest and the largest amplitude and the held-out runs lie in
     between (validation by interpolation, not extrapolation: an effect of small amplitudes,
     e.g. an overlap, is then in the training data); runs alone at their position are dealt
-    alternately among themselves, the first to held-out."""
+    alternately among themselves in the order of position, the first to training."""
     big = td.large_run(campaign)
     train: list[str] = []
     held: list[str] = []
@@ -104,7 +104,7 @@ def split_runs(campaign: Campaign) -> tuple[list[str], list[str]]:
             for i, r in enumerate(sorted(runs, key=_level)):
                 (train if i % 2 == 0 else held).append(r.file)
         for i, r in enumerate(single):
-            (held if i % 2 == 0 else train).append(r.file)
+            (train if i % 2 == 0 else held).append(r.file)
     return train, held
 
 

@@ -109,7 +109,7 @@ def split_runs(campaign: Campaign) -> tuple[list[str], list[str]]:
 
 
 # ---- the gap ------------------------------------------------------------------------------------
-def weighted_residuals(res: FitResult, eps_floor: float = EPS_FLOOR) -> np.ndarray:
+def weighted_residuals(res: FitResult | HeldSidf, eps_floor: float = EPS_FLOOR) -> np.ndarray:
     """(N, 2) noise-normalised log errors (magnitude [Np], phase [rad]) per point of ``res``."""
     g = np.array([p.gain for p in res.points])
     ratio = res.model_gain / g
@@ -117,7 +117,7 @@ def weighted_residuals(res: FitResult, eps_floor: float = EPS_FLOOR) -> np.ndarr
     return np.column_stack([np.log(np.abs(ratio)) / w, np.angle(ratio) / w])
 
 
-def gap_of(res: FitResult) -> float:
+def gap_of(res: FitResult | HeldSidf) -> float:
     """The frequency-domain part g_f of the gap (module docstring)."""
     r = weighted_residuals(res)
     return float(math.sqrt(np.mean(r ** 2))) if r.size else float("nan")
@@ -139,13 +139,32 @@ def evaluate(dae, points: Sequence[FitPoint]) -> FitResult:
     return GreyBoxFit(dae, points, [name], eps_floor=EPS_FLOOR).solve(max_iter=0)
 
 
+@dataclasses.dataclass(frozen=True)
+class HeldSidf:
+    """The model's SIDF at the held-out points (what a Score keeps of a FitResult: plain
+    numbers, so that a Score travels back from a dask worker)."""
+
+    points: list[FitPoint]
+    model_gain: np.ndarray
+
+    @staticmethod
+    def of(res: FitResult) -> HeldSidf:
+        return HeldSidf(list(res.points), np.asarray(res.model_gain))
+
+    def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """(dB, deg) error of the model FRF against each measured point."""
+        g = np.array([p.gain for p in self.points])
+        ratio = self.model_gain / g
+        return 20.0 * np.log10(np.abs(ratio)), np.degrees(np.angle(ratio))
+
+
 @dataclasses.dataclass
 class Score:
     """A model scored on held-out data: SIDF result, time-domain residuals, the gap and the
     per-unit gaps (each held-out SIDF run × output signal, each time-domain window × signal)
     that the significance rule compares."""
 
-    sidf: FitResult | None
+    sidf: HeldSidf | None
     time: list[td.SignalResidual]
     g_f: float
     g_t: float
@@ -153,7 +172,9 @@ class Score:
     units: dict[str, float]
 
     @staticmethod
-    def of(sidf: FitResult | None, time: list[td.SignalResidual]) -> Score:
+    def of(sidf: FitResult | HeldSidf | None, time: list[td.SignalResidual]) -> Score:
+        if isinstance(sidf, FitResult):
+            sidf = HeldSidf.of(sidf)
         g_f = gap_of(sidf) if sidf is not None else math.nan
         g_t = td.td_gap(time)
         units: dict[str, float] = {}
@@ -234,7 +255,7 @@ class Region:
                 "gain_error_db": self.gain_error_db, "phase_error_deg": self.phase_error_deg}
 
 
-def regions(res: FitResult | None, campaign: Campaign,
+def regions(res: FitResult | HeldSidf | None, campaign: Campaign,
             time: Sequence[td.SignalResidual] = (),
             wins: Sequence[td.Window] = ()) -> list[Region]:
     """Held-out residuals grouped by (signal, octave band, amplitude, position), ranked by their
@@ -402,6 +423,10 @@ class Diagnosis:
     final_score: Score | None = dataclasses.field(default=None, repr=False)
     levels: dict[str, float] = dataclasses.field(default_factory=dict, repr=False)
     seconds: float = float("nan")
+    #: the step runs simulated on the calibrated and on the final model (reported, not in
+    #: the score: see :data:`~hydrodesign.diagnosis.timedomain.STEP_SIGNALS`)
+    steps_nominal: list[td.SignalResidual] = dataclasses.field(default_factory=list)
+    steps_final: list[td.SignalResidual] = dataclasses.field(default_factory=list)
 
     def as_json(self) -> dict:
         return {"campaign": self.campaign, "nominal_gap": float(self.nominal_gap),
@@ -519,6 +544,17 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
                                                          for s in EXCLUSIVE)]
     for n, c in scores.items():
         c.significant = n in selected
+    steps = [w for w in wins if w.role == "report"]
+    steps_nominal = steps_final = []
+    if steps:
+        say(f"simulating the {len(steps)} step runs (reported)")
+        steps_nominal = td.residuals(cal.dae, steps, campaign.sample_rate,
+                                     signals=("x_p", "x_m", "dp"))
+        steps_final = steps_nominal
+        if selected:
+            dae_f, _ = build_extended(model_text, where, selected)
+            steps_final = td.residuals(dae_f.with_parameters(**_known(dae_f, fixed)), steps,
+                                       campaign.sample_rate, signals=("x_p", "x_m", "dp"))
     explained = explained_by(current)
     cands = sorted(scores.values(), key=lambda c: (not c.significant, c.gap_after))
     final_sidf = current.sidf
@@ -532,4 +568,5 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
                      regions(final_sidf, campaign, current.time, wins)[:n_regions],
                      cal.train_gap, final_train_gap, score0.g_f, score0.g_t, current.g_f,
                      current.g_t, [w.name for w in wins], score0, current,
-                     {r.file: _level(r) for r in campaign.runs}, seconds)
+                     {r.file: _level(r) for r in campaign.runs}, seconds, steps_nominal,
+                     steps_final)

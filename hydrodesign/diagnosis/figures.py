@@ -40,8 +40,8 @@ def heat_grid(score, levels: Mapping[str, float]) -> dict[str, tuple[list[str], 
             acc.setdefault((row, col), []).append(float(mag[i]))
         for (a, b), v in acc.items():
             grid[a, b] = math.sqrt(float(np.mean(np.square(v))))
-        labels = [f"{setup} a={lvl:.3g}" + ("" if pos < 0 else f" x={pos:.3g} m")
-                  for setup, pos, lvl, _ in keys]
+        labels = [("valve" if setup == "valve" else "act.") + f" a={lvl:.2g}" +
+                  ("" if pos < 0 else f" x={pos:.2f}") for setup, pos, lvl, _ in keys]
         out[f"{sig} ({keys[0][0]})" if len({k[0] for k in keys}) == 1 else sig] = \
             (labels, [2.0 ** b for b in bands], grid)
     return out
@@ -72,8 +72,8 @@ def heatmap_figure(diagnosis, path: str | None = None, which: str = "both"):
     sigs = list(grids[0][1])
     vals = np.concatenate([g[k][2][np.isfinite(g[k][2])] for _, g in grids for k in g])
     norm = LogNorm(vmin=max(0.3, float(np.min(vals))), vmax=max(3.0, float(np.max(vals))))
-    fig, axes = plt.subplots(len(grids), len(sigs), squeeze=False,
-                             figsize=(3.3 * len(sigs) + 1.2, 2.6 * len(grids) + 0.6))
+    fig, axes = plt.subplots(len(grids), len(sigs), squeeze=False, layout="constrained",
+                             figsize=(3.6 * len(sigs) + 1.2, 2.8 * len(grids) + 0.6))
     im = None
     for i, (title, g) in enumerate(grids):
         for j, sig in enumerate(sigs):
@@ -88,12 +88,11 @@ def heatmap_figure(diagnosis, path: str | None = None, which: str = "both"):
             ax.set_xticklabels([f"{f:g}" for f in f_lo], fontsize=6, rotation=90)
             ax.set_yticks(range(len(labels)))
             ax.set_yticklabels(labels, fontsize=6)
-            ax.set_title(f"{sig}: {title}", fontsize=7)
+            ax.set_title(f"{sig}\n{title}", fontsize=7)
             ax.set_xlabel("octave band from [Hz]", fontsize=7)
     if im is not None:
-        fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8,
-                     label="held-out |r| [noise units]")
+        fig.colorbar(im, ax=axes, shrink=0.8, label="held-out |r| [noise units]")
     if path:
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=150, bbox_inches="tight", format=str(path).rsplit(".", 1)[-1])
+            fig.savefig(tmp, dpi=150, format=str(path).rsplit(".", 1)[-1])
     return fig

@@ -20,6 +20,10 @@ from .markup import Column, Markup, bullet_list, code, esc, figure, heading, par
 TITLE = "Sim-to-real gap diagnosis"
 
 
+def _g(x: float) -> str:
+    return f"{x:.3g}" if x == x else "none"
+
+
 def _region_rows(regs) -> list[list[object]]:
     rows = []
     for g in regs:
@@ -59,16 +63,20 @@ def diagnosis_content(ctx: ReportContext, d) -> ChapterContent:
         f"measurement noise (≈ 1 for a perfect model): √(½ g#sub[f]² + ½ g#sub[t]²), g#sub[f] "
         f"the RMS noise-normalised log-complex SIDF error, g#sub[t] the RMS of NRMSE over "
         f"its noise floor. Verdict: {verdict}; the gap goes from {d.nominal_gap:.3g} "
-        f"(SIDF {d.nominal_gap_sidf:.3g}, time {d.nominal_gap_time:.3g}) to "
-        f"{d.remaining_gap:.3g} (SIDF {d.remaining_gap_sidf:.3g}, time "
-        f"{d.remaining_gap_time:.3g}), and the remaining gap is "
+        f"(SIDF {_g(d.nominal_gap_sidf)}, time {_g(d.nominal_gap_time)}) to "
+        f"{d.remaining_gap:.3g} (SIDF {_g(d.remaining_gap_sidf)}, time "
+        f"{_g(d.remaining_gap_time)}), and the remaining gap is "
         f"{'explained' if d.explained else '*not explained*'}.")))
     body.append(heading("Where the gap lies", 2))
     body.append(table(_REGION_COLUMNS, _region_rows(d.regions),
                       "Held-out regions of the calibrated nominal model, ranked by their share "
                       "of the squared gap", "tab:diag-regions"))
+    import matplotlib.pyplot as plt
+
     path = ctx.figure_path("diag_heatmap", ".png")
-    if heatmap_figure(d, str(path)) is not None:
+    fig = heatmap_figure(d, str(path))
+    if fig is not None:
+        plt.close(fig)
         figures.append(Figure(path, Markup(
             "Held-out SIDF residual in noise units per signal, over frequency (octave bands) "
             "× run (amplitude level, piston position): calibrated nominal model"
@@ -102,6 +110,17 @@ def diagnosis_content(ctx: ReportContext, d) -> ChapterContent:
         body.append(paragraph(Markup(
             "The remaining gap is *unexplained*: no candidate of the library closes it." +
             where)))
+    if d.steps_nominal:
+        fin = {(r.window, r.signal): r for r in d.steps_final}
+        rows = [[code(r.window), code(r.signal), f"{100 * r.nrmse:.1f}",
+                 f"{100 * fin[(r.window, r.signal)].nrmse:.1f}"
+                 if (r.window, r.signal) in fin else "–"] for r in d.steps_nominal]
+        body.append(table([Column("Step run"), Column("Signal"),
+                           Column("NRMSE calibrated", "%", align="right"),
+                           Column("NRMSE final", "%", align="right")], rows,
+                          "Step runs simulated with their controller (reported, not scored: "
+                          "the loop's lightly damped oscillation is not reproducible sample "
+                          "by sample)", "tab:diag-steps"))
     facts = [f"training runs: {', '.join(d.train_runs)}",
              f"held-out runs: {', '.join(d.held_runs)}",
              f"time-domain windows: {', '.join(d.windows) or 'none'}",

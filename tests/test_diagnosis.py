@@ -216,10 +216,10 @@ def test_cli_writes_the_json_and_the_report(nominal_text, clean, tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured (candidates overlap, sag, leakage): nominal gap 13.5 (SIDF 15.6, time "
-        "11.1); spool-overlap refitted (d = 2.1 % of the stroke, the README says 2.5 %) "
-        "raises the held-out gap to 24.8 (SIDF 31.8): the describing-function SIDF fit of "
-        "the overlap does not predict the held-out runs; nothing selected"))),
+        "measured (whole library of 5): nominal gap 13.8 (SIDF 15.4, time 12.0); "
+        "spool-overlap refitted (d = 2.10 % of the stroke, the README says 2.5 %) raises the "
+        "held-out gap to 26.4 (SIDF 31.9, time 19.5): the describing-function SIDF fit of the "
+        "overlap on the training runs does not predict the held-out runs; nothing selected"))),
     pytest.param("example_b", "supply-sag", marks=pytest.mark.xfail(strict=True, reason=(
         "measured: nominal gap 109 (SIDF 17.8, time 153: the large run's x_p is 3.9 dB "
         "below the constant-supply model); supply-sag (Q_max fitted 18 L/min, README ≈ 30) "

@@ -63,11 +63,12 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
                  scheduler=args.scheduler, workers=args.workers,
                  progress=lambda s: print(s, file=sys.stderr))
     out = d.as_json()
-    print(f"nominal gap (held-out, noise units): {d.nominal_gap:.3g}")
+    print(f"nominal gap (held-out, noise units): {d.nominal_gap:.3g} (SIDF "
+          f"{d.nominal_gap_sidf:.3g}, time domain {d.nominal_gap_time:.3g})")
     for c in d.candidates:
-        flag = "selected" if c.name in d.selected else ("significant" if c.significant
-                                                        else "")
-        print(f"  {c.name:16s} gap {c.gap_after:8.3g}  shrink {c.shrink:+.2f}  {flag}")
+        flag = "selected" if c.name in d.selected else ""
+        print(f"  {c.name:16s} gap {c.gap_after:8.3g}  shrink {c.shrink:+.2f}  spread "
+              f"{c.threshold:.3g}  {flag}")
     print(f"selected: {', '.join(d.selected) or 'nothing'}; remaining gap "
           f"{d.remaining_gap:.3g} ({'explained' if d.explained else 'UNEXPLAINED'})")
     if not d.explained and d.remaining_regions:

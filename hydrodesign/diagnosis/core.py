@@ -39,6 +39,10 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    refitted on top of it) while the best one is *significant* (:func:`significant`);
    alternatives sharing a parameter (overlap / underlap) leave the pool with the selected one;
 6. explained: see :func:`explained_by`.
+
+Cost: one refit per candidate and round (the SIDF NLP, one simulation of the large run's
+held-out window at 250 Hz, and for a parameter the SIDF cannot see about ten simulations of
+the training window); progress is reported through ``progress``.
 """
 
 from __future__ import annotations

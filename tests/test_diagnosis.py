@@ -213,6 +213,20 @@ def test_cli_writes_the_json_and_the_report(nominal_text, clean, tmp_path):
 
 
 # ---- the example campaigns (their README states what each rig has) ------------------------
+_EXAMPLES: dict[str, object] = {}
+
+
+def _example(name: str):
+    """The diagnosis of an example campaign (whole library, default split and calibration),
+    computed once per session."""
+    if name not in _EXAMPLES:
+        _EXAMPLES[name] = diagnose(read_campaign(f"{DATA}/{name}"), workers=2,
+                                   progress=lambda s: print(s, flush=True))
+        print(json.dumps({k: v for k, v in _EXAMPLES[name].as_json().items()
+                          if k != "regions"}))
+    return _EXAMPLES[name]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=True, reason=(
@@ -220,22 +234,24 @@ def test_cli_writes_the_json_and_the_report(nominal_text, clean, tmp_path):
         "spool-overlap refitted (d = 2.10 % of the stroke, the README says 2.5 %) raises the "
         "held-out gap to 26.4 (SIDF 31.9, time 19.5): the describing-function SIDF fit of the "
         "overlap on the training runs does not predict the held-out runs; nothing selected"))),
-    pytest.param("example_b", "supply-sag", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured: nominal gap 109 (SIDF 17.8, time 153: the large run's x_p is 3.9 dB "
-        "below the constant-supply model); supply-sag (Q_max fitted 18 L/min, README ≈ 30) "
-        "brings it to 93.8 only (shrink 0.14; spread 50): the candidate's 10 L accumulator "
-        "with a 5 bar compensator does not reproduce the rig's sag history (x_p NRMSE ≥ 0.27 "
-        "for any Q_max 20-45 L/min, V_0 2-40 L)"))),
+    ("example_b", "supply-sag"),
     ("example_c", None)])
-def test_example_campaigns_as_their_readme_states(name, effect):
+def test_example_campaigns_select_as_their_readme_states(name, effect):
     """example_a: spool overlap 2.5 % of the stroke; example_b: supply sag (pump ≈ 30 L/min);
-    example_c: nothing. The whole library, default split, default calibration."""
-    d = diagnose(read_campaign(f"{DATA}/{name}"), workers=2,
-                 progress=lambda s: print(s, flush=True))
-    print(json.dumps({k: v for k, v in d.as_json().items() if k != "regions"}))
-    assert d.selected == ([effect] if effect else []), d.as_json()
-    if effect:
-        c = next(c for c in d.candidates if c.name == effect)
-        assert c.shrink >= 0.6
-        assert d.explained
+    example_c: nothing (ordinary parameter deviation only)."""
+    d = _example(name)
     _check_schema(d.as_json())
+    assert d.selected == ([effect] if effect else []), d.as_json()
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "measured: nominal gap 108 (SIDF 17.9, time 152: the large run's x_p is 3.9 dB below the "
+    "constant-supply model); with supply-sag (Q_max 19.8 L/min, README ≈ 30) 62.5 (SIDF "
+    "17.9, time 86.6): shrink 0.42 < 0.6, remaining gap unexplained. The candidate's 10 L "
+    "accumulator with a 5 bar compensator does not reproduce the rig's sag history (x_p "
+    "NRMSE ≥ 0.27 for every Q_max 20-45 L/min and V_0 2-40 L tried)"))
+def test_example_b_supply_sag_closes_the_gap():
+    d = _example("example_b")
+    c = next(c for c in d.candidates if c.name == "supply-sag")
+    assert c.shrink >= 0.6 and d.explained

@@ -216,12 +216,12 @@ def significant(gap_before: float, after: Score, k: int) -> bool:
 
 
 def explained_by(score: Score) -> bool:
-    """Explained: the final model's held-out gap is even across the held-out units — no unit
-    lies more than three spreads (of the other units) above their median — and the gap is
-    within one spread of the best unit's (what the model can reach where nothing is missing).
-    A missing effect outside the library leaves its trace concentrated where it acts (a unit,
-    e.g. one signal, far above the rest), or a gap uniformly high above the noise level
-    while the training data were fitted no better; see :func:`diagnose` for the second."""
+    """Explained: the final model's held-out gap is even across the held-out units (runs ×
+    signals, time-domain signals): no unit lies more than three spreads (standard deviation
+    of the other units, at least one noise unit) above the other units' median. A missing
+    effect outside the library leaves its trace concentrated where it acts (e.g. one signal
+    far above the rest). Known limit (tests): an effect whose trace the calibration spreads
+    evenly over all units (an 8 % span error of the x_p channel: gap 5.2 → 6.3) passes."""
     v = sorted(x for x in score.units.values() if np.isfinite(x))
     if len(v) < 3:
         return True

@@ -313,29 +313,29 @@ def test_report_with_a_campaign_has_identification_then_diagnosis(tmp_path, monk
     for phrase in PLACEHOLDERS:
         assert phrase not in text, phrase
     (d,) = seen
-    for sub in ("Where the gap lies", "Candidate effects", "Selected effects", "Remaining gap",
-                "Regions of the nominal held-out gap", "Gap after", "Shrink", "Significant"):
+    for sub in ("Where the gap lies", "Which effect", "How far the gap shrinks", "Gap after",
+                "Shrink", "Spread", "Selected", "training runs", "held-out runs"):
         assert sub in text, sub
-    assert f"Nominal gap after calibration: {_fmt(d.nominal_gap)}" in text
+    assert f"the gap goes from {_fmt(d.nominal_gap)}" in text
+    assert f"to {_fmt(d.remaining_gap)}" in text
     assert len(d.candidates) == 2
     for c in d.candidates:
-        shrink = re.escape(f"{c.shrink:+.2f}").replace(r"\-", "[-−]")
-        assert re.search(rf"{re.escape(c.name)} 1 {re.escape(_fmt(c.gap_after))} {shrink}",
-                         text), c
+        shrink = re.escape(f"{c.shrink:+.2f}").replace(r"\-", "[-−]").replace(r"\+", r"\+")
+        row = rf"{re.escape(_fmt(c.gap_after))} {shrink} \S+ {'yes' if c.significant else 'no'}"
+        assert c.name in text and re.search(row, text), (c, row)
     top = d.regions[0]
     assert f"{100 * top.share:.1f}" in text and top.signal in text
-    assert f"Remaining held-out gap {_fmt(d.remaining_gap)}" in text
-    assert ("NOT explained" in text) == (not d.explained)
+    assert ("remaining gap is not explained" in text) == (not d.explained)
     if not d.selected:
-        assert "No candidate was significant" in text
+        assert "no candidate effect is significant" in text
 
 
 def test_diagnosis_chapter_shows_a_selected_effect(tmp_path):
     """The chapter of a hand-made Diagnosis with one selected effect: the regions and candidate
-    tables carry the given numbers, the selected effect's fitted parameter is listed, the
-    remaining gap is 'explained' and its largest remaining region is named."""
+    tables carry the given numbers (the remaining region twice: before and after), the selected
+    effect's fitted parameter is listed and the verdict says it explains the gap."""
     from hydrodesign.diagnosis.core import CandidateScore, Diagnosis, Region
-    from hydrodesign.report.diagnosis_chapter import diagnosis_chapter
+    from hydrodesign.report.diagnosis_chapter import diagnosis_content
 
     regions = [Region("dp", 16.0, 32.0, 0.05, 0.575, -3.21, 12.3, 0.625, 7),
                Region("x_m", 4.0, 8.0, 0.02, None, 0.5, -1.2, 0.125, 3)]
@@ -350,13 +350,12 @@ def test_diagnosis_chapter_shows_a_selected_effect(tmp_path):
         final_params={"actuator.C_li": 3.9e-12}, remaining_regions=[regions[1]],
         nominal_train_gap=1.1, final_train_gap=1.05)
     out = render_report(toy_system(), ToyInfo(), tmp_path / "d.pdf", progress=lambda *a: None,
-                        chapters=[lambda ctx: diagnosis_chapter(d, ctx)])
+                        chapters=[lambda ctx: diagnosis_content(ctx, d)])
     text = _flat(_text(out))
     assert "Sim-to-real diagnosis" in text
-    assert re.search(r"1 dp 16[–-]+32 0\.05 575 [-−]3\.21 \+12\.3 62\.5 7", text), text
-    assert re.search(r"2 x_m 4[–-]+8 0\.02 valve alone \+0\.50 [-−]1\.2 12\.5 3", text)
-    assert "leakage 1 2.5 +0.80 selected yes" in text
-    assert "spool-overlap 1 11 +0.12 no yes" in text
-    assert re.search(r"actuator\.C_li 3\.9 ?[×x·] ?10 ?[-−]12", text), text
-    assert "Remaining held-out gap 2.5" in text and "NOT explained" not in text
-    assert "largest remaining region: x_m, 4–8 Hz" in text
+    assert re.search(r"dp sidf 16[–-]+32 0\.05 0\.575 [-−]3\.21 \+12\.3 62\.5", text), text
+    assert len(re.findall(r"x_m sidf 4[–-]+8 0\.02 [–-] \+0\.50 [-−]1\.2 12\.5", text)) == 2
+    assert "actuator.C_li = 3.9e-12" in text
+    assert re.search(r"2\.5 \+0\.80 [–-] yes", text) and re.search(r"11 \+0\.12 [–-] no", text)
+    assert "the gap goes from 12.5" in text and "to 2.5" in text
+    assert "not explained" not in text and "leakage explains the gap" in text

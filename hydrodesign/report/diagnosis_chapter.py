@@ -1,130 +1,157 @@
-"""The sim-to-real diagnosis chapter, from a :class:`hydrodesign.diagnosis.core.Diagnosis`.
+"""Diagnosis chapter: the sim-to-real gap of a campaign — where it lies, which unmodelled
+effect causes it with its identified parameters, how far the gap shrinks once the effect is
+added, region by region (issue 5; :mod:`hydrodesign.diagnosis`).
 
-Contract (the report's :func:`~hydrodesign.report.chapters.diagnosis.sim_to_real_diagnosis`
-and ``hydrodesign diagnose --report`` both call it): :func:`diagnosis_chapter` takes a finished
-``Diagnosis`` and the report context and returns the chapter's :class:`ChapterContent`; it does
-no fitting itself. Sections, in order: the data split and the nominal gap; the ranked regions of
-the held-out gap; the candidate effects (gap after refit, shrink, significant); the selected
-effects with their fitted parameters; the remaining gap, whether it is explained, and where the
-remainder lies.
-
-The gap is the diagnosis's own measure (:mod:`hydrodesign.diagnosis.core`, step 3): the RMS
-held-out SIDF residual in units of the measurement noise (≈ 1 for a perfect model); the shrink
-of a candidate is 1 − gap_after / nominal_gap.
+:func:`diagnosis_content` builds the chapter from a
+:class:`~hydrodesign.diagnosis.core.Diagnosis`; :func:`diagnosis_chapter` is the report
+chapter function ``(ctx) -> ChapterContent`` that takes the Diagnosis from
+``ctx.cache["diagnosis"]`` (or computes it from ``ctx.cache["campaign"]`` and
+``ctx.cache["campaign_model_text"]``); :func:`chapter_of` binds a Diagnosis into such a
+function (used by ``hydrodesign diagnose --report``).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable
 
-from .document import ChapterContent, ReportContext
-from .markup import Column, Markup, bullet_list, code, heading, number, paragraph, table
+from .document import ChapterContent, Figure, ReportContext
+from .markup import Column, Markup, bullet_list, code, esc, figure, heading, paragraph, table
 
-TITLE = "Sim-to-real diagnosis"
+TITLE = "Sim-to-real gap diagnosis"
 
 
-def _g(value: float, digits: int = 3) -> str:
-    return "–" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
+def _g(x: float) -> str:
+    """3 significant digits; an undefined value (NaN) as a dash."""
+    return f"{x:.3g}" if x == x else "–"
 
 
-def _position(pos: float | None) -> str:
-    return "valve alone" if pos is None else f"{1e3 * pos:.0f}"
-
-
-def regions_table(regions: Sequence[Any], caption: str, name: str) -> Markup:
-    """Ranked regions: signal, band [Hz], amplitude, position [mm], errors, share of Σ r²."""
-    rows = [[str(i + 1), code(g.signal), f"{g.f_lo_hz:g}–{g.f_hi_hz:g}", f"{g.amplitude:.3g}",
-             _position(g.position_m), f"{g.gain_error_db:+.2f}", f"{g.phase_error_deg:+.1f}",
-             f"{100 * g.share:.1f}", str(g.points)] for i, g in enumerate(regions)]
-    cols = [Column("Rank", align="right"), Column("Signal"), Column("Band", "Hz"),
-            Column("Amplitude", align="right"), Column("Position", "mm", align="right"),
-            Column("Gain error", "dB", align="right"),
-            Column("Phase error", "deg", align="right"),
-            Column("Share", "%", align="right"), Column("Points", align="right")]
-    return table(cols, rows, caption, name)
-
-
-def candidates_table(diagnosis: Any) -> Markup:
-    """Every candidate effect tried: held-out gap after its refit, shrink, significance."""
+def _region_rows(regs) -> list[list[object]]:
     rows = []
-    for c in diagnosis.candidates:
-        verdict = ("selected" if c.name in diagnosis.selected
-                   else "yes" if c.significant else "no")
-        rows.append([code(c.name), str(c.round), _g(c.gap_after), f"{c.shrink:+.2f}",
-                     verdict, "yes" if c.converged else "NO"])
-    cols = [Column("Candidate"), Column("Round", align="right"),
-            Column("Gap after", align="right"), Column("Shrink", align="right"),
-            Column("Significant"), Column("Converged")]
-    return table(cols, rows, f"Candidate effects, each refitted on the training runs and scored "
-                             f"on the held-out runs (nominal gap {_g(diagnosis.nominal_gap)})",
-                 "tab:diag-candidates")
+    for g in regs:
+        pos = "–" if g.position_m is None else f"{g.position_m:.3g}"
+        band = f"{g.f_lo_hz:g}–{g.f_hi_hz:g}"
+        rows.append([code(g.signal), esc(g.kind), band, f"{g.amplitude:.3g}", pos,
+                     f"{g.gain_error_db:+.2f}", f"{g.phase_error_deg:+.1f}",
+                     f"{100 * g.share:.1f}"])
+    return rows
 
 
-def selected_table(diagnosis: Any) -> Markup:
-    """The selected effects and their fitted parameters (SI units of the model)."""
-    by_name = {c.name: c for c in diagnosis.candidates}
-    rows = []
-    for name in diagnosis.selected:
-        params = getattr(by_name.get(name), "params", {}) or {}
-        for k, v in (params.items() or [("–", float("nan"))]):
-            rows.append([code(name), code(k), number(v, 4) if math.isfinite(v) else "–"])
-    return table([Column("Effect"), Column("Parameter"), Column("Fitted", align="right")],
-                 rows, "Selected effects and their fitted parameters (SI units)",
-                 "tab:diag-selected")
+_REGION_COLUMNS = [Column("Signal"), Column("Data"), Column("Band", "Hz"),
+                   Column("Amplitude", align="right"), Column("Position", "m", align="right"),
+                   Column("Gain error", "dB", align="right"),
+                   Column("Phase error", "deg", align="right"),
+                   Column("Share of gap²", "%", align="right")]
 
 
-def diagnosis_chapter(diagnosis: Any, ctx: ReportContext | None = None) -> ChapterContent:
-    """The chapter of a finished ``Diagnosis`` (module docstring); ``ctx`` is unused here
-    (kept for chapters that write figures)."""
-    d = diagnosis
+def diagnosis_content(ctx: ReportContext, d) -> ChapterContent:
+    """The chapter for the Diagnosis ``d`` (figures written into ``ctx``'s work directory)."""
+    from hydrodesign.diagnosis import LIBRARY
+    from hydrodesign.diagnosis.figures import heatmap_figure
+
     body: list[str] = []
+    figures: list[Figure] = []
+    sel = d.selected
+    verdict = (f"the effect{'s' if len(sel) > 1 else ''} "
+               f"{' and '.join(str(code(s)) for s in sel)} "
+               f"{'explain' if len(sel) > 1 else 'explains'} the gap"
+               if sel else "no candidate effect is significant")
     body.append(paragraph(Markup(
-        f"Campaign {code(d.campaign)}: the nominal model was calibrated on the training runs "
-        f"{', '.join(str(code(r)) for r in d.train_runs)} and scored on the held-out runs "
-        f"{', '.join(str(code(r)) for r in d.held_runs)}. The gap is the RMS held-out SIDF "
-        f"residual in units of the measurement noise (≈ 1 for a perfect model). Nominal gap "
-        f"after calibration: {_g(d.nominal_gap)} (training gap "
-        f"{_g(getattr(d, 'nominal_train_gap', float('nan')))}).")))
-    body.append(heading("Where the gap lies"))
-    body.append(paragraph(
-        "Held-out residuals grouped by signal, octave band, excitation amplitude and piston "
-        "position, ranked by their share of the squared gap."))
-    body.append(regions_table(d.regions, "Regions of the nominal held-out gap, largest first",
-                              "tab:diag-regions"))
-    body.append(heading("Candidate effects"))
-    body.append(paragraph(
-        "Each candidate of the library is added to the calibrated model, its parameters and the "
-        "nominal ones refitted on the training runs, and scored on the held-out runs; "
-        "shrink = 1 − gap after / nominal gap. Effects are selected greedily while the best "
-        "one is significant."))
-    body.append(candidates_table(d))
-    body.append(heading("Selected effects"))
-    if d.selected:
+        f"Campaign {code(d.campaign)}. The nominal model was calibrated in two stages (valve "
+        f"parameters on the valve-alone training runs, then the actuator parameters on the "
+        f"actuator training runs) and scored on held-out data: the SIDF of the held-out "
+        f"stepped-sine runs and the large-amplitude run simulated with its measured "
+        f"excitation and controller. The gap is one dimensionless number in units of the "
+        f"measurement noise (≈ 1 for a perfect model): √(½ g#sub[f]² + ½ g#sub[t]²), g#sub[f] "
+        f"the RMS noise-normalised log-complex SIDF error, g#sub[t] the RMS of NRMSE over "
+        f"its noise floor. Verdict: {verdict}; the gap goes from {d.nominal_gap:.3g} "
+        f"(SIDF {_g(d.nominal_gap_sidf)}, time {_g(d.nominal_gap_time)}) to "
+        f"{d.remaining_gap:.3g} (SIDF {_g(d.remaining_gap_sidf)}, time "
+        f"{_g(d.remaining_gap_time)}), and the remaining gap is "
+        f"{'explained' if d.explained else '*not explained*'}.")))
+    body.append(heading("Where the gap lies", 2))
+    body.append(table(_REGION_COLUMNS, _region_rows(d.regions),
+                      "Held-out regions of the calibrated nominal model, ranked by their share "
+                      "of the squared gap", "tab:diag-regions"))
+    import matplotlib.pyplot as plt
+
+    path = ctx.figure_path("diag_heatmap", ".png")
+    fig = heatmap_figure(d, str(path))
+    if fig is not None:
+        plt.close(fig)
+        figures.append(Figure(path, Markup(
+            "Held-out SIDF residual in noise units per signal, over frequency (octave bands) "
+            "× run (amplitude level, piston position): calibrated nominal model"
+            + (" (top) and with the selected effects (bottom)" if sel else "")),
+            "fig:diag-heat", short="Diagnosis heat maps"))
+    body.append(heading("Which effect", 2))
+    rows = []
+    for c in d.candidates:
+        params = ", ".join(f"{k} = {v:.4g}" for k, v in c.params.items())
+        rows.append([code(c.name), esc(LIBRARY[c.name].meaning) if c.name in LIBRARY else "",
+                     esc(params), f"{c.gap_after:.3g}", f"{c.shrink:+.2f}",
+                     _g(c.threshold), "yes" if c.significant else "no"])
+    body.append(table([Column("Candidate"), Column("Meaning", width="1fr"),
+                       Column("Identified parameters (SI)"),
+                       Column("Gap after", align="right"), Column("Shrink", align="right"),
+                       Column("Spread", align="right"), Column("Selected")], rows,
+                      "Candidate effects refitted on the training data and scored on the "
+                      "held-out data (shrink = 1 − gap after / nominal gap; significant when "
+                      "the penalised reduction exceeds the spread of the after-model's gap "
+                      "across held-out units)", "tab:diag-cands"))
+    body.append(heading("How far the gap shrinks, region by region", 2))
+    if sel:
+        body.append(table(_REGION_COLUMNS, _region_rows(d.remaining_regions),
+                          f"Held-out regions with {', '.join(sel)} added (shares of the "
+                          f"remaining squared gap)", "tab:diag-remaining"))
+    if not d.explained:
+        g = d.remaining_regions[0] if d.remaining_regions else None
+        where = (f" It lies mostly in {code(g.signal)}, {g.f_lo_hz:g}–{g.f_hi_hz:g} Hz, "
+                 f"amplitude {g.amplitude:.3g}: {g.gain_error_db:+.2f} dB, "
+                 f"{g.phase_error_deg:+.1f} deg." if g else "")
         body.append(paragraph(Markup(
-            f"Selected: {', '.join(str(code(s)) for s in d.selected)}.")))
-        body.append(selected_table(d))
-    else:
-        body.append(paragraph(
-            "No candidate was significant: no unmodelled effect is selected; the calibrated "
-            "nominal model stands."))
-    body.append(heading("Remaining gap"))
-    verdict = ("explained: the held-out runs are fitted about as well as the training runs"
-               if d.explained else
-               "NOT explained: the held-out gap stays well above the training gap, an effect "
-               "outside the library remains")
-    body.append(paragraph(
-        f"Remaining held-out gap {_g(d.remaining_gap)} (training gap of the final model "
-        f"{_g(getattr(d, 'final_train_gap', float('nan')))}); {verdict}."))
-    remaining = list(getattr(d, "remaining_regions", []) or [])
-    if remaining:
-        top = remaining[0]
-        body.append(bullet_list([
-            f"largest remaining region: {top.signal}, {top.f_lo_hz:g}–{top.f_hi_hz:g} Hz, "
-            f"amplitude {top.amplitude:.3g}, {_position(top.position_m)}"
-            f"{'' if top.position_m is None else ' mm'}: {top.gain_error_db:+.2f} dB, "
-            f"{top.phase_error_deg:+.1f} deg, {100 * top.share:.1f} % of the squared gap"]))
-        body.append(regions_table(remaining[:6], "Regions of the remaining held-out gap",
-                                  "tab:diag-remaining"))
-    return ChapterContent(TITLE, "".join(body))
+            "The remaining gap is *unexplained*: no candidate of the library closes it." +
+            where)))
+    if d.steps_nominal:
+        fin = {(r.window, r.signal): r for r in d.steps_final}
+        rows = [[code(r.window), code(r.signal), f"{100 * r.nrmse:.1f}",
+                 f"{100 * fin[(r.window, r.signal)].nrmse:.1f}"
+                 if (r.window, r.signal) in fin else "–"] for r in d.steps_nominal]
+        body.append(table([Column("Step run"), Column("Signal"),
+                           Column("NRMSE calibrated", "%", align="right"),
+                           Column("NRMSE final", "%", align="right")], rows,
+                          "Step runs simulated with their controller (reported, not scored: "
+                          "the loop's lightly damped oscillation is not reproducible sample "
+                          "by sample)", "tab:diag-steps"))
+    facts = [f"training runs: {', '.join(d.train_runs)}",
+             f"held-out runs: {', '.join(d.held_runs)}",
+             f"time-domain windows: {', '.join(d.windows) or 'none'}",
+             "calibration: " + ", ".join(f"{k} = {v:.4g}" for k, v in d.calibration.items())]
+    body.append(bullet_list([esc(f) for f in facts]))
+    for fig in figures:
+        body.append(figure(ctx.relative(fig.path), fig.caption, fig.name, short=fig.short))
+    return ChapterContent(TITLE, "".join(body), figures)
+
+
+def diagnosis_chapter(ctx: ReportContext) -> ChapterContent:
+    """Report chapter: the Diagnosis in ``ctx.cache["diagnosis"]``, else computed from
+    ``ctx.cache["campaign"]`` (and ``"campaign_model_text"``); without a campaign the
+    chapter says so."""
+    d = ctx.cache.get("diagnosis")
+    if d is None:
+        campaign = ctx.cache.get("campaign")
+        if campaign is None:
+            return ChapterContent(TITLE, paragraph(Markup(
+                "No measurement campaign was given, so no gap was diagnosed.")))
+        from hydrodesign.diagnosis import diagnose
+
+        ctx.notify("diagnosis: calibrating and refitting the candidate effects")
+        d = diagnose(campaign, ctx.cache.get("campaign_model_text"), progress=ctx.notify)
+        ctx.cache["diagnosis"] = d
+    return diagnosis_content(ctx, d)
+
+
+def chapter_of(d) -> Callable[[ReportContext], ChapterContent]:
+    """A chapter function showing the Diagnosis ``d``."""
+    def diagnosis(ctx: ReportContext) -> ChapterContent:
+        return diagnosis_content(ctx, d)
+    return diagnosis

@@ -6,12 +6,12 @@ Needs a campaign: ``ctx.cache["campaign"]``. A diagnosis already computed (e.g. 
 :func:`hydrodesign.diagnosis.diagnose` on the nominal model of the campaign (the same model text
 as the identification chapter, ``ctx.cache["campaign_model_text"]`` if given), with the options
 ``ctx.cache["diagnosis_options"]`` (keyword arguments of ``diagnose``, e.g. ``candidates``,
-``f_max``). The chapter body is :func:`hydrodesign.report.diagnosis_chapter.diagnosis_chapter`.
+``f_max``). The chapter body is :func:`hydrodesign.report.diagnosis_chapter.diagnosis_content`.
 """
 
 from __future__ import annotations
 
-from ..diagnosis_chapter import TITLE, diagnosis_chapter
+from ..diagnosis_chapter import TITLE, diagnosis_content
 from ..document import ChapterContent, ReportContext
 from ..markup import Markup, paragraph
 
@@ -32,4 +32,4 @@ def sim_to_real_diagnosis(ctx: ReportContext) -> ChapterContent:
         ctx.notify("diagnosis: calibrating and refitting the candidate effects")
         result = diagnose(campaign, text, where, progress=ctx.notify, **options)
         ctx.cache["diagnosis"] = result
-    return diagnosis_chapter(result, ctx)
+    return diagnosis_content(ctx, result)

@@ -24,10 +24,16 @@ import pytest
 from hydrodesign.cli import main
 from hydrodesign.diagnosis import LIBRARY, build_extended, diagnose
 from hydrodesign.diagnosis import timedomain as td
-from hydrodesign.diagnosis.core import Score, combine, explained_by, significant, spread
+from hydrodesign.diagnosis.core import (
+    Score,
+    combine,
+    explained_by,
+    nominal_model_text,
+    significant,
+    spread,
+)
 from hydrodesign.identification import rig
 from hydrodesign.identification.campaign import read_campaign, write_campaign
-from hydrodesign.identification.rig_model import model_from_campaign
 from hydrodesign.modelfile import loads_model
 
 DATA = "../shared/data"
@@ -44,7 +50,8 @@ CANDIDATE = {"name": str, "params": dict, "gap_after": float, "shrink": float,
 
 @pytest.fixture(scope="module")
 def nominal_text():
-    return model_from_campaign(read_campaign(f"{DATA}/example_c"))
+    """The diagnosis's default nominal structure (ideal critical-centre ports)."""
+    return nominal_model_text(read_campaign(f"{DATA}/example_c"))
 
 
 @pytest.fixture(scope="module")

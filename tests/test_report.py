@@ -308,8 +308,8 @@ def test_report_with_a_campaign_has_identification_then_diagnosis(tmp_path, monk
                        cache={"campaign": _small_campaign(), "diagnosis_options": options})
     print(f"campaign report: {time.process_time() - c0:.1f} s CPU")
     text = _flat(_text(out))
-    assert "1 Identification" in text and "2 Sim-to-real diagnosis" in text
-    assert text.rindex("1 Identification") < text.rindex("2 Sim-to-real diagnosis")
+    assert "1 Identification" in text and "2 Sim-to-real gap diagnosis" in text
+    assert text.rindex("1 Identification") < text.rindex("2 Sim-to-real gap diagnosis")
     for phrase in PLACEHOLDERS:
         assert phrase not in text, phrase
     (d,) = seen
@@ -352,7 +352,7 @@ def test_diagnosis_chapter_shows_a_selected_effect(tmp_path):
     out = render_report(toy_system(), ToyInfo(), tmp_path / "d.pdf", progress=lambda *a: None,
                         chapters=[lambda ctx: diagnosis_content(ctx, d)])
     text = _flat(_text(out))
-    assert "Sim-to-real diagnosis" in text
+    assert "Sim-to-real gap diagnosis" in text
     assert re.search(r"dp sidf 16[–-]+32 0\.05 0\.575 [-−]3\.21 \+12\.3 62\.5", text), text
     assert len(re.findall(r"x_m sidf 4[–-]+8 0\.02 [–-] \+0\.50 [-−]1\.2 12\.5", text)) == 2
     assert "actuator.C_li = 3.9e-12" in text

@@ -13,7 +13,9 @@ import casadi as ca
 from hydrodesign.core import Component, Effect, nonnegative, positive
 from hydrodesign.core.component import Parameter
 
+from .base import BASE_EFFECT, BASE_PARAMETERS, base_acceleration
 from .fluid import ISO_VG32, effective_bulk_modulus
+from .sensor import SENSOR_EFFECT, SENSOR_PARAMETERS, first_order_lag
 from .smooth import smooth_max0, smooth_sign
 
 _SIMONA = "PHYSICS.md §3 (SIMONA-like scale, assumed)"
@@ -70,6 +72,12 @@ class Actuator(Component):
     :func:`~hydrodesign.components.fluid.effective_bulk_modulus` (isothermal air fraction
     ``alpha_air`` at ``p_air``), otherwise E_i = E.
 
+    Base compliance (effect ``base_compliance``, :mod:`~hydrodesign.components.base`): the
+    cylinder sits on a spring-damper base; ``x``/``v`` are then the piston's position and
+    velocity in the cylinder and the output ``a`` the load's absolute acceleration. Sensor
+    dynamics (effect ``sensor_dynamics``, :mod:`~hydrodesign.components.sensor`): the output
+    ``dp`` is the reading of a ΔP transducer with a first-order lag.
+
     Assumptions: uniform pressure in each chamber (no waves, no temperature change), rigid
     cylinder and piston rod (compliance lumped in E), load rigidly on the piston (M is the moving
     mass reduced to the piston), pressures absolute; for the single-rod type the ambient
@@ -114,6 +122,8 @@ class Actuator(Component):
                     source="assumed"),
         positive("p_air", "Pa", 1e5, "absolute pressure at which alpha_air is given",
                  source="assumed (atmospheric)"),
+        *BASE_PARAMETERS,
+        *SENSOR_PARAMETERS,
     )
     EFFECTS = (
         Effect("bearing_leakage", True, "laminar hydrostatic-bearing leakage of both chambers "
@@ -125,6 +135,8 @@ class Actuator(Component):
         Effect("entrained_air", False, "pressure-dependent bulk modulus from free air"),
         Effect("chamber_compliance", True, "chamber pressures as states (oil compliance V_i/E_i "
                "in the actuator); off when a line model holds the chambers (ModalLine)"),
+        BASE_EFFECT,
+        SENSOR_EFFECT,
     )
 
     # ---- type presets ---------------------------------------------------------------------
@@ -206,9 +218,13 @@ class Actuator(Component):
             F_stop = (k * smooth_max0(pen_0, w) - c * step_0 * v
                       - k * smooth_max0(pen_s, w) - c * step_s * v)
         acc = (F_hyd - F_fric - self.par("gravity_force") + F_ext + F_stop) / M
+        # base compliance (components/base.py): acc is the load's absolute acceleration,
+        # the piston moves in the cylinder with acc - a_base
+        a_base = (base_acceleration(self, F_hyd - F_fric + F_stop)
+                  if self.on("base_compliance") else 0.0)
 
         self.ode(x, v)
-        self.ode(v, acc)
+        self.ode(v, acc - a_base)
         if compliant:
             self.ode(p1, E1 / V1 * (a.q - A1 * v - q_lb1 - q_li))
             self.ode(p2, E2 / V2 * (b.q + A2 * v - q_lb2 + q_li))
@@ -227,7 +243,11 @@ class Actuator(Component):
         self.output("p_2", "Pa", "chamber-2 pressure", p2, nominal=1e7)
         self.output("V_1", "m^3", "chamber-1 volume V_10 + A_1 x", V1, nominal=1e-3)
         self.output("V_2", "m^3", "chamber-2 volume V_20 + A_2 (s − x)", V2, nominal=1e-3)
-        self.output("dp", "Pa", "load pressure p_1 − p_2", p1 - p2, nominal=1e7)
+        dp_out = (first_order_lag(self, "dp_sensor", p1 - p2, self.par("f_dp_sensor"), "Pa",
+                                  "ΔP transducer reading (components/sensor.py)", nominal=1e6)
+                  if self.on("sensor_dynamics") else p1 - p2)
+        self.output("dp", "Pa", "load pressure p_1 − p_2 (as the ΔP transducer reads it)",
+                    dp_out, nominal=1e7)
         self.output("F_hyd", "N", "hydraulic force A_1 p_1 − A_2 p_2", F_hyd, nominal=1e4)
         self.output("omega_h", "rad/s", "hydraulic natural frequency at the current x, "
                     "ω_h² = (E₁A₁²/V₁ + E₂A₂²/V₂)/M (PHYSICS.md §3)", omega_h, nominal=100.0)

@@ -18,22 +18,42 @@ plausible range stated per candidate.
 - ``supply-sag``: the constant supply replaced by an accumulator charged by a
   pressure-compensated pump of limited flow (``components/supply.Accumulator``, PHYSICS.md §8).
 
-The names are the vocabulary of the diagnosis JSON. Effects of the issue's list that are not
-here (``line-dynamics``, ``coulomb-friction``, ``valve-saturation``, ``sensor-dynamics``,
-``base-compliance``, ``flow-forces``) are not implemented: the SIDF fit linearises at zero mean
-velocity, where a smoothed Coulomb sign is a steep damper rather than its describing function,
-and the others need new components or line insertion not done here.
+- ``line-dynamics``: the lines between valve and actuator carry pressure waves: each a
+  ``LumpedLine`` (``components/line.py``, PHYSICS.md §4, 4 segments) of length L (both lines
+  alike), holding a tenth of the chamber's dead volume per metre, that volume taken out of
+  the chamber's dead volume (the total oil volume stays the one of the nominal model).
+- ``coulomb-friction``: smoothed Coulomb friction F_c·sgn(v) of seals (``Actuator`` effect
+  ``coulomb_friction``).
+- ``valve-saturation``: the main-stage flow saturates at large strokes, the port windows being
+  fully open beyond ±x_open (``ReducedThreeStageValve`` effect ``opening_limit``).
+- ``flow-forces``: the axial flow force (2.19) on the main spool loads the pilot
+  (``ReducedThreeStageValve`` effect ``flow_forces``), a lost main-spool velocity K_ff·F_ax;
+  nil with blocked ports, so it shows as a difference of the spool response between the
+  valve-alone and the actuator setups.
+- ``sensor-dynamics``: the ΔP transducer reads through a first-order lag of corner f_c
+  (``Actuator`` effect ``sensor_dynamics``, ``components/sensor.py``).
+- ``base-compliance``: the cylinder sits on a spring (k_b) – damper base (``Actuator`` effect
+  ``base_compliance``, ``components/base.py``).
+
+The names are the vocabulary of the diagnosis JSON. How each is seen: the SIDF fit linearises
+about the trim with the describing function over the measured spool amplitude only, so the
+spool non-linearities (lands, opening limit) and every linear effect (leakage, air, lines,
+sensor, base, flow forces, supply compliance) are in its reach, while friction and the pilot
+flow limit act through the piston velocity and the pilot flow, which the SIDF fit does not
+average: those need time-domain residuals of the engine.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping
 
 import casadi as ca
 
 from hydrodesign.components.supply import Accumulator
 from hydrodesign.core.system import Dae, System
+from hydrodesign.lines import Representation
 
 #: factor range of every fitted parameter about its start (GreyBoxFit's default bounds)
 BOUNDS = (0.25, 4.0)
@@ -108,6 +128,63 @@ def _supply_sag(system: System) -> None:
                                p_0=0.6 * p_s, Q_max=60.0 / 60000.0))
 
 
+#: line-dynamics: start length [m], line volume per metre as a fraction of the dead volume,
+#: segments of the lumped line
+LINE_LENGTH, LINE_FRACTION_PER_M, LINE_SEGMENTS = 2.0, 0.1, 4
+LINES = (("line_A", "valve.A", "actuator.A", "V_10"), ("line_B", "valve.B", "actuator.B", "V_20"))
+
+
+def _line_dynamics(system: System) -> None:
+    """Replace the direct valve–chamber joints by lumped lines (module docstring); the System
+    is changed in place (``hydrodesign.lines.insert_lines`` builds the new one)."""
+    from hydrodesign.lines import LineSpec, insert_lines
+
+    act = system.components["actuator"]
+    pairs = {frozenset((a, b)) for _, a, b, _ in LINES}
+    system.hydraulic = [c for c in system.hydraulic if frozenset(c) not in pairs]
+    specs = []
+    for name, a, b, vol in LINES:
+        area = LINE_FRACTION_PER_M * act.values[vol]
+        d = math.sqrt(4.0 * area / math.pi)
+        specs.append(LineSpec(name, a, b, LINE_LENGTH, d,
+                              representation=Representation("lumped", LINE_SEGMENTS),
+                              E=act.values["E"]))
+    new = insert_lines(system, specs)
+    system.components, system.hydraulic, system.signals = (new.components, new.hydraulic,
+                                                           new.signals)
+
+
+def _tie_lines(dae: Dae) -> Dae:
+    """Both lines of one length L (``line_A.length``); each chamber's dead volume reduced by
+    its line's volume A_l·L so that the oil volume is the nominal one."""
+    sym = {s.name: dae.p[i] for i, s in enumerate(dae.parameters)}
+    L = sym["line_A.length"]
+    old, new = [sym["line_B.length"]], [L]
+    for name, _, _, vol in LINES:
+        d = dae.parameter_value(f"{name}.inner_diameter")
+        old.append(sym[f"actuator.{vol}"])
+        new.append(dae.parameter_value(f"actuator.{vol}") - math.pi * d * d / 4.0 * L)
+    o, n = ca.vertcat(*old), ca.vertcat(*new)
+
+    def sub(e: ca.SX) -> ca.SX:
+        return ca.substitute(e, o, n)
+    return dataclasses.replace(dae, f=sub(dae.f), g=sub(dae.g), h=sub(dae.h),
+                               explicit={k: sub(v) for k, v in dae.explicit.items()})
+
+
+def _flow_force_gain(share: float) -> Callable[[Dae], float]:
+    """K_ff that slows the main-spool loop (rate ω_m = K_pm K_ms K_i) by ``share`` of ω_m
+    through the flow-force gradient at null, K_f = dF_ax/dx_m ≈ 2 cos θ C_d h_m (p_s − p_t)
+    (both open lands at half the supply drop; cos θ = 0.358, 69° jets, ``ports.SpoolPorts``)."""
+    def start(dae: Dae) -> float:
+        v = dae.parameter_value
+        om = v("valve.K_pm") * v("valve.K_ms") * v("valve.K_i")
+        dp = (v("supply.p_s") if "supply.p_s" in dae.parameter_names else
+              v("supply.p_set")) - v("tank.p_t")
+        return share * om / (2.0 * 0.358 * v("valve.C_d") * v("valve.h_m") * dp)
+    return start
+
+
 LIBRARY: dict[str, Candidate] = {c.name: c for c in (
     Candidate("spool-overlap", "the main-spool lands overlap the ports by d (dead band of "
               "the flow gain around centre); d in 0.25 … 4 % of the spool stroke",
@@ -126,4 +203,25 @@ LIBRARY: dict[str, Candidate] = {c.name: c for c in (
     Candidate("supply-sag", "the supply is an accumulator fed by a pump of limited flow "
               "Q_max (15 … 240 L/min): the supply pressure sags at large flows",
               {"supply.Q_max": lambda d: 60.0 / 60000.0}, _supply_sag),
+    Candidate("line-dynamics", "the valve-actuator lines carry pressure waves (lumped "
+              "lines of length L in 0.5 … 8 m, the oil volume kept)",
+              {"line_A.length": lambda d: LINE_LENGTH}, _line_dynamics, _tie_lines),
+    Candidate("coulomb-friction", "seal friction F_c sgn(v) on the piston, F_c in "
+              "50 … 800 N", {"actuator.F_coulomb": lambda d: 200.0},
+              with_effect("actuator", "coulomb_friction")),
+    Candidate("valve-saturation", "the main-stage flow saturates beyond a spool opening "
+              "x_open (port windows fully open), x_open in 7.5 … 120 % of the stroke",
+              {"valve.x_m_open": lambda d: 0.3 * d.parameter_value("valve.x_m_max")},
+              with_effect("valve", "opening_limit")),
+    Candidate("flow-forces", "the axial flow force on the main spool slows it by K_ff F_ax "
+              "(loads the pilot); K_ff from 5 to 80 % of the main-loop rate per flow-force "
+              "gradient", {"valve.K_ff": _flow_force_gain(0.2)},
+              with_effect("valve", "flow_forces")),
+    Candidate("sensor-dynamics", "the ΔP transducer lags with a first-order corner f_c in "
+              "50 … 800 Hz", {"actuator.f_dp_sensor": lambda d: 200.0},
+              with_effect("actuator", "sensor_dynamics")),
+    Candidate("base-compliance", "the cylinder is mounted on a spring k_b (5e6 … 8e7 N/m) "
+              "and damper to ground, base mass 500 kg",
+              {"actuator.k_base": lambda d: 2.0e7},
+              with_effect("actuator", "base_compliance")),
 )}

@@ -14,7 +14,8 @@ objects / a :class:`~hydrodesign.identification.data.Campaign` that
 Setups: ``"actuator"`` simulates the whole model; ``"valve"`` ("valve alone, ports blocked")
 simulates only the valve's states, which is exact for a valve whose spool dynamics do not depend
 on the port pressures (the reduced three-stage valve of seed Section 2.5: pilot sections and
-main-spool integrator, no flow forces). A valve whose states depend on other states is refused.
+main-spool integrator; its flow-force gain ``K_ff`` is set to 0 there, since no flow passes
+blocked ports). A valve whose states depend on other states is refused.
 """
 
 from __future__ import annotations
@@ -119,6 +120,9 @@ def valve_alone(dae: Dae, valve: str = "valve", outputs: Sequence[str] = ("valve
     others = ca.vertcat(*[dae.x[i] for i in range(dae.x.numel()) if i not in idx], dae.z)
     fv = ca.vertcat(*[dae.f[i] for i in idx])
     hv = ca.vertcat(*[dae.expr(o) for o in outputs])
+    if f"{valve}.K_ff" in dae.parameter_names:  # ports blocked: no flow, no flow force
+        k_ff = dae.p[dae.kind_of(f"{valve}.K_ff")[1]]
+        fv, hv = (ca.substitute(e, k_ff, ca.SX(0.0)) for e in (fv, hv))
     for e, what in ((fv, "state equations"), (hv, "outputs")):
         if others.numel() and ca.depends_on(e, others):
             raise ValueError(f"the {what} of '{valve}' depend on the rest of {dae.name}: "

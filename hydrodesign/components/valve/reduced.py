@@ -26,7 +26,7 @@ from hydrodesign.components.smooth import smooth_max0, smooth_min0
 from hydrodesign.core import Component, Effect, nonnegative, positive
 from hydrodesign.core.component import Parameter
 
-from .ports import SpoolPorts, port_flows, port_width_for
+from .ports import SpoolPorts, axial_flow_force, port_flows, port_width_for
 
 _FLUID: tuple[Parameter, ...] = (
     positive("rho", "kg/m^3", 870.0, "oil density", "assumed (mineral oil)"),
@@ -83,6 +83,16 @@ class ReducedThreeStageValve(Component):
     Input ``u`` (±1 full scale); ports ``P, T, A, B``. With the effect ``pilot_flow_limit``
     the main-spool velocity ``K_i y`` is limited smoothly (corner 5 %) to ±``v_m_max``: the
     pilot spool stroke limits the pilot flow.
+
+    Effect ``opening_limit``: the port flows see the opening ``x_m_open·sat(x_m/x_m_open)``
+    (smooth saturation :func:`saturate`, corner 5 %): beyond ±``x_m_open`` the port windows
+    are fully open and the flow no longer grows with the stroke (valve flow saturation).
+    Effect ``flow_forces``: the axial flow force F_ax (2.19, ``ports.axial_flow_force``,
+    restoring) acts on the main spool, which the pilot drives through its end chambers; with
+    the main-spool inertia neglected (seed p. 36) the pilot's pressure-flow slope K_c,p turns
+    the force into a lost velocity, ``ẋ_m = K_i y − K_ff F_ax`` with ``K_ff = K_c,p/A_m²``
+    (the pilot flow drops by K_c,p·F_ax/A_m when its chambers hold F_ax/A_m). With the load
+    ports blocked (setup ``valve``) no flow passes the lands and F_ax = 0.
     """
 
     KIND = "reduced-three-stage-valve"
@@ -111,11 +121,20 @@ class ReducedThreeStageValve(Component):
         *_lands("m", "assumed: critical centre"),
         positive("x_tm", "m", 5.0e-7, "land transition width of the smoothed port switch",
                  "chosen: 0.05 % of x_m_max"),
+        positive("x_m_open", "m", 1.0e-3, "spool opening at which the port windows are fully "
+                 "open (effect opening_limit)", "assumed: = x_m_max"),
+        nonnegative("K_ff", "m/(s*N)", 1.0e-4, "main-spool velocity lost per newton of axial "
+                    "flow force (effect flow_forces): pilot pressure-flow slope / A_m²",
+                    "assumed"),
         *_FLUID,
     )
     EFFECTS = (
         Effect("port_leakage", True, "clearance leakage of overlapped main lands (2.25)"),
         Effect("pilot_flow_limit", True, "pilot flow limited to ±1 (pilot spool stroke)"),
+        Effect("opening_limit", False, "port opening saturates at ±x_m_open (port windows "
+               "fully open): the flow saturates at large spool strokes"),
+        Effect("flow_forces", False, "axial flow force (2.19) on the main spool loads the "
+               "pilot: main-spool velocity K_i y − K_ff F_ax"),
     )
 
     def build(self) -> None:
@@ -135,8 +154,17 @@ class ReducedThreeStageValve(Component):
         v_m = p("K_i") * y2
         if self.on("pilot_flow_limit"):
             v_m = p("v_m_max") * saturate(v_m / p("v_m_max"))
+        x_open = (p("x_m_open") * saturate(x_m / p("x_m_open"))
+                  if self.on("opening_limit") else x_m)
+        geom = _ports(self, "m", p("h_m"))
+        _port_residuals(self, x_open, geom)
+        if self.on("flow_forces"):
+            P, T, A, B = (self.ports[k].p for k in ("P", "T", "A", "B"))
+            f_ax = axial_flow_force(x_open, P, T, A, B, geom)
+            v_m = v_m - p("K_ff") * f_ax
+            self.output("F_ax", "N", "axial flow force on the main spool (2.19)", f_ax,
+                        nominal=10.0)
         self.ode(x_m, v_m)
-        _port_residuals(self, x_m, _ports(self, "m", p("h_m")))
         self.output("x_m", "m", "main-spool position", x_m, nominal=1e-4)
         self.output("spool", "1", "normalised main-spool position", x_m / p("x_m_max"))
         self.output("u_pilot", "1", "pilot command (2.22)", u_pilot)
@@ -185,6 +213,7 @@ class ReducedThreeStageValve(Component):
         cd, rho = kw.get("C_d", defaults["C_d"]), kw.get("rho", defaults["rho"])
         om = cls.loop_gain_for(phase_90_frequency, f_p1, zeta_p1, f_p2, zeta_p2)
         kw.setdefault("x_tm", 5e-4 * spool_stroke)
+        kw.setdefault("x_m_open", spool_stroke)
         k_i = om / (k_pm * k_ms)
         kw.setdefault("v_m_max", k_i)  # pilot flow saturates at full pilot command
         return cls(name, f_p1=f_p1, zeta_p1=zeta_p1, f_p2=f_p2, zeta_p2=zeta_p2,

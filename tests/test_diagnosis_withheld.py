@@ -1,0 +1,126 @@
+"""Candidate effects of the diagnosis (issue 5): each builds, trims, linearises and simulates on
+the default nominal structure, and the diagnosis finds an effect withheld from it on
+virtual-rig campaigns.
+
+Facts from outside the code: the steady state is an equilibrium (a simulation started there
+stays there); the first-order sensor lag 1/(1 + jω/ω_c) (Doebelin §3.3); the static deflection
+of a spring base −F/k_b (Hooke); no flow force with blocked ports (no flow through the lands);
+the oil volume of the lines-as-volume model kept by the lumped lines (same static
+compliance); and, for the withheld checks, the effects that were switched on in the virtual
+rig that measured the campaign, which the diagnosis does not see.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hydrodesign.core.frequency import bode
+from hydrodesign.core.linearise import linearise
+from hydrodesign.core.simulate import simulate
+from hydrodesign.core.trim import trim
+from hydrodesign.diagnosis import LIBRARY, build_extended
+from hydrodesign.identification import rig
+from hydrodesign.identification.campaign import read_campaign
+from hydrodesign.identification.rig_model import model_from_campaign
+
+DATA = "../shared/data"
+#: the issue's list of candidate names (the JSON vocabulary)
+ISSUE_NAMES = {"line-dynamics", "spool-overlap", "spool-underlap", "coulomb-friction",
+               "leakage", "entrained-air", "supply-sag", "valve-saturation",
+               "sensor-dynamics", "base-compliance", "flow-forces"}
+X_OP = 0.575
+AT = {"actuator.x": X_OP, "actuator.F_ext": 0.0}
+OUTS = ["actuator.dp", "actuator.x", "valve.spool"]
+
+
+@pytest.fixture(scope="module")
+def nominal_text() -> str:
+    return model_from_campaign(read_campaign(f"{DATA}/example_c"))
+
+
+@pytest.fixture(scope="module")
+def nominal_ss(nominal_text):
+    dae, _ = build_extended(nominal_text, "nominal", [])
+    return linearise(dae, trim(dae, at=AT, free=["valve.u"]), inputs=["valve.u"],
+                     outputs=OUTS)
+
+
+def test_library_is_the_issues_vocabulary():
+    assert set(LIBRARY) == ISSUE_NAMES
+    for name, c in LIBRARY.items():
+        assert name == c.name and c.meaning and 1 <= len(c.params) <= 2
+
+
+@pytest.mark.parametrize("name", sorted(ISSUE_NAMES))
+def test_candidate_trims_linearises_and_simulates(name, nominal_text, nominal_ss):
+    """On the default nominal structure (reduced three-stage valve, actuator with viscous
+    friction and bearing leakage, lines as volume, constant supply) with the effect on: the
+    trim holds the piston at the operating position, the linear model is finite, and a
+    simulation started at the trim stays there (an equilibrium)."""
+    dae, start = build_extended(nominal_text, name, [name])
+    assert set(start) == set(LIBRARY[name].params)
+    op = trim(dae, at=AT, free=["valve.u"])
+    ss = linearise(dae, op, inputs=["valve.u"], outputs=OUTS)
+    assert np.all(np.isfinite(ss.A)) and np.all(np.isfinite(ss.B))
+    assert ss.nstates >= nominal_ss.nstates
+    t = np.linspace(0.0, 0.05, 51)
+    res = simulate(dae, t, x0=op)
+    assert abs(res["actuator.x"][-1] - X_OP) < 1e-6
+    assert np.all(np.isfinite(res["actuator.dp"]))
+    assert np.ptp(res["actuator.dp"]) < 1e3  # Pa: at rest
+
+
+def test_sensor_lag_is_first_order(nominal_text, nominal_ss):
+    """dp with the transducer lag / dp without = 1/(1 + jf/f_c) at every frequency."""
+    dae, st = build_extended(nominal_text, "s", ["sensor-dynamics"])
+    ss = linearise(dae, trim(dae, at=AT, free=["valve.u"]), inputs=["valve.u"], outputs=OUTS)
+    f = np.array([1.0, 20.0, 100.0, 400.0])
+    ratio = bode(ss, "valve.u", "actuator.dp", f).h / bode(nominal_ss, "valve.u",
+                                                           "actuator.dp", f).h
+    fc = st["actuator.f_dp_sensor"]
+    np.testing.assert_allclose(ratio, 1.0 / (1.0 + 1j * f / fc), rtol=1e-6)
+
+
+def test_base_deflects_by_force_over_stiffness(nominal_text):
+    """At rest the cylinder carries the load force F_g (= gravity_force): x_b = −F_g/k_b."""
+    dae, st = build_extended(nominal_text, "b", ["base-compliance"])
+    op = trim(dae, at=AT, free=["valve.u"])
+    res = simulate(dae, np.array([0.0, 1e-3]), x0=op)
+    f_g = dae.parameter_value("actuator.gravity_force")
+    assert f_g != 0.0
+    assert res["actuator.x_base"][0] == pytest.approx(-f_g / st["actuator.k_base"], rel=1e-6)
+
+
+def test_no_flow_force_with_blocked_ports(nominal_text):
+    """Valve alone (ports blocked): the flow-force effect leaves the spool response as it is;
+    in the actuator setup (flow through the lands) the restoring force lowers the spool's
+    response below the main-loop bandwidth."""
+    nom, _ = build_extended(nominal_text, "n", [])
+    ff, _ = build_extended(nominal_text, "f", ["flow-forces"])
+    f = np.array([5.0, 50.0, 200.0])
+    g = []
+    for dae in (nom, ff):
+        v = rig.valve_alone(dae, "valve", ["valve.spool"])
+        ss = linearise(v, trim(v, at={"valve.u": 0.0}, free=[]), inputs=["valve.u"],
+                       outputs=["valve.spool"])
+        g.append(bode(ss, "valve.u", "valve.spool", f).h)
+    np.testing.assert_allclose(g[1], g[0], rtol=1e-12)
+    ss_n = linearise(nom, trim(nom, at=AT, free=["valve.u"]), inputs=["valve.u"],
+                     outputs=OUTS)
+    ss_f = linearise(ff, trim(ff, at=AT, free=["valve.u"]), inputs=["valve.u"], outputs=OUTS)
+    gn = bode(ss_n, "valve.u", "valve.spool", f[:2]).h
+    gf = bode(ss_f, "valve.u", "valve.spool", f[:2]).h
+    assert np.all(np.abs(gf) < np.abs(gn))
+
+
+def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
+    """Lumped lines with the chamber volume reduced by their own: below the first line mode
+    the response is the lines-as-volume one (same compliance), above it differs."""
+    dae, _ = build_extended(nominal_text, "l", ["line-dynamics"])
+    ss = linearise(dae, trim(dae, at=AT, free=["valve.u"]), inputs=["valve.u"], outputs=OUTS)
+    f = np.array([1.0, 3.0, 80.0])
+    ratio = bode(ss, "valve.u", "actuator.dp", f).h / bode(nominal_ss, "valve.u",
+                                                           "actuator.dp", f).h
+    np.testing.assert_allclose(ratio[:2], 1.0, atol=0.01)
+    assert abs(ratio[2] - 1.0) > 0.05

@@ -12,6 +12,9 @@ rig that measured the campaign, which the diagnosis does not see.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable, Sequence
+
 import numpy as np
 import pytest
 
@@ -19,10 +22,12 @@ from hydrodesign.core.frequency import bode
 from hydrodesign.core.linearise import linearise
 from hydrodesign.core.simulate import simulate
 from hydrodesign.core.trim import trim
-from hydrodesign.diagnosis import LIBRARY, build_extended
+from hydrodesign.diagnosis import LIBRARY, Diagnosis, build_extended, diagnose
+from hydrodesign.diagnosis.candidates import _flow_force_gain
 from hydrodesign.identification import rig
 from hydrodesign.identification.campaign import read_campaign
 from hydrodesign.identification.rig_model import model_from_campaign
+from hydrodesign.modelfile import loads_model
 
 DATA = "../shared/data"
 #: the issue's list of candidate names (the JSON vocabulary)
@@ -34,9 +39,100 @@ AT = {"actuator.x": X_OP, "actuator.F_ext": 0.0}
 OUTS = ["actuator.dp", "actuator.x", "valve.spool"]
 
 
+# ---- withheld-effect campaigns ------------------------------------------------------------------
+#: ordinary parameter error of the "real" rig (the calibration must absorb it)
+DEVIATION = {"actuator.E": 0.93, "actuator.M": 1.04}
+#: the withheld effects' values in the virtual rig (SI), functions of the nominal Dae where the
+#: scale is the valve's: each well inside its candidate's fitted range
+TRUTH: dict[str, dict[str, float | Callable]] = {
+    "spool-overlap": {"valve.d_m1": -2e-5},                   # 2 % of the stroke
+    "spool-underlap": {"valve.d_m1": 1.5e-5},                 # 1.5 % of the stroke
+    "leakage": {"actuator.C_li": 4e-12},                      # m^3/(s Pa)
+    "entrained-air": {"actuator.alpha_air": 0.01},            # 1 % free air at 1 bar
+    "supply-sag": {"supply.Q_max": 20.0 / 60000.0},           # 20 L/min pump
+    "line-dynamics": {"line_A.length": 4.0},                  # m
+    "coulomb-friction": {"actuator.F_coulomb": 300.0},        # N
+    "valve-saturation": {"valve.x_m_open": 2e-5},             # 2 % of the stroke
+    "flow-forces": {"valve.K_ff": _flow_force_gain(0.4)},     # 40 % of the main-loop rate
+    "sensor-dynamics": {"actuator.f_dp_sensor": 80.0},        # Hz
+    "base-compliance": {"actuator.k_base": 8e6},              # N/m
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class CampaignSize:
+    """The runs of a withheld-effect campaign: valve-alone stepped sines (amplitudes,
+    frequencies) and actuator stepped sines at (piston position, ΔP amplitude target)."""
+
+    valve_amplitudes: Sequence[float]
+    valve_hz: Sequence[float]
+    actuator_points: Sequence[tuple[float, float]]
+    actuator_hz: Sequence[float]
+
+
+TEST_CAMPAIGN = CampaignSize((0.03, 0.06), tuple(np.geomspace(5, 200, 6)),
+                             ((0.3, 10e5), (0.575, 10e5), (0.575, 20e5), (0.85, 10e5)),
+                             tuple(np.geomspace(1.0, 60, 6)))
+STUDY_CAMPAIGN = TEST_CAMPAIGN
+
+ALL_CASES: list[tuple[str, ...]] = [(), *[(n,) for n in sorted(TRUTH)],
+                                    ("leakage", "sensor-dynamics")]
+QUICK_CASES: list[tuple[str, ...]] = [(), ("leakage",), ("leakage", "sensor-dynamics")]
+
+
+def nominal_model_text() -> str:
+    """The nominal model of the rig facts of ``example_c`` (the default nominal structure)."""
+    return model_from_campaign(read_campaign(f"{DATA}/example_c"))
+
+
+def campaign_runs(nominal, size: CampaignSize) -> list:
+    runs = [rig.stepped_sine_run(f"runs/valve_{a}.csv", "valve", size.valve_hz, a, ["x_m"],
+                                 t_min_settle=0.05, t_min_measure=0.1)
+            for a in size.valve_amplitudes]
+    for x, dp in size.actuator_points:
+        a = rig.shaped_amplitudes(nominal, x, size.actuator_hz, dp, a_max=0.05)
+        runs.append(rig.stepped_sine_run(f"runs/act_x{x}_{dp:.0f}.csv", "actuator",
+                                         size.actuator_hz, a, ["x_m", "dp", "x_p", "a_p"], x,
+                                         t_min_settle=0.5, t_min_measure=0.2))
+    return runs
+
+
+def withheld_campaign(text: str, effects: Sequence[str], size: CampaignSize, seed: int = 1):
+    """A virtual-rig campaign of the nominal model with ``effects`` switched on at their
+    :data:`TRUTH` values plus the ordinary :data:`DEVIATION`; the campaign carries nothing of
+    the effects (the rig facts are not even in it: the diagnosis gets the nominal model)."""
+    _, info = loads_model(text, "nominal")
+    truth, _ = build_extended(text, "truth", list(effects))
+    values = {k: f * truth.parameter_value(k) for k, f in DEVIATION.items()}
+    for n in effects:
+        values.update({k: (v(info.dae) if callable(v) else v) for k, v in TRUTH[n].items()})
+    truth = truth.with_parameters(**values)
+    return rig.virtual_campaign(truth, campaign_runs(info.dae, size), {}, name="withheld",
+                                sensors=rig.Sensors(seed=seed))
+
+
+def diagnose_case(text: str, effects: Sequence[str], size: CampaignSize,
+                  scheduler: str | None = None) -> Diagnosis:
+    """Generate the case's campaign and diagnose it with the whole library."""
+    camp = withheld_campaign(text, effects, size)
+    return diagnose(camp, text, scheduler=scheduler)
+
+
+def problems(d: Diagnosis, injected: Sequence[str]) -> list[str]:
+    """What breaks the check of issue 5 (empty: passed): selected = injected, each selected
+    effect's shrink ≥ 0.6; with nothing injected, nothing selected."""
+    out = []
+    if sorted(d.selected) != sorted(injected):
+        out.append(f"selected {d.selected}, injected {list(injected)}")
+    for c in d.candidates:
+        if c.significant and c.shrink < 0.6:
+            out.append(f"{c.name} shrink {c.shrink:.3f} < 0.6")
+    return out
+
+
 @pytest.fixture(scope="module")
 def nominal_text() -> str:
-    return model_from_campaign(read_campaign(f"{DATA}/example_c"))
+    return nominal_model_text()
 
 
 @pytest.fixture(scope="module")

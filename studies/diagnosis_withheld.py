@@ -69,6 +69,9 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                      "remaining_gap": d.remaining_gap, "explained": d.explained,
                      "shrinks": " ".join(f"{k}={v:.3f}" for k, v in shrinks.items()),
                      "pass": not problems, "why": "; ".join(problems)})
+        print(f"{rows[-1]}", flush=True)
+        print("   candidates: " + ", ".join(f"{c.name}:{c.shrink:.2f}{'*' if c.significant else ''}"
+                                        f"{c.params}" for c in d.candidates), flush=True)
 
     csv_path = out_dir / f"{NAME}.csv"
     with atomic_write(csv_path) as fh:

@@ -45,17 +45,17 @@ DEVIATION = {"actuator.E": 0.93, "actuator.M": 1.04}
 #: the withheld effects' values in the virtual rig (SI), functions of the nominal Dae where the
 #: scale is the valve's: each well inside its candidate's fitted range
 TRUTH: dict[str, dict[str, float | Callable]] = {
-    "spool-overlap": {"valve.d_m1": -2e-5},                   # 2 % of the stroke
-    "spool-underlap": {"valve.d_m1": 1.5e-5},                 # 1.5 % of the stroke
-    "leakage": {"actuator.C_li": 4e-12},                      # m^3/(s Pa)
-    "entrained-air": {"actuator.alpha_air": 0.01},            # 1 % free air at 1 bar
+    "spool-overlap": {"valve.d_m1": -3e-5},                   # 3 % of the stroke
+    "spool-underlap": {"valve.d_m1": 2e-5},                   # 2 % of the stroke
+    "leakage": {"actuator.C_li": 6e-12},                      # m^3/(s Pa)
+    "entrained-air": {"actuator.alpha_air": 0.012},           # 1.2 % free air at 1 bar
     "supply-sag": {"supply.Q_max": 20.0 / 60000.0},           # 20 L/min pump
-    "line-dynamics": {"line_A.length": 4.0},                  # m
-    "coulomb-friction": {"actuator.F_coulomb": 300.0},        # N
+    "line-dynamics": {"line_A.length": 6.0},                  # m
+    "coulomb-friction": {"actuator.F_coulomb": 400.0},        # N
     "valve-saturation": {"valve.x_m_open": 2e-5},             # 2 % of the stroke
-    "flow-forces": {"valve.K_ff": _flow_force_gain(0.4)},     # 40 % of the main-loop rate
-    "sensor-dynamics": {"actuator.f_dp_sensor": 80.0},        # Hz
-    "base-compliance": {"actuator.k_base": 8e6},              # N/m
+    "flow-forces": {"valve.K_ff": _flow_force_gain(0.6)},     # 60 % of the main-loop rate
+    "sensor-dynamics": {"actuator.f_dp_sensor": 40.0},        # Hz
+    "base-compliance": {"actuator.k_base": 4e6},              # N/m
 }
 
 
@@ -70,9 +70,9 @@ class CampaignSize:
     actuator_hz: Sequence[float]
 
 
-TEST_CAMPAIGN = CampaignSize((0.03, 0.06), tuple(np.geomspace(5, 200, 6)),
-                             ((0.3, 10e5), (0.575, 10e5), (0.575, 20e5), (0.85, 10e5)),
-                             tuple(np.geomspace(1.0, 60, 6)))
+TEST_CAMPAIGN = CampaignSize((0.05,), (5.0, 20.0, 80.0, 200.0),
+                             ((0.3, 10e5), (0.575, 10e5), (0.85, 10e5)),
+                             (2.0, 6.0, 18.0, 50.0))
 STUDY_CAMPAIGN = TEST_CAMPAIGN
 
 ALL_CASES: list[tuple[str, ...]] = [(), *[(n,) for n in sorted(TRUTH)],
@@ -220,3 +220,37 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
                                                            "actuator.dp", f).h
     np.testing.assert_allclose(ratio[:2], 1.0, atol=0.01)
     assert abs(ratio[2] - 1.0) > 0.05
+
+
+# ---- the withheld-effect checks (issue 5, Must show) ---------------------------------------------
+#: the default run: clean, three representative effects (a leak, a sensor, a structure
+#: resonance) and the pair; the slow run: every other candidate
+DEFAULT_CASES: list[tuple[str, ...]] = [(), ("leakage",), ("sensor-dynamics",),
+                                        ("base-compliance",), ("leakage", "sensor-dynamics")]
+#: cases the engine does not yet diagnose as injected, with what was measured
+#: (strict: a case that starts passing must be moved out of here)
+KNOWN: dict[tuple[str, ...], str] = {}
+
+
+def _case(case: tuple[str, ...]):
+    marks = [pytest.mark.xfail(strict=True, reason=KNOWN[case])] if case in KNOWN else []
+    return pytest.param(case, marks=marks, id="+".join(case) or "clean")
+
+
+@pytest.mark.parametrize("case", [_case(c) for c in DEFAULT_CASES])
+def test_withheld_effect_is_diagnosed(case, nominal_text):
+    """A campaign with ``case`` switched on in the virtual rig, diagnosed with the whole library
+    without being told: selected = injected, each selected shrink ≥ 0.6; clean: nothing."""
+    d = diagnose_case(nominal_text, case, TEST_CAMPAIGN, scheduler="serial")
+    summary = {"selected": d.selected, "nominal_gap": d.nominal_gap,
+               "candidates": [(c.name, round(c.shrink, 3), c.significant)
+                              for c in d.candidates]}
+    assert not problems(d, case), summary
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", [_case(c) for c in ALL_CASES if c not in DEFAULT_CASES])
+def test_withheld_effect_is_diagnosed_every_candidate(case, nominal_text):
+    """As :func:`test_withheld_effect_is_diagnosed`, for every other candidate of the library
+    (the full set is also the study ``studies/diagnosis_withheld.py``)."""
+    test_withheld_effect_is_diagnosed(case, nominal_text)

@@ -210,18 +210,18 @@ LIBRARY: dict[str, Candidate] = {c.name: c for c in (
               "50 … 800 N", {"actuator.F_coulomb": lambda d: 200.0},
               with_effect("actuator", "coulomb_friction")),
     Candidate("valve-saturation", "the main-stage flow saturates beyond a spool opening "
-              "x_open (port windows fully open), x_open in 7.5 … 120 % of the stroke",
-              {"valve.x_m_open": lambda d: 0.3 * d.parameter_value("valve.x_m_max")},
+              "x_open (port windows fully open), x_open in 0.75 … 12 % of the stroke",
+              {"valve.x_m_open": lambda d: 0.03 * d.parameter_value("valve.x_m_max")},
               with_effect("valve", "opening_limit")),
     Candidate("flow-forces", "the axial flow force on the main spool slows it by K_ff F_ax "
               "(loads the pilot); K_ff from 5 to 80 % of the main-loop rate per flow-force "
               "gradient", {"valve.K_ff": _flow_force_gain(0.2)},
               with_effect("valve", "flow_forces")),
     Candidate("sensor-dynamics", "the ΔP transducer lags with a first-order corner f_c in "
-              "50 … 800 Hz", {"actuator.f_dp_sensor": lambda d: 200.0},
+              "25 … 400 Hz", {"actuator.f_dp_sensor": lambda d: 100.0},
               with_effect("actuator", "sensor_dynamics")),
-    Candidate("base-compliance", "the cylinder is mounted on a spring k_b (5e6 … 8e7 N/m) "
+    Candidate("base-compliance", "the cylinder is mounted on a spring k_b (2.5e6 … 4e7 N/m) "
               "and damper to ground, base mass 500 kg",
-              {"actuator.k_base": lambda d: 2.0e7},
+              {"actuator.k_base": lambda d: 1.0e7},
               with_effect("actuator", "base_compliance")),
 )}

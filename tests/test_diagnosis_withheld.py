@@ -68,6 +68,8 @@ class CampaignSize:
     valve_hz: Sequence[float]
     actuator_points: Sequence[tuple[float, float]]
     actuator_hz: Sequence[float]
+    settle_s: float = 0.5
+    measure_s: float = 0.2
 
 
 TEST_CAMPAIGN = CampaignSize((0.05,), (5.0, 20.0, 80.0, 200.0),
@@ -93,7 +95,8 @@ def campaign_runs(nominal, size: CampaignSize) -> list:
         a = rig.shaped_amplitudes(nominal, x, size.actuator_hz, dp, a_max=0.05)
         runs.append(rig.stepped_sine_run(f"runs/act_x{x}_{dp:.0f}.csv", "actuator",
                                          size.actuator_hz, a, ["x_m", "dp", "x_p", "a_p"], x,
-                                         t_min_settle=0.5, t_min_measure=0.2))
+                                         t_min_settle=size.settle_s,
+                                         t_min_measure=size.measure_s))
     return runs
 
 
@@ -244,6 +247,14 @@ KNOWN: dict[tuple[str, ...], str] = {
     ("entrained-air",): "measured: nominal gap 0.805: the calibration of E absorbs 1.2 % free "
         "air at the operating pressures; then selected ['base-compliance'] (shrink 0.453) by "
         "the relative-only significance rule",
+    ("line-dynamics",): "measured: nothing selected, explained False (nominal gap 5.82): the "
+        "refit of line-dynamics ends in a local minimum, L = 2.82 m (6 m withheld), gap 5.99 "
+        "(shrink -0.03): one start value, no multi-start for a multimodal line response",
+    ("sensor-dynamics",): "measured: nominal gap 0.405, nothing selected: on this small "
+        "campaign the SIDF point selection (distortion > 0.1, eps > 0.2) keeps no dp point of "
+        "the one held-out actuator run, so a dp-only lag is invisible there (found in the pair "
+        "case, f_c 49.5 Hz for 40 Hz withheld, and in a 4-run campaign with 80 Hz withheld: "
+        "f_c 69 Hz but shrink 0.27 over the fit floor)",
 }
 
 

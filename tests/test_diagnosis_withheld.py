@@ -255,6 +255,9 @@ KNOWN: dict[tuple[str, ...], str] = {
         "the one held-out actuator run, so a dp-only lag is invisible there (found in the pair "
         "case, f_c 49.5 Hz for 40 Hz withheld, and in a 4-run campaign with 80 Hz withheld: "
         "f_c 69 Hz but shrink 0.27 over the fit floor)",
+    ("spool-overlap",): "measured: nominal gap 0.427, nothing selected: with one held-out "
+        "actuator run of 6 usable SIDF points (small campaign) the calibration (K_i, h_m) "
+        "absorbs a 3 % overlap at the measured spool amplitudes",
 }
 
 

@@ -258,6 +258,10 @@ KNOWN: dict[tuple[str, ...], str] = {
     ("spool-overlap",): "measured: nominal gap 0.427, nothing selected: with one held-out "
         "actuator run of 6 usable SIDF points (small campaign) the calibration (K_i, h_m) "
         "absorbs a 3 % overlap at the measured spool amplitudes",
+    ("spool-underlap",): "measured: nothing selected (nominal gap 2.70): the right candidate "
+        "ranks first but cuts the gap by 0.17 only (d = 6.9e-6 m for 2e-5 withheld), below "
+        "the significance rule; the calibration (K_i, h_m) takes most of a 2 % underlap on "
+        "the small campaign's one held-out run",
 }
 
 

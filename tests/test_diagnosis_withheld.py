@@ -262,6 +262,9 @@ KNOWN: dict[tuple[str, ...], str] = {
         "ranks first but cuts the gap by 0.17 only (d = 6.9e-6 m for 2e-5 withheld), below "
         "the significance rule; the calibration (K_i, h_m) takes most of a 2 % underlap on "
         "the small campaign's one held-out run",
+    ("supply-sag",): "measured: nominal gap 0.757 (as clean: the small-signal SIDF draws too "
+        "little flow to sag a 20 L/min supply), then selected ['entrained-air'] (shrink "
+        "0.600) by the relative-only significance rule; needs large-amplitude time-domain runs",
 }
 
 

@@ -265,6 +265,10 @@ KNOWN: dict[tuple[str, ...], str] = {
     ("supply-sag",): "measured: nominal gap 0.757 (as clean: the small-signal SIDF draws too "
         "little flow to sag a 20 L/min supply), then selected ['entrained-air'] (shrink "
         "0.600) by the relative-only significance rule; needs large-amplitude time-domain runs",
+    ("valve-saturation",): "measured: selected ['entrained-air'] (shrink 0.454; nominal gap "
+        "5.17, remaining 2.82, explained False): the valve-saturation refit ends at x_open = "
+        "6.4e-5 m (2e-5 withheld) with the gap raised (shrink -0.62): the SIDF points whose "
+        "spool swings into the saturation are the distorted ones the point selection drops",
 }
 
 

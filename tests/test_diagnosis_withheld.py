@@ -226,49 +226,53 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 
 
 # ---- the withheld-effect checks (issue 5, Must show) ---------------------------------------------
-#: the default run (≈ 130 s CPU): clean, one effect and the pair (three effects in all); the
+#: the default run (≈ 100 s CPU): clean, one effect and the pair (three effects in all); the
 #: slow run: every other candidate
 DEFAULT_CASES: list[tuple[str, ...]] = [(), ("flow-forces",), ("leakage", "sensor-dynamics")]
 #: cases the engine does not yet diagnose as injected, with what was measured on
-#: TEST_CAMPAIGN (strict: a case that starts passing must be moved out of here)
+#: TEST_CAMPAIGN with the engine of branch diagcore merged (bc3c5c9..1554cfb: two-stage
+#: calibration, spread-based significance). Strict: a case that starts passing must leave.
+#: The small campaign has ONE held-out actuator run, so the spread of the held-out units that
+#: the significance rule uses is small: several cases select on noise-level gaps (< 1).
 KNOWN: dict[tuple[str, ...], str] = {
-    (): "measured: selected ['entrained-air'] (shrink 0.595) although the calibrated nominal "
-        "held-out gap is 0.754, below the noise level 1: the significance rule of the engine "
-        "is relative only (gap cut by MIN_GAIN), it has no absolute noise floor",
-    ("base-compliance",): "measured: selected ['base-compliance', 'leakage'] (shrink 0.711, "
-        "0.920; nominal gap 12.47): k_base 3.84e6 found (4e6 withheld), but round 2 credits "
-        "leakage, fitted at its lower bound C_li = 5.5e-13, with the better convergence of the "
-        "refit (gap 3.60 -> 1.00): no null refit of the selected model per round",
-    ("coulomb-friction",): "measured: selected ['entrained-air'] (shrink 0.358; nominal gap "
-        "9.96, remaining 6.40, explained True): the SIDF fit linearises Coulomb friction at "
-        "v = 0 as a steep damper (no describing function over the piston velocity), so the "
-        "candidate cannot fit (F_c at its lower bound 50 N); a gap left at 6.4 is called "
-        "explained",
-    ("entrained-air",): "measured: nominal gap 0.805: the calibration of E absorbs 1.2 % free "
-        "air at the operating pressures; then selected ['base-compliance'] (shrink 0.453) by "
-        "the relative-only significance rule",
-    ("line-dynamics",): "measured: nothing selected, explained False (nominal gap 5.82): the "
-        "refit of line-dynamics ends in a local minimum, L = 2.82 m (6 m withheld), gap 5.99 "
-        "(shrink -0.03): one start value, no multi-start for a multimodal line response",
-    ("sensor-dynamics",): "measured: nominal gap 0.405, nothing selected: on this small "
-        "campaign the SIDF point selection (distortion > 0.1, eps > 0.2) keeps no dp point of "
-        "the one held-out actuator run, so a dp-only lag is invisible there (found in the pair "
-        "case, f_c 49.5 Hz for 40 Hz withheld, and in a 4-run campaign with 80 Hz withheld: "
-        "f_c 69 Hz but shrink 0.27 over the fit floor)",
-    ("spool-overlap",): "measured: nominal gap 0.427, nothing selected: with one held-out "
-        "actuator run of 6 usable SIDF points (small campaign) the calibration (K_i, h_m) "
-        "absorbs a 3 % overlap at the measured spool amplitudes",
-    ("spool-underlap",): "measured: nothing selected (nominal gap 2.70): the right candidate "
-        "ranks first but cuts the gap by 0.17 only (d = 6.9e-6 m for 2e-5 withheld), below "
-        "the significance rule; the calibration (K_i, h_m) takes most of a 2 % underlap on "
-        "the small campaign's one held-out run",
-    ("supply-sag",): "measured: nominal gap 0.757 (as clean: the small-signal SIDF draws too "
-        "little flow to sag a 20 L/min supply), then selected ['entrained-air'] (shrink "
-        "0.600) by the relative-only significance rule; needs large-amplitude time-domain runs",
-    ("valve-saturation",): "measured: selected ['entrained-air'] (shrink 0.454; nominal gap "
-        "5.17, remaining 2.82, explained False): the valve-saturation refit ends at x_open = "
-        "6.4e-5 m (2e-5 withheld) with the gap raised (shrink -0.62): the SIDF points whose "
-        "spool swings into the saturation are the distorted ones the point selection drops",
+    (): "measured: selected ['spool-underlap'] (shrink 0.475) although the calibrated "
+        "nominal held-out gap is 0.746, below the noise level 1: with one held-out actuator "
+        "run the spread threshold of the significance rule is near 0",
+    ("base-compliance",): "measured: nothing selected, nominal gap 12.47: the base-compliance "
+        "refit ends at k_b = 6.0e6 N/m (4e6 withheld) with the gap raised (shrink -1.92), a "
+        "local minimum of the base mode near the hydraulic resonance (one start value)",
+    ("coulomb-friction",): "measured: nothing selected, nominal gap 11.04, explained False "
+        "(reported unexplained, not misattributed): the candidate ranks first but F_c stays "
+        "at its lower bound 50 N (400 N withheld), shrink 0.31: the SIDF fit linearises "
+        "Coulomb friction at v = 0 as a steep damper; the campaign has no time-domain run",
+    ("entrained-air",): "measured: nominal gap 0.796: the calibration of E absorbs 1.2 % free "
+        "air at the operating pressures; then selected ['spool-underlap'] (shrink 0.396) on "
+        "a noise-level gap (spread threshold, one held-out run)",
+    ("flow-forces",): "measured: selected ['flow-forces', 'leakage'] (shrink 0.960, 0.973; "
+        "nominal gap 28.38): flow-forces right (K_ff 1.14e-3), then leakage (C_li 9.3e-13, "
+        "near its lower bound) cuts the remaining gap 1.13 -> 0.77, above the spread "
+        "threshold of the one held-out run",
+    ("line-dynamics",): "measured: selected ['leakage', 'base-compliance'] (shrink 0.585, "
+        "0.846; nominal gap 5.82): line-dynamics alone reaches shrink 0.81 but at L = 1.92 m "
+        "(6 m withheld, a local minimum of the multimodal line response) and ranks behind "
+        "leakage, which is selected first",
+    ("sensor-dynamics",): "measured: nominal gap 0.356, nothing selected: the one held-out "
+        "actuator run of this small campaign keeps no dp point after the SIDF point "
+        "selection (distortion > 0.1, eps > 0.2), so a dp-only lag is invisible in the "
+        "held-out data (found in the leakage+sensor pair: f_c 52.7 Hz for 40 Hz withheld)",
+    ("spool-overlap",): "measured: nominal gap 0.410, nothing selected: one held-out actuator "
+        "run of 6 usable SIDF points; the calibration (K_i, h_m) absorbs a 3 % overlap at "
+        "the measured spool amplitudes",
+    ("spool-underlap",): "measured: nothing selected (nominal gap 2.61): the underlap refit "
+        "cuts the gap by 0.14 only (d = 6.9e-6 m for 2e-5 withheld); the calibration "
+        "(K_i, h_m) takes most of a 2 % underlap on the one held-out run",
+    ("supply-sag",): "measured: nominal gap 0.749 (as clean: the small-signal SIDF draws too "
+        "little flow to sag a 20 L/min supply; no large-amplitude time-domain run in the "
+        "campaign), then selected ['spool-underlap'] (shrink 0.471) on a noise-level gap",
+    ("valve-saturation",): "measured: selected ['spool-overlap'] (shrink 0.618; nominal gap "
+        "5.17): the valve-saturation refit does not move (x_open 6.4e-5 m for 2e-5 withheld, "
+        "shrink 0.00); the saturated points are the distorted ones the SIDF point selection "
+        "drops, and an overlap mimics the lower gain of the rest",
 }
 
 

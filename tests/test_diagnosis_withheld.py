@@ -24,9 +24,9 @@ from hydrodesign.core.simulate import simulate
 from hydrodesign.core.trim import trim
 from hydrodesign.diagnosis import LIBRARY, Diagnosis, build_extended, diagnose
 from hydrodesign.diagnosis.candidates import _flow_force_gain
+from hydrodesign.diagnosis.core import nominal_model_text as diagnosis_nominal
 from hydrodesign.identification import rig
 from hydrodesign.identification.campaign import read_campaign
-from hydrodesign.identification.rig_model import model_from_campaign
 from hydrodesign.modelfile import loads_model
 
 DATA = "../shared/data"
@@ -83,8 +83,9 @@ QUICK_CASES: list[tuple[str, ...]] = [(), ("leakage",), ("leakage", "sensor-dyna
 
 
 def nominal_model_text() -> str:
-    """The nominal model of the rig facts of ``example_c`` (the default nominal structure)."""
-    return model_from_campaign(read_campaign(f"{DATA}/example_c"))
+    """The nominal model of the rig facts of ``example_c`` (the diagnosis's default nominal
+    structure: ideal critical-centre ports)."""
+    return diagnosis_nominal(read_campaign(f"{DATA}/example_c"))
 
 
 def campaign_runs(nominal, size: CampaignSize) -> list:

@@ -227,9 +227,12 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 
 
 # ---- the withheld-effect checks (issue 5, Must show) ---------------------------------------------
-#: the default run (≈ 100 s CPU): clean, one effect and the pair (three effects in all); the
-#: slow run: every other candidate
-DEFAULT_CASES: list[tuple[str, ...]] = [(), ("flow-forces",), ("leakage", "sensor-dynamics")]
+#: the default run (≈ 80 s CPU): the pair of effects at once (the single withheld effect and
+#: the clean campaign are in the default run of ``tests/test_diagnosis.py`` on a larger
+#: virtual-rig campaign); the slow run: every candidate alone and the clean campaign on the
+#: small campaign here (most are strict xfails, see KNOWN: kept out of the default run because
+#: an expected failure costs a minute of CI each and asserts nothing that passes)
+DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: cases the engine does not yet diagnose as injected, with what was measured on
 #: TEST_CAMPAIGN with the engine of branch diagcore merged (bc3c5c9..1554cfb: two-stage
 #: calibration, spread-based significance). Strict: a case that starts passing must leave.

@@ -191,6 +191,32 @@ def test_exact_lines_add_badly_damped_resonances_absent_with_volume():
     assert (f[hi] - f[lo]) / (2 * f[k]) < 0.1
 
 
+def _valve_f90_hz(dae) -> float:
+    """−90° frequency of the valve's spool position per command, trimmed at mid-stroke."""
+    from hydrodesign.control.loops import phase_bandwidth
+
+    op = trim(dae, at={"actuator.x": 0.5 * dae.parameter_value("actuator.stroke"),
+                       "actuator.F_ext": 0.0})
+    ss = linearise(dae, op, inputs=["valve.u"], outputs=["valve.spool"])
+    f = np.geomspace(1.0, 5000.0, 3000)
+    return phase_bandwidth(2 * np.pi * f, bode(ss, "valve.u", "valve.spool", f_hz=f).h) / (
+        2 * np.pi)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 3 claim on the embedded default's data: measured "
+                   "first line resonance of ΔP/u 204-206 Hz (line_1 1.6 m: c/4L = 198 Hz) "
+                   "against the valve's −90° frequency 118 Hz; the lines of PHYSICS.md §4 put "
+                   "the first mode above, not below, the valve's −90° frequency")
+def test_first_line_resonance_of_the_default_is_below_the_valve_f90():
+    f = np.logspace(1, np.log10(1500), 3000)
+    _, info = load_model(None)
+    exact = exact_frequency_response(info.base, info.lines, "u", "dp", f,
+                                     at=info.operating_point).response
+    first = _peaks(exact, 50.0)[0]
+    f90 = _valve_f90_hz(info.dae)
+    assert first < f90, (first, f90)
+
+
 @needs_line
 @pytest.mark.parametrize("spec", ["modal:4", "lumped:16"])
 def test_time_domain_lines_show_badly_damped_modes_in_dp(spec):

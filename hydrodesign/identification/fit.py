@@ -866,10 +866,7 @@ class GreyBoxFit:
                     if min(t - lo, hi - t) < 1e-4 * max(abs(t), 1e-3)]
         params = {k: float(self._value(i, t)) for i, (k, t) in enumerate(zip(self.names, th,
                                                                            strict=True))}
-        # an unidentifiable parameter (singular or non-finite covariance) has an infinite
-        # standard deviation, not NaN
-        unc = {k: float(abs(sd * s)) if np.isfinite(sd) else float("inf")
-               for k, sd, s in zip(self.names, std, scale, strict=True)}
+        unc = {k: float(sd * s) for k, sd, s in zip(self.names, std, scale, strict=True)}
         for t_name, src in self.tied.items():  # tied parameters take their source's value
             params[t_name], unc[t_name] = params[src], unc[src]
         statics = {}

@@ -64,21 +64,6 @@ def _model():
     return load_model(None)[1].dae
 
 
-def valve_f90(dae) -> float:
-    """−90° frequency [Hz] of the valve's spool position per command at the trimmed mid point."""
-    from hydrodesign.control.loops import phase_bandwidth
-    from hydrodesign.core.frequency import bode
-    from hydrodesign.core.linearise import linearise
-    from hydrodesign.core.trim import trim
-
-    op = trim(dae, at={"actuator.x": 0.5 * dae.parameter_value("actuator.stroke"),
-                       "actuator.F_ext": 0.0})
-    ss = linearise(dae, op, inputs=["valve.u"], outputs=["valve.spool"])
-    f = np.geomspace(1.0, 5000.0, 3000)
-    h = bode(ss, "valve.u", "valve.spool", f_hz=f).h
-    return phase_bandwidth(2 * np.pi * f, h) / (2 * np.pi)
-
-
 def critical(cases) -> tuple[float, float]:
     """(K_c [1/Pa], f₁₈₀ [Hz]) of the proportional ΔP loop, worst case over ``cases``: the
     eigenvalue bisection and the frequency of the imaginary-axis crossing."""
@@ -97,11 +82,11 @@ def evaluate(point: dict) -> dict:
     the notch starts at λ = 1 [Hz]}; with ``robust=False`` the NLP is skipped (its columns
     NaN)."""
     from hydrodesign.control.dp_loop import robust_dp_loop
-    from hydrodesign.control.plant import plant_cases, stroke_positions
+    from hydrodesign.control.plant import plant_cases, stroke_positions, valve_f90_hz
 
     lam, q = float(point["valve_scale"]), float(point["flow_scale"])
     base = cached(("valve_choice", "dae"), _model)
-    f90 = cached(("valve_choice", "f90"), lambda: valve_f90(base))
+    f90 = cached(("valve_choice", "f90"), lambda: valve_f90_hz(base))
     dae = base if q == 1.0 else base.with_parameters(
         **{"valve.h_m": q * base.parameter_value("valve.h_m")})
     pos = stroke_positions(dae, 3)

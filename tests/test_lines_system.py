@@ -28,6 +28,7 @@ from scipy.signal import find_peaks
 from hydrodesign.cli import main
 from hydrodesign.components import Actuator, FlowSource, Plug, Tank
 from hydrodesign.components.line_exact import chamber_terminated
+from hydrodesign.control.plant import valve_f90_hz
 from hydrodesign.core import System
 from hydrodesign.core.frequency import bode, modal_table
 from hydrodesign.core.linearise import linearise
@@ -191,18 +192,6 @@ def test_exact_lines_add_badly_damped_resonances_absent_with_volume():
     assert (f[hi] - f[lo]) / (2 * f[k]) < 0.1
 
 
-def _valve_f90_hz(dae) -> float:
-    """−90° frequency of the valve's spool position per command, trimmed at mid-stroke."""
-    from hydrodesign.control.loops import phase_bandwidth
-
-    op = trim(dae, at={"actuator.x": 0.5 * dae.parameter_value("actuator.stroke"),
-                       "actuator.F_ext": 0.0})
-    ss = linearise(dae, op, inputs=["valve.u"], outputs=["valve.spool"])
-    f = np.geomspace(1.0, 5000.0, 3000)
-    return phase_bandwidth(2 * np.pi * f, bode(ss, "valve.u", "valve.spool", f_hz=f).h) / (
-        2 * np.pi)
-
-
 @pytest.mark.xfail(strict=True, reason="issue 3 claim on the embedded default's data: measured "
                    "first line resonance of ΔP/u 204-206 Hz (line_1 1.6 m: c/4L = 198 Hz) "
                    "against the valve's −90° frequency 118 Hz; the lines of PHYSICS.md §4 put "
@@ -213,7 +202,7 @@ def test_first_line_resonance_of_the_default_is_below_the_valve_f90():
     exact = exact_frequency_response(info.base, info.lines, "u", "dp", f,
                                      at=info.operating_point).response
     first = _peaks(exact, 50.0)[0]
-    f90 = _valve_f90_hz(info.dae)
+    f90 = valve_f90_hz(info.dae)
     assert first < f90, (first, f90)
 
 

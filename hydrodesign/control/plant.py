@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from hydrodesign.control.loops import phase_bandwidth
 from hydrodesign.core import System
 from hydrodesign.core.frequency import bode
 from hydrodesign.core.linearise import linearise
@@ -75,6 +76,17 @@ class PlantCase:
 
 def as_dae(model: System | Dae) -> Dae:
     return model.flatten() if isinstance(model, System) else model
+
+
+def valve_f90_hz(dae: Dae, valve: str = "valve") -> float:
+    """The valve's −90° frequency [Hz]: phase of its normalised spool position per command
+    (``valve.spool`` / ``valve.u``), linearised at mid-stroke and zero external force."""
+    op = trim(dae, at={"actuator.x": 0.5 * dae.parameter_value("actuator.stroke"),
+                       "actuator.F_ext": 0.0})
+    ss = linearise(dae, op, inputs=[f"{valve}.u"], outputs=[f"{valve}.spool"])
+    f = np.geomspace(1.0, 5000.0, 3000)
+    h = bode(ss, f"{valve}.u", f"{valve}.spool", f_hz=f).h
+    return phase_bandwidth(2 * np.pi * f, h) / (2 * np.pi)
 
 
 def scale_valve(ss: control.StateSpace, valve: str, factor: float) -> control.StateSpace:

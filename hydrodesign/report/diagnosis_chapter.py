@@ -3,11 +3,10 @@ effect causes it with its identified parameters, how far the gap shrinks once th
 added, region by region (issue 5; :mod:`hydrodesign.diagnosis`).
 
 :func:`diagnosis_content` builds the chapter from a
-:class:`~hydrodesign.diagnosis.core.Diagnosis`; :func:`diagnosis_chapter` is the report
-chapter function ``(ctx) -> ChapterContent`` that takes the Diagnosis from
-``ctx.cache["diagnosis"]`` (or computes it from ``ctx.cache["campaign"]`` and
-``ctx.cache["campaign_model_text"]``); :func:`chapter_of` binds a Diagnosis into such a
-function (used by ``hydrodesign diagnose --report``).
+:class:`~hydrodesign.diagnosis.core.Diagnosis`; the report's campaign chapter
+(:func:`hydrodesign.report.chapters.diagnosis.sim_to_real_diagnosis`) computes or takes the
+Diagnosis and calls it; :func:`chapter_of` binds a Diagnosis into a chapter function
+``(ctx) -> ChapterContent`` (used by ``hydrodesign diagnose --report``).
 """
 
 from __future__ import annotations
@@ -130,24 +129,6 @@ def diagnosis_content(ctx: ReportContext, d) -> ChapterContent:
     for fig in figures:
         body.append(figure(ctx.relative(fig.path), fig.caption, fig.name, short=fig.short))
     return ChapterContent(TITLE, "".join(body), figures)
-
-
-def diagnosis_chapter(ctx: ReportContext) -> ChapterContent:
-    """Report chapter: the Diagnosis in ``ctx.cache["diagnosis"]``, else computed from
-    ``ctx.cache["campaign"]`` (and ``"campaign_model_text"``); without a campaign the
-    chapter says so."""
-    d = ctx.cache.get("diagnosis")
-    if d is None:
-        campaign = ctx.cache.get("campaign")
-        if campaign is None:
-            return ChapterContent(TITLE, paragraph(Markup(
-                "No measurement campaign was given, so no gap was diagnosed.")))
-        from hydrodesign.diagnosis import diagnose
-
-        ctx.notify("diagnosis: calibrating and refitting the candidate effects")
-        d = diagnose(campaign, ctx.cache.get("campaign_model_text"), progress=ctx.notify)
-        ctx.cache["diagnosis"] = d
-    return diagnosis_content(ctx, d)
 
 
 def chapter_of(d) -> Callable[[ReportContext], ChapterContent]:

@@ -129,6 +129,10 @@ def test_significance_rule_and_explained_on_hand_made_scores():
     assert significant(10.2, even, 1)
     # a small reduction of an even gap (2.3 → 2.03): within the spread, not significant
     assert not significant(2.2, even, 1)
+    # a gap at the noise level has nothing to attribute, however even the remainder
+    quiet = _score({"a": 0.40, "b": 0.42, "c": 0.41, "d": 0.39})
+    assert not significant(1.4, quiet, 1)
+    assert significant(1.6, quiet, 1)
     assert explained_by(even)
     assert not explained_by(_score({"a": 2.0, "b": 2.2, "c": 1.8, "d": 12.0}))
 
@@ -139,6 +143,31 @@ def test_time_domain_noise_floor_is_the_white_noise_std():
     rng = np.random.default_rng(3)
     y = 0.1 * np.sin(2 * np.pi * 0.7 * t) + rng.normal(0.0, 2e-4, t.size)
     assert td.noise_std(y) == pytest.approx(2e-4, rel=0.03)
+
+
+def test_time_domain_scalar_search_handles_a_negative_parameter(monkeypatch):
+    """The search of a parameter the SIDF cannot see runs on log|v| with the bounds' sign: an
+    overlap (d < 0) is found at the minimum of its cost; bounds of opposite sign are refused."""
+    truth = -2.5e-5
+
+    class Model:
+        def __init__(self, d: float = 0.0):
+            self.d = d
+
+        def with_parameters(self, **kw):
+            return Model(kw["valve.d_m1"])
+
+    def fake(dae, wins, rate):
+        e = math.log(dae.d / truth)
+        return [td.SignalResidual("w", "x_p", 0.01 * (1.0 + 50.0 * e * e), 0.01, 0.0, 0.0)]
+
+    monkeypatch.setattr(td, "residuals", fake)
+    val, gap = td.refine_scalar(Model(), "valve.d_m1", -4e-5, -2.5e-6, [], 2000.0,
+                                max_evals=30)
+    assert val < 0 and val == pytest.approx(truth, rel=0.05)
+    assert gap == pytest.approx(1.0, abs=0.01)
+    with pytest.raises(ValueError, match="share one sign"):
+        td.refine_scalar(Model(), "valve.d_m1", -1e-5, 1e-5, [], 2000.0)
 
 
 def test_withheld_internal_leakage_is_found_and_clean_selects_nothing(nominal_text, clean):

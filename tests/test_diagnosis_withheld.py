@@ -62,7 +62,9 @@ TRUTH: dict[str, dict[str, float | Callable]] = {
 @dataclasses.dataclass(frozen=True)
 class CampaignSize:
     """The runs of a withheld-effect campaign: valve-alone stepped sines (amplitudes,
-    frequencies) and actuator stepped sines at (piston position, ΔP amplitude target)."""
+    frequencies), actuator stepped sines at (piston position, ΔP amplitude target) and,
+    optionally, a large-amplitude actuator run at mid-stroke (command amplitude, frequencies;
+    one period settling, two measured, as the example campaigns' large run)."""
 
     valve_amplitudes: Sequence[float]
     valve_hz: Sequence[float]
@@ -70,12 +72,22 @@ class CampaignSize:
     actuator_hz: Sequence[float]
     settle_s: float = 0.5
     measure_s: float = 0.2
+    large_amplitude: float = 0.0
+    large_hz: Sequence[float] = ()
 
 
 TEST_CAMPAIGN = CampaignSize((0.05,), (5.0, 20.0, 80.0, 200.0),
                              ((0.3, 10e5), (0.575, 10e5), (0.85, 10e5)),
                              (2.0, 6.0, 18.0, 50.0))
-STUDY_CAMPAIGN = TEST_CAMPAIGN
+#: the study's campaign: the structure of the example campaigns of ``../shared/data`` (their
+#: README), shortened: valve alone at three amplitudes, the actuator at three ΔP levels at
+#: mid-stroke and one level at two other positions, and a large-amplitude run at low
+#: frequencies (what shows the large-signal effects: a sagging supply, an opening limit)
+STUDY_CAMPAIGN = CampaignSize((0.02, 0.05, 0.15), tuple(np.geomspace(5.0, 200.0, 6)),
+                              ((0.575, 5e5), (0.575, 10e5), (0.575, 20e5), (0.3, 10e5),
+                               (0.85, 10e5)),
+                              tuple(np.geomspace(1.0, 60.0, 6)), large_amplitude=0.5,
+                              large_hz=(0.5, 1.0, 2.0))
 
 ALL_CASES: list[tuple[str, ...]] = [(), *[(n,) for n in sorted(TRUTH)],
                                     ("leakage", "sensor-dynamics")]
@@ -98,6 +110,11 @@ def campaign_runs(nominal, size: CampaignSize) -> list:
                                          size.actuator_hz, a, ["x_m", "dp", "x_p", "a_p"], x,
                                          t_min_settle=size.settle_s,
                                          t_min_measure=size.measure_s))
+    if size.large_amplitude > 0:
+        runs.append(rig.stepped_sine_run("runs/act_large.csv", "actuator", size.large_hz,
+                                         size.large_amplitude, ["x_m", "dp", "x_p", "a_p"],
+                                         X_OP, periods_settle=1, periods_measure=2,
+                                         t_min_settle=0.0, t_min_measure=0.0))
     return runs
 
 

@@ -242,6 +242,8 @@ def test_overlap_identified_from_the_amplitude_dependence(nominal):
     assert res.params["valve.d_m1"] == pytest.approx(d, rel=0.10)
     db, deg = res.errors()
     assert np.max(np.abs(db)) < 1.0 and np.max(np.abs(deg)) < 5.0
+    # a standard deviation is a magnitude, for a negative parameter too
+    assert 0.0 < res.uncertainty["valve.d_m1"] < 0.1 * abs(d)
 
 
 def test_underlap_identified_from_the_amplitude_dependence(nominal):

@@ -57,6 +57,9 @@ from hydrodesign.lines import Representation
 
 #: factor range of every fitted parameter about its start (GreyBoxFit's default bounds)
 BOUNDS = (0.25, 4.0)
+#: the log grid of a multi-start refit (factors of the start, inside BOUNDS): the range's
+#: geometric sixths and middle
+MULTI_STARTS = (0.4, 1.0, 2.5)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +76,11 @@ class Candidate:
     params: Mapping[str, Callable[[Dae], float]]
     extend: Callable[[System], None]
     tie: Callable[[Dae], Dae] | None = None
+    #: start factors of a multi-start refit (empty: one start at the start value). A
+    #: candidate that adds a resonance whose frequency its parameter sets (a line length, a
+    #: base stiffness) has a multimodal fit: the resonance can lock onto the wrong feature of
+    #: the measured FRF, so it is refitted from a log grid over its range (same bounds)
+    starts: tuple[float, ...] = ()
 
     def build(self, system_factory: Callable[[], System]) -> tuple[Dae, dict[str, float]]:
         """The extended Dae and the start values of the candidate's parameters."""
@@ -205,7 +213,8 @@ LIBRARY: dict[str, Candidate] = {c.name: c for c in (
               {"supply.Q_max": lambda d: 60.0 / 60000.0}, _supply_sag),
     Candidate("line-dynamics", "the valve-actuator lines carry pressure waves (lumped "
               "lines of length L in 0.5 … 8 m, the oil volume kept)",
-              {"line_A.length": lambda d: LINE_LENGTH}, _line_dynamics, _tie_lines),
+              {"line_A.length": lambda d: LINE_LENGTH}, _line_dynamics, _tie_lines,
+              starts=MULTI_STARTS),
     Candidate("coulomb-friction", "seal friction F_c sgn(v) on the piston, F_c in "
               "50 … 800 N", {"actuator.F_coulomb": lambda d: 200.0},
               with_effect("actuator", "coulomb_friction")),
@@ -223,5 +232,5 @@ LIBRARY: dict[str, Candidate] = {c.name: c for c in (
     Candidate("base-compliance", "the cylinder is mounted on a spring k_b (2.5e6 … 4e7 N/m) "
               "and damper to ground, base mass 500 kg",
               {"actuator.k_base": lambda d: 1.0e7},
-              with_effect("actuator", "base_compliance")),
+              with_effect("actuator", "base_compliance"), starts=MULTI_STARTS),
 )}

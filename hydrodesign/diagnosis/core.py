@@ -73,9 +73,9 @@ EPS_FLOOR = 0.005
 W_SIDF, W_TIME = 0.5, 0.5
 #: alternatives that share parameters: selecting one removes the others from the pool
 EXCLUSIVE = ({"spool-overlap", "spool-underlap"},)
-#: kept for backward compatibility (no longer used by the significance rule)
-MIN_GAIN = 0.25
-EXPLAINED_GAP = 3.0
+#: noise level of the gap: a model whose held-out gap is at most this many noise units has
+#: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)
+GAP_NOISE = 1.5
 
 
 # ---- data split ---------------------------------------------------------------------------------
@@ -199,9 +199,11 @@ def spread(units: dict[str, float]) -> float:
 
 
 def significant(gap_before: float, after: Score, k: int) -> bool:
-    """The significance rule: a candidate with ``k`` added parameters is significant when its
-    penalised validated gap reduction exceeds the spread of the after-model's gap across the
-    held-out units (runs, time-domain signals),
+    """The significance rule: a candidate with ``k`` added parameters is significant when the
+    gap before it is above the noise level (``gap_before > GAP_NOISE``: a model within 1.5
+    noise units of the data has no gap left to attribute) and its penalised validated gap
+    reduction exceeds the spread of the after-model's gap across the held-out units (runs,
+    time-domain signals),
 
         gap_before − gap_after · (1 + PENALTY·k)  >  std_u(gap_after,u).
 
@@ -211,7 +213,7 @@ def significant(gap_before: float, after: Score, k: int) -> bool:
     missing effect concentrated in some runs (an overlap at small amplitudes) leaves a large
     reduction and, once added, an even remainder. The threshold is measured on the data, not
     a tuned fraction, so it does not move with the number of frequencies."""
-    return bool(np.isfinite(after.gap) and
+    return bool(np.isfinite(after.gap) and gap_before > GAP_NOISE and
                 gap_before - after.gap * (1 + PENALTY * k) > spread(after.units))
 
 
@@ -341,6 +343,30 @@ def score_model(dae, held: Sequence[FitPoint], wins: Sequence[td.Window],
     return Score.of(sidf, time)
 
 
+def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
+                    newest: str | None, starts: dict[str, float]) -> FitResult:
+    """The training fit; for a candidate with start factors (``Candidate.starts``) one fit per
+    factor of its parameters' start, within the same bounds (start/4 … 4·start, as
+    additive parameters), the converged one with the lowest training cost kept."""
+    from .candidates import BOUNDS
+
+    factors = LIBRARY[newest].starts if newest is not None else ()
+    if not factors:
+        return GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR).solve(max_iter=150)
+    own = [k for k in LIBRARY[newest].params if k in fitted]
+    best: FitResult | None = None
+    for f in factors:
+        additive = {k: (f * starts[k], *sorted((BOUNDS[0] * starts[k], BOUNDS[1] * starts[k])))
+                    for k in own}
+        res = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR,
+                         start={k: f * starts[k] for k in own},
+                         additive=additive).solve(max_iter=150)
+        if best is None or (res.converged, -res.cost) > (best.converged, -best.cost):
+            best = res
+    assert best is not None
+    return best
+
+
 def refit(point: dict) -> dict:
     """Fit the model with candidates ``point["names"]`` on the training data, score it on the
     held-out data (module docstring, item 5). ``point``: model text and where, names, fixed
@@ -355,7 +381,7 @@ def refit(point: dict) -> dict:
     own = [k for n in names for k in LIBRARY[n].params]
     fitted = list(dict.fromkeys([*point["nominal_params"], *own]))
     fitted = [k for k in fitted if k in set(dae.parameter_names)]
-    res = GreyBoxFit(dae, point["train"], fitted, eps_floor=EPS_FLOOR).solve(max_iter=150)
+    res = _fit_multistart(dae, point["train"], fitted, names[-1] if names else None, starts)
     params = dict(res.params)
     fdae = res.fitted_dae
     wins = point.get("windows") or []

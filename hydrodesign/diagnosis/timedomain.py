@@ -197,17 +197,45 @@ def td_gap(res: Sequence[SignalResidual]) -> float:
     return float(math.sqrt(np.mean([r.normalised ** 2 for r in res])))
 
 
+#: points of the coarse log grid of :func:`refine_scalar` (a time-domain cost of a parameter
+#: that sets a large-signal limit is a narrow valley: measured for a sagging supply, the gap
+#: of the training window is 1.0 at the true pump flow and 5–7 at ±30 %, so a bracketing
+#: search from the range's ends alone misses it)
+GRID_POINTS = 17
+
+
 def refine_scalar(dae: Dae, name: str, lo: float, hi: float, wins: Sequence[Window],
                   sample_rate: float, max_evals: int = 10) -> tuple[float, float]:
-    """Fit one parameter ``name`` in [lo, hi] (log scale, bounded Brent: a scalar search,
-    no derivative needed) to minimise the time-domain gap of the training windows ``wins``;
-    returns (value, gap). Used for parameters the SIDF fit cannot see (see core)."""
+    """Fit one parameter ``name`` in [lo, hi] to minimise the time-domain gap of the training
+    windows ``wins``; returns (value, gap). Used for parameters the SIDF fit cannot see (see
+    core). A coarse log grid of :data:`GRID_POINTS` over the range, then bounded Brent
+    (``max_evals`` evaluations, no derivative needed) between the grid neighbours of its best
+    point.
+
+    The search runs on log|v| with the bounds' common sign (a negative parameter, e.g. an
+    overlap d < 0, is searched on log(−v)); bounds of opposite signs (or one at 0) are
+    refused: the candidates' ranges are factor ranges about a non-zero start."""
     from scipy.optimize import minimize_scalar
 
+    lo, hi = sorted((float(lo), float(hi)))
+    if lo * hi <= 0.0:
+        raise ValueError(f"refine_scalar {name}: bounds [{lo:g}, {hi:g}] must share one sign")
+    sign = 1.0 if lo > 0 else -1.0
+    a, b = sorted((math.log(abs(lo)), math.log(abs(hi))))
+
+    def value(s: float) -> float:
+        return sign * math.exp(s)
+
     def cost(s: float) -> float:
-        g = td_gap(residuals(dae.with_parameters(**{name: math.exp(s)}), wins, sample_rate))
+        g = td_gap(residuals(dae.with_parameters(**{name: value(s)}), wins, sample_rate))
         return g if np.isfinite(g) else 1e12
 
-    r = minimize_scalar(cost, bounds=(math.log(lo), math.log(hi)), method="bounded",
-                        options={"maxiter": max_evals, "xatol": 0.03})
-    return float(math.exp(r.x)), float(r.fun)
+    grid = np.linspace(a, b, GRID_POINTS)
+    costs = [cost(float(s)) for s in grid]
+    i = int(np.argmin(costs))
+    left, right = float(grid[max(i - 1, 0)]), float(grid[min(i + 1, grid.size - 1)])
+    r = minimize_scalar(cost, bounds=(left, right), method="bounded",
+                        options={"maxiter": max_evals, "xatol": 0.005})
+    if r.fun <= costs[i]:
+        return value(float(r.x)), float(r.fun)
+    return value(float(grid[i])), float(costs[i])

@@ -842,7 +842,8 @@ class GreyBoxFit:
         scale = np.array([self._scale(k) for k in range(n)])
         try:
             cov = np.linalg.inv(S.T @ S) * sigma2
-            std = np.sqrt(np.clip(np.diag(cov), 0, None))
+            d = np.diag(cov)
+            std = np.where(d > 0, np.sqrt(np.abs(d)), np.inf)
             corr = cov / np.outer(std, std)
         except np.linalg.LinAlgError:
             std = np.full(n, np.inf)
@@ -866,7 +867,11 @@ class GreyBoxFit:
                     if min(t - lo, hi - t) < 1e-4 * max(abs(t), 1e-3)]
         params = {k: float(self._value(i, t)) for i, (k, t) in enumerate(zip(self.names, th,
                                                                            strict=True))}
-        unc = {k: float(sd * s) for k, sd, s in zip(self.names, std, scale, strict=True)}
+        # a standard deviation is a magnitude: |scale| (an additive parameter's scale is
+        # negative for a negative start, e.g. an overlap); an unidentifiable direction
+        # (singular or indefinite information matrix) has an infinite one, never NaN
+        unc = {k: float(sd * abs(s)) if np.isfinite(sd) else math.inf
+               for k, sd, s in zip(self.names, std, scale, strict=True)}
         for t_name, src in self.tied.items():  # tied parameters take their source's value
             params[t_name], unc[t_name] = params[src], unc[src]
         statics = {}

@@ -72,6 +72,7 @@ class CampaignSize:
     actuator_hz: Sequence[float]
     settle_s: float = 0.5
     measure_s: float = 0.2
+    kp: float = 2.0
     large_amplitude: float = 0.0
     large_hz: Sequence[float] = ()
 
@@ -86,7 +87,7 @@ TEST_CAMPAIGN = CampaignSize((0.05,), (5.0, 20.0, 80.0, 200.0),
 STUDY_CAMPAIGN = CampaignSize((0.02, 0.05, 0.15), tuple(np.geomspace(5.0, 200.0, 6)),
                               ((0.575, 5e5), (0.575, 10e5), (0.575, 20e5), (0.3, 10e5),
                                (0.85, 10e5)),
-                              tuple(np.geomspace(1.0, 60.0, 6)), large_amplitude=0.5,
+                              tuple(np.geomspace(1.0, 60.0, 6)), kp=0.5, large_amplitude=0.5,
                               large_hz=(0.5, 1.0, 2.0))
 
 ALL_CASES: list[tuple[str, ...]] = [(), *[(n,) for n in sorted(TRUTH)],
@@ -108,12 +109,12 @@ def campaign_runs(nominal, size: CampaignSize) -> list:
         a = rig.shaped_amplitudes(nominal, x, size.actuator_hz, dp, a_max=0.05)
         runs.append(rig.stepped_sine_run(f"runs/act_x{x}_{dp:.0f}.csv", "actuator",
                                          size.actuator_hz, a, ["x_m", "dp", "x_p", "a_p"], x,
-                                         t_min_settle=size.settle_s,
+                                         kp=size.kp, t_min_settle=size.settle_s,
                                          t_min_measure=size.measure_s))
     if size.large_amplitude > 0:
         runs.append(rig.stepped_sine_run("runs/act_large.csv", "actuator", size.large_hz,
                                          size.large_amplitude, ["x_m", "dp", "x_p", "a_p"],
-                                         X_OP, periods_settle=1, periods_measure=2,
+                                         X_OP, kp=size.kp, periods_settle=1, periods_measure=2,
                                          t_min_settle=0.0, t_min_measure=0.0))
     return runs
 

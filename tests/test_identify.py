@@ -20,7 +20,7 @@ from hydrodesign.core.frequency import bode
 from hydrodesign.core.linearise import linearise
 from hydrodesign.identification import rig
 from hydrodesign.identification.campaign import read_campaign, write_campaign
-from hydrodesign.identification.fit import GreyBoxFit, fit_points
+from hydrodesign.identification.fit import FitPoint, GreyBoxFit, fit_points
 from hydrodesign.identification.reconstruct import (
     bulk_modulus_from_omega_h,
     chamber_volumes,
@@ -345,3 +345,45 @@ def test_example_c_fits_every_run_and_validates_the_steps():
         assert out["validation"][r.file]["x_p"] < 0.10
         assert out["validation"][r.file]["dp"] < 0.10
 
+
+
+@pytest.mark.parametrize("v_amp", [0.01, 0.05])
+def test_coulomb_friction_enters_as_its_describing_function(v_amp):
+    """Viscous b plus Coulomb F_c·sgn(v) under a velocity sinusoid of amplitude V has the
+    describing function b + 4F_c/(πV) (Gelb & Vander Velde 1968, relay; for the model's
+    smoothed sign, its DF by adaptive quadrature): the fit's model FRF of the actuator with
+    Coulomb friction at a point with measured velocity amplitude V equals the linear model's
+    with that equivalent damping, within 1 % (the Jacobian at v = 0 would give the smoothing
+    slope F_c/v_smooth instead)."""
+    from hydrodesign.core.trim import trim
+    from hydrodesign.diagnosis import build_extended
+    from hydrodesign.diagnosis.core import nominal_model_text
+
+    text = nominal_model_text(read_campaign("../shared/data/example_c"))
+    dae, start = build_extended(text, "coulomb", ["coulomb-friction"])
+    f_c = start["actuator.F_coulomb"]
+    f = np.array([2.0, 6.0, 15.0])
+    pts = [FitPoint("r", out, float(fk), 1.0 + 0j, 0.01, "actuator", 0.575,
+                    velocity_amplitude=v_amp) for out in ("x_p", "dp") for fk in f]
+    g = GreyBoxFit(dae, pts, ["actuator.E"]).solve(max_iter=0).model_gain
+    # the describing function of the model's smoothed sign v/√(v² + v_s²) by adaptive
+    # quadrature (the relay's 4F_c/(πV) for V ≫ v_s)
+    from scipy.integrate import quad
+
+    v_s = dae.parameter_value("actuator.v_smooth")
+    n_c = quad(lambda th: f_c * math.sin(th) ** 2 / math.sqrt(
+        (v_amp * math.sin(th)) ** 2 + v_s ** 2), 0.0, 2 * math.pi, limit=200)[0] / math.pi
+    relay = 4.0 * f_c / (math.pi * v_amp)
+    # the smoothing lowers the DF by O((v_s/V)² ln(V/v_s)) below the relay's
+    assert relay * (1.0 - (v_s / v_amp) ** 2 * math.log(v_amp / v_s)) < n_c < relay
+    lin, _ = build_extended(text, "viscous", [])
+    lin = lin.with_parameters(**{"actuator.b": lin.parameter_value("actuator.b") + n_c})
+    op = trim(lin, at={"actuator.x": 0.575, "actuator.F_ext": 0.0}, free=["valve.u"])
+    ss = linearise(lin, op, inputs=["valve.u"], outputs=["actuator.x", "actuator.dp"])
+    ref = np.concatenate([bode(ss, "valve.u", o, f).h for o in ("actuator.x", "actuator.dp")])
+    np.testing.assert_allclose(g, ref, rtol=0.01)
+    # and the describing function matters here: the plain viscous model is far off
+    ss0 = linearise(*(lambda d: (d, trim(d, at={"actuator.x": 0.575, "actuator.F_ext": 0.0},
+                                         free=["valve.u"])))(build_extended(text, "v", [])[0]),
+                    inputs=["valve.u"], outputs=["actuator.x"])
+    assert np.max(np.abs(bode(ss0, "valve.u", "actuator.x", f).h / ref[:3] - 1)) > 0.05

@@ -36,11 +36,13 @@ plausible range stated per candidate.
   ``base_compliance``, ``components/base.py``).
 
 The names are the vocabulary of the diagnosis JSON. How each is seen: the SIDF fit linearises
-about the trim with the describing function over the measured spool amplitude only, so the
-spool non-linearities (lands, opening limit) and every linear effect (leakage, air, lines,
-sensor, base, flow forces, supply compliance) are in its reach, while friction and the pilot
-flow limit act through the piston velocity and the pilot flow, which the SIDF fit does not
-average: those need time-domain residuals of the engine.
+about the trim with describing functions over the measured spool amplitude (the spool
+non-linearities: lands, opening limit; the pilot-flow limit) and over the measured piston
+velocity amplitude (Coulomb friction, b + 4F_c/(πV)), so those and every linear effect
+(leakage, air, lines, sensor, base, flow forces, supply compliance) are in its reach; a supply
+that sags only when the demand exceeds the pump is not (a linearisation draws no mean flow):
+its pump flow is fitted on the time-domain window of the large-amplitude run
+(``diagnosis.timedomain``).
 """
 
 from __future__ import annotations

@@ -33,8 +33,10 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    (its parameters plus the actuator-stage parameters; the valve stage stays calibrated) on
    the training SIDF; a candidate parameter the SIDF cannot determine (standard deviation
    above half its value, e.g. the pump flow of a sagging supply, which a linearisation at
-   zero mean flow does not see) is then fitted on the time-domain training window (bounded
-   scalar search, :func:`~hydrodesign.diagnosis.timedomain.refine_scalar`); each is scored on
+   zero mean flow does not see) is then fitted on the time-domain training window (log grid
+   and bounded Brent, :func:`~hydrodesign.diagnosis.timedomain.refine_scalar`); a candidate
+   that adds a resonance (line length, base stiffness) is refitted from several starts
+   (``Candidate.starts``), the lowest training cost kept; each is scored on
    the held-out data; greedy forward selection (the best joins the model, the rest are
    refitted on top of it) while the best one is *significant* (:func:`significant`);
    alternatives sharing a parameter (overlap / underlap) leave the pool with the selected one;

@@ -99,6 +99,9 @@ class FitPoint:
     means: tuple[tuple[str, float], ...] = ()
     #: measured first harmonics of p_1, p_2 relative to that of x_m, (column, Y/X_m), SI per 1
     harmonics: tuple[tuple[str, complex], ...] = ()
+    #: measured first-harmonic amplitude of the piston velocity [m/s] (ω·|X_p|, or |A_p|/ω
+    #: without x_p), for the velocity describing function (Coulomb friction); 0: none
+    velocity_amplitude: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -274,6 +277,7 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
     by_file = {r.file: r for r in campaign.runs}
     spool = {(r.run, r.frequency_hz): r.output_amplitude for r in table.rows if r.output == "x_m"}
     first = {(r.run, r.output, r.frequency_hz): r.gain for r in table.rows}
+    amplitude = {(r.run, r.output, r.frequency_hz): r.output_amplitude for r in table.rows}
     drift = _nonstationarity(campaign, table)
     pts: list[FitPoint] = []
     for row in table.rows:
@@ -304,8 +308,16 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
         gx = first.get((row.run, "x_m", row.frequency_hz))
         harm = tuple((c, complex(first[(row.run, c, row.frequency_hz)] / gx))
                      for c in ("p_1", "p_2") if gx and (row.run, c, row.frequency_hz) in first)
+        om = 2.0 * math.pi * row.frequency_hz
+        v_amp = 0.0
+        if run.setup == "actuator":
+            if (row.run, "x_p", row.frequency_hz) in amplitude:
+                v_amp = om * amplitude[(row.run, "x_p", row.frequency_hz)]
+            elif (row.run, "a_p", row.frequency_hz) in amplitude:
+                v_amp = amplitude[(row.run, "a_p", row.frequency_hz)] / om
         pts.append(FitPoint(row.run, row.output, row.frequency_hz, complex(row.gain), eps,
-                            run.setup, pos, float(x_amp), float(dist), means, harm))
+                            run.setup, pos, float(x_amp), float(dist), means, harm,
+                            float(v_amp)))
     return pts
 
 
@@ -380,11 +392,15 @@ def _linear_blocks(dae: Dae, outputs: Sequence[str], u_index: int):
 DF_NODES = 12
 #: nodes of the pilot-flow-limit describing function (a sharper corner than the port flows)
 PILOT_NODES = 24
+#: nodes of the piston-velocity describing function (midpoint rule on f(V sin θ)·sin θ: for a
+#: relay the integrand is F_c|sin θ|, kinks at the interval ends only, error ≈ 0.2 %)
+VELOCITY_NODES = 24
 
 
 def _equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float,
                 rate: tuple[int, object, ca.Function] | None = None,
-                rate_nodes: int = 0, co: Sequence[tuple[int, complex]] = ()) -> list:
+                rate_nodes: int = 0, co: Sequence[tuple[int, complex]] = (),
+                vel: tuple[int, float, ca.Function] | None = None) -> list:
     """A, B, C, D of the equivalent (describing-function) linearisation for a sinusoidal spool
     motion of amplitude ``amp`` about the operating point (Gelb & Vander Velde 1968): the
     Jacobians are averaged over the phase θ of x_m = x_m0 + amp·sin θ, the spool column with
@@ -402,7 +418,38 @@ def _equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float,
     measured spool amplitude), the same 2cos²θ weight over ``rate_nodes`` nodes with only that
     state varied (the saturation depends on it alone). ``col(x, z, u, p)`` gives that column
     of A and C (the algebraic equations must not depend on the state, so that elimination
-    leaves the column as it is)."""
+    leaves the column as it is).
+
+    ``vel = (iv, V, fh)``: the column of the piston-velocity state ``iv`` is replaced by the
+    first-harmonic (secant) gain of the state derivatives and outputs ``fh(x, z, u, p) = [f, h]``
+    for a velocity sinusoid of amplitude ``V`` about the operating point, only that state
+    varied: N(V) = (1/(πV))∫₀^{2π} f(v₀ + V sin θ) sin θ dθ (Gelb & Vander Velde 1968), which is
+    b + 4F_c/(πV) for viscous plus Coulomb friction, where the Jacobian at v = 0 would give
+    the smoothing slope F_c/v_smooth (a damper orders of magnitude too stiff). Exact for a
+    friction that depends on the velocity alone; the algebraic equations must not depend on
+    the velocity (as for ``rate``)."""
+    mats = _spool_equivalent(lin, X, Z, U, p, im, amp, co)
+    if rate is not None:
+        mats = _rate_column(mats, X, Z, U, p, rate, rate_nodes)
+    if vel is not None:
+        iv, v_amp, fh = vel
+        fa, fc = 0, 0
+        for k in range(VELOCITY_NODES):
+            th = 2 * math.pi * (k + 0.5) / VELOCITY_NODES
+            Xk = ca.vertcat(X[:iv], X[iv] + v_amp * math.sin(th), X[iv + 1:])
+            f_k, h_k = fh(Xk, Z, U, p)
+            w = 2.0 * math.sin(th) / (VELOCITY_NODES * v_amp)
+            fa, fc = fa + f_k * w, fc + h_k * w
+        A, B, C, D = mats
+        A = ca.horzcat(A[:, :iv], fa, A[:, iv + 1:])
+        C = ca.horzcat(C[:, :iv], fc, C[:, iv + 1:])
+        mats = [A, B, C, D]
+    return mats
+
+
+def _spool_equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float,
+                      co: Sequence[tuple[int, complex]]) -> list:
+    """The spool part of :func:`_equivalent`."""
     if im is None or amp <= 0.0:
         mats = list(lin(X, Z, U, p))
     else:
@@ -424,8 +471,12 @@ def _equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float,
         A = ca.horzcat(A[:, :im], A[:, im] + col[0], A[:, im + 1:])
         C = ca.horzcat(C[:, :im], C[:, im] + col[1], C[:, im + 1:])
         mats = [A, B, C, D]
-    if rate is None:
-        return mats
+    return mats
+
+
+def _rate_column(mats: list, X, Z, U, p, rate: tuple[int, object, ca.Function],
+                 rate_nodes: int) -> list:
+    """The pilot-flow-limit part of :func:`_equivalent`."""
     iy, amp_y, colf = rate
     n = rate_nodes or DF_NODES
     ca_col, cc_col = 0, 0
@@ -494,7 +545,7 @@ class GreyBoxFit:
                  statics: Sequence[StaticPoint] = (),
                  additive: Mapping[str, tuple[float, float, float]] | None = None,
                  tied: Mapping[str, str] | None = None, df_pilot: bool = True,
-                 df_centre: str = "trim"):
+                 df_centre: str = "trim", df_velocity: bool = True):
         if not points and not statics:
             raise ValueError("no SIDF points to fit")
         self.dae = dae
@@ -511,6 +562,7 @@ class GreyBoxFit:
         self.valve = valve
         self.df_spool = df_spool
         self.df_pilot = df_pilot
+        self.df_velocity = df_velocity
         if df_centre not in ("trim", "measured"):
             raise ValueError(f"df_centre: 'trim' or 'measured', not {df_centre!r}")
         self.df_centre = df_centre
@@ -646,6 +698,7 @@ class GreyBoxFit:
             sx = dae.x_nominal()
             im, xscale = self._df_state(dae)
             pilot = self._pilot(dae, outs)
+            velocity = self._velocity(dae, outs)
             cache: dict[tuple[float, float], tuple[ca.SX, ca.SX]] = {}
             for i in idx:
                 pt = self.points[i]
@@ -653,8 +706,11 @@ class GreyBoxFit:
                     else 0.0
                 centre = self._centre(dae, pt, xscale) if (
                     self.df_centre == "measured" and pt.setup != "valve" and amp > 0) else {}
+                v_amp = pt.velocity_amplitude if (velocity is not None
+                                                  and pt.setup != "valve") else 0.0
+                vdf = (velocity[0], v_amp, velocity[1]) if v_amp > 0 else None
                 ck = (pt.frequency_hz, round(amp, 12), round(pt.spool_amplitude, 12),
-                      tuple(sorted(centre.items())))
+                      tuple(sorted(centre.items())), round(v_amp, 12))
                 if ck not in cache:
                     Xc, Xc0 = grp.x_expr, ca.DM(X0)
                     for j, val in centre.items():
@@ -676,9 +732,9 @@ class GreyBoxFit:
                         rate0 = (iy, alpha0 * a0, colf)
                     co = self._co(dae, pt, xscale) if centre else []
                     mats = _equivalent(lin, Xc, Z, grp.u_expr, p, im, amp, rate, PILOT_NODES,
-                                       co)
+                                       co, vdf)
                     mats0 = _equivalent(lin, Xc0, ca.DM(Z0), ca.DM(U0), ca.DM(p_start), im, amp,
-                                        rate0, PILOT_NODES, co)
+                                        rate0, PILOT_NODES, co, vdf)
                     Mq, rhs = _frf_system(*mats[:2], sx, om)
                     M0, rhs0 = (np.array(ca.DM(m)) for m in _frf_system(*mats0[:2], sx, om))
                     v0 = np.linalg.solve(M0, rhs0).ravel()
@@ -764,6 +820,26 @@ class GreyBoxFit:
         if slope0 <= 0 or g == 0:
             return None
         return iy, f, colf, slope0, 1.0 / g
+
+    def _velocity(self, dae: Dae, outs: Sequence[str]) -> tuple[int, ca.Function] | None:
+        """(index of the piston-velocity state, ``[f, h](x, z, u, p)`` of the outputs ``outs``)
+        when the state derivatives depend non-linearly on the piston velocity (Coulomb or
+        Stribeck friction) and ``df_velocity``; else None (a linear friction needs no
+        describing function). The velocity state is the one state that dx_p/dt depends on."""
+        xp = self.columns.get("x_p")
+        if not self.df_velocity or xp not in dae.state_names:
+            return None
+        ix = dae.state_names.index(xp)
+        dep = [j for j in range(dae.x.numel()) if ca.depends_on(dae.f[ix], dae.x[j])]
+        if len(dep) != 1:
+            return None
+        iv = dep[0]
+        v = dae.x[iv]
+        if not ca.depends_on(ca.jacobian(dae.f, v), v) or (
+                dae.z.numel() and ca.depends_on(dae.g, v)):
+            return None
+        h = ca.vertcat(*[dae.expr(o) for o in outs])
+        return iv, ca.Function("fh", [dae.x, dae.z, dae.u, dae.p], [dae.f, h])
 
     @staticmethod
     def _pilot_alpha(f: ca.Function, X0, Z0, U0, p0, iy: int, a0: float, vel: float) -> float:

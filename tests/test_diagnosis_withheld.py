@@ -304,10 +304,10 @@ def _case(case: tuple[str, ...]):
 
 
 @pytest.mark.parametrize("case", [_case(c) for c in DEFAULT_CASES])
-def test_withheld_effect_is_diagnosed(case, nominal_text):
+def test_withheld_effect_is_diagnosed(case, nominal_text, size=TEST_CAMPAIGN):
     """A campaign with ``case`` switched on in the virtual rig, diagnosed with the whole library
     without being told: selected = injected, each selected shrink ≥ 0.6; clean: nothing."""
-    d = diagnose_case(nominal_text, case, TEST_CAMPAIGN, scheduler="serial")
+    d = diagnose_case(nominal_text, case, size, scheduler="serial")
     summary = {"selected": d.selected, "nominal_gap": d.nominal_gap,
                "candidates": [(c.name, round(c.shrink, 3), c.significant)
                               for c in d.candidates]}
@@ -317,6 +317,7 @@ def test_withheld_effect_is_diagnosed(case, nominal_text):
 @pytest.mark.slow
 @pytest.mark.parametrize("case", [_case(c) for c in ALL_CASES if c not in DEFAULT_CASES])
 def test_withheld_effect_is_diagnosed_every_candidate(case, nominal_text):
-    """As :func:`test_withheld_effect_is_diagnosed`, for every other candidate of the library
-    (the full set is also the study ``studies/diagnosis_withheld.py``)."""
-    test_withheld_effect_is_diagnosed(case, nominal_text)
+    """As :func:`test_withheld_effect_is_diagnosed`, for every other candidate of the library,
+    on the study's campaign (the structure of the example campaigns, with a large-amplitude
+    run; the full set is also the study ``studies/diagnosis_withheld.py``)."""
+    test_withheld_effect_is_diagnosed(case, nominal_text, STUDY_CAMPAIGN)

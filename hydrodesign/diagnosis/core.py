@@ -16,7 +16,10 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
 3. the gap (one dimensionless measure, in units of the measurement noise, ≈ 1 for a perfect
    model): the frequency-domain part g_f = RMS over the held-out SIDF points of the
    noise-normalised log-complex error r = log(G_model/G_meas)/ε (magnitude [Np] and phase
-   [rad], each divided by the point's relative SIDF noise ε floored at 0.005, as in the fit);
+   [rad], each divided by the point's relative SIDF noise ε floored at 0.005, as in the fit),
+   G_model the model's own SIDF from a non-linear simulation of the held-out run with its
+   measured excitation and controller (:func:`simulated_sidf`: the score is a validation by
+   simulation, free of the describing-function approximations the training fit makes);
    the time-domain part g_t = RMS over the held-out windows and signals of NRMSE/ε_t (ε_t the
    noise floor of the record, :mod:`.timedomain`); combined as
 
@@ -337,10 +340,47 @@ def _known(dae, values: dict[str, float]) -> dict[str, float]:
     return {k: v for k, v in values.items() if k in names}
 
 
+def simulated_sidf(dae, held: Sequence[FitPoint], runs: dict[str, Run],
+                   sample_rate: float) -> HeldSidf:
+    """The model's SIDF at the held-out points by non-linear simulation: each held-out run
+    simulated with its measured excitation and its own position controller
+    (:func:`~hydrodesign.identification.validate.validate_run`) and put through the same
+    estimator as the measurement (same windows, same input column), so that the score
+    compares like with like — no describing-function approximation in it. (The training fit
+    is the quasi-linear NLP of :class:`GreyBoxFit`, whose describing functions are
+    approximations: measured on a clean virtual-rig campaign, the true parameters' quasi-linear
+    SIDF is 1–7 dB off the measured one at the resonance and off-centre positions, where their
+    simulated SIDF is within the noise.) A run whose simulation fails gives infinite errors
+    at its points (scored, never hidden)."""
+    from hydrodesign.identification.sidf import sidf_of_run
+    from hydrodesign.identification.validate import validate_run
+
+    gains: dict[tuple[str, str, float], complex] = {}
+    for file in dict.fromkeys(p.run for p in held):
+        run = runs[file]
+        outs = sorted({p.output for p in held if p.run == file})
+        try:
+            sim = validate_run(dae, run, sample_rate, outs).simulated
+            for row in sidf_of_run(sim, sample_rate, outs):
+                gains[(file, row.output, row.frequency_hz)] = complex(row.gain)
+        except Exception:  # noqa: BLE001 - a model that cannot be simulated scores inf
+            pass
+    model = np.array([gains.get((p.run, p.output, p.frequency_hz), complex(math.inf, 0.0))
+                      for p in held])
+    return HeldSidf(list(held), model)
+
+
 def score_model(dae, held: Sequence[FitPoint], wins: Sequence[td.Window],
-                sample_rate: float) -> Score:
-    """The held-out :class:`Score` of ``dae``."""
-    sidf = evaluate(dae, held) if held else None
+                sample_rate: float, runs: dict[str, Run] | None = None) -> Score:
+    """The held-out :class:`Score` of ``dae``: the SIDF part by :func:`simulated_sidf` when the
+    held-out ``runs`` are given (the diagnosis), else by the quasi-linear model
+    (:func:`evaluate`); the time-domain part by simulating the held-out windows."""
+    if not held:
+        sidf = None
+    elif runs is not None:
+        sidf = simulated_sidf(dae, held, runs, sample_rate)
+    else:
+        sidf = evaluate(dae, held)
     time = td.residuals(dae, [w for w in wins if w.role == "held"], sample_rate)
     return Score.of(sidf, time)
 
@@ -399,7 +439,7 @@ def refit(point: dict) -> dict:
             params[k] = val
             fdae = fdae.with_parameters(**{k: val})
             refined.append(k)
-    score = score_model(fdae, point["held"], wins, point["sample_rate"])
+    score = score_model(fdae, point["held"], wins, point["sample_rate"], point.get("runs"))
     return {"names": names, "params": params, "score": score, "gap_after": score.gap,
             "gap_train": gap_of(res), "converged": res.converged, "status": res.status,
             "added": sum(len(LIBRARY[n].params) for n in names), "refined_in_time": refined}
@@ -537,11 +577,12 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     cal = calibrate(dae0, pts_train, nominal_params)
     act_params = [n for n in nominal_params if stage_of(n) == "actuator"]
     say("scoring the calibrated model on the held-out data")
-    score0 = score_model(cal.dae, pts_held, wins, campaign.sample_rate)
+    held_runs = {r.file: r for r in campaign.runs if r.file in set(held)}
+    score0 = score_model(cal.dae, pts_held, wins, campaign.sample_rate, held_runs)
     nominal_gap = score0.gap
     say(f"nominal gap {nominal_gap:.3g} (SIDF {score0.g_f:.3g}, time {score0.g_t:.3g})")
     base = {"model": model_text, "where": where, "nominal_params": act_params,
-            "train": pts_train, "held": pts_held, "windows": wins,
+            "train": pts_train, "held": pts_held, "windows": wins, "runs": held_runs,
             "sample_rate": campaign.sample_rate}
     selected: list[str] = []
     # refits start from the model's own values of the actuator-stage parameters and from the

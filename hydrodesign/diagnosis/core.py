@@ -41,7 +41,8 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    that adds a resonance (line length, base stiffness) is refitted from several starts
    (``Candidate.starts``), the lowest training cost kept; each is scored on
    the held-out data; greedy forward selection (the best joins the model, the rest are
-   refitted on top of it) while the best one is *significant* (:func:`significant`);
+   refitted on top of it) while the best one is *significant* (:func:`significant`) and its
+   parameters are inside their ranges (one at a bound, :data:`BOUND_TOL`, is not identified);
    alternatives sharing a parameter (overlap / underlap) leave the pool with the selected one;
 6. explained: see :func:`explained_by`.
 
@@ -74,6 +75,11 @@ from .candidates import LIBRARY
 #: penalty per added parameter on the validated gap (ranking and significance)
 PENALTY = 0.05
 EPS_FLOOR = 0.005
+#: a candidate's parameter within this log-distance of an end of its range is at the bound
+#: (1 %): the data ask for more than the candidate's physics gives inside its stated range,
+#: so it is not identified and cannot be significant (e.g. a "sagging" supply at the largest
+#: pump flow of the range, which only shifts the supply pressure)
+BOUND_TOL = 0.01
 #: weights of the frequency- and time-domain views in gap² (module docstring, item 3)
 W_SIDF, W_TIME = 0.5, 0.5
 #: alternatives that share parameters: selecting one removes the others from the pool
@@ -439,10 +445,20 @@ def refit(point: dict) -> dict:
             params[k] = val
             fdae = fdae.with_parameters(**{k: val})
             refined.append(k)
+    bound = []
+    for k in new:
+        start = starts.get(k, params[k])
+        lo, hi = sorted((BOUNDS[0] * start, BOUNDS[1] * start))
+        if k in refined:
+            if min(abs(math.log(params[k] / lo)), abs(math.log(params[k] / hi))) < BOUND_TOL:
+                bound.append(k)
+        elif k in res.at_bound:
+            bound.append(k)
     score = score_model(fdae, point["held"], wins, point["sample_rate"], point.get("runs"))
     return {"names": names, "params": params, "score": score, "gap_after": score.gap,
             "gap_train": gap_of(res), "converged": res.converged, "status": res.status,
-            "added": sum(len(LIBRARY[n].params) for n in names), "refined_in_time": refined}
+            "added": sum(len(LIBRARY[n].params) for n in names), "refined_in_time": refined,
+            "at_bound": bound}
 
 
 # ---- the diagnosis ------------------------------------------------------------------------------
@@ -608,15 +624,19 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
         for n, r in ranked:
             k = len(LIBRARY[n].params)
             own = {p: v for p, v in r["params"].items() if p in LIBRARY[n].params}
-            sig = bool(r["converged"]) and significant(current.gap, r["score"], k)
+            sig = (bool(r["converged"]) and not r["at_bound"]
+                   and significant(current.gap, r["score"], k))
             if rnd == 1 or sig:  # each candidate's own score: alone on the calibrated model
                 scores[n] = CandidateScore(n, own, r["gap_after"],
                                            1 - r["gap_after"] / nominal_gap, sig,
                                            bool(r["converged"]), rnd, r["score"].g_f,
                                            r["score"].g_t, spread(r["score"].units))
-        best, res = ranked[0]
-        if not (res["converged"] and significant(current.gap, res["score"],
-                                                 len(LIBRARY[best].params))):
+        # the best candidate whose fit converged inside its parameter ranges
+        eligible = [(n, r) for n, r in ranked if r["converged"] and not r["at_bound"]]
+        if not eligible:
+            break
+        best, res = eligible[0]
+        if not significant(current.gap, res["score"], len(LIBRARY[best].params)):
             if best in scores and scores[best].round == rnd:
                 scores[best].significant = False
             break

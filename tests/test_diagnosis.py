@@ -37,6 +37,8 @@ from hydrodesign.identification.campaign import read_campaign, write_campaign
 from hydrodesign.modelfile import loads_model
 
 DATA = "../shared/data"
+#: a stable position loop (see tests/test_diagnosis_withheld.py: the nominal limit-cycles at 2)
+KP_STABLE = 0.5
 #: ordinary parameter error of the "real" rig (the calibration must absorb it)
 DEVIATION = {"actuator.E": 0.93, "actuator.M": 1.04}
 NOMINAL = ["valve.K_i", "actuator.E", "actuator.M", "actuator.b"]
@@ -68,8 +70,8 @@ def _runs(nom) -> list:
     for x, dp in ((0.3, 10e5), (0.575, 10e5), (0.575, 20e5), (0.85, 10e5)):
         a = rig.shaped_amplitudes(nom, x, fa, dp, a_max=0.05)
         runs.append(rig.stepped_sine_run(f"runs/act_x{x}_{dp:.0f}.csv", "actuator", fa, a,
-                                         ["x_m", "dp", "x_p", "a_p"], x, t_min_settle=0.5,
-                                         t_min_measure=0.2))
+                                         ["x_m", "dp", "x_p", "a_p"], x, kp=KP_STABLE,
+                                         t_min_settle=0.5, t_min_measure=0.2))
     return runs
 
 
@@ -176,7 +178,7 @@ def test_withheld_internal_leakage_is_found_and_clean_selects_nothing(nominal_te
     calibrated with it); the clean campaign (same rig, no effect) selects nothing."""
     leaky = _campaign(nominal_text, {"leakage": {"actuator.C_li": 4e-12}})
     d = diagnose(leaky, nominal_text, candidates=["leakage", "spool-overlap"],
-                 nominal_params=NOMINAL, scheduler="serial", max_effects=2)
+                 scheduler="serial", max_effects=2)
     print(json.dumps({k: v for k, v in d.as_json().items() if k != "regions"}))
     assert d.selected == ["leakage"], d.as_json()
     top = next(c for c in d.candidates if c.name == "leakage")
@@ -189,7 +191,7 @@ def test_withheld_internal_leakage_is_found_and_clean_selects_nothing(nominal_te
     assert d.regions[0].f_hi_hz <= 64.0
 
     d0 = diagnose(clean, nominal_text, candidates=["leakage", "spool-overlap"],
-                  nominal_params=NOMINAL, scheduler="serial", max_effects=2)
+                  scheduler="serial", max_effects=2)
     print(json.dumps({k: v for k, v in d0.as_json().items() if k != "regions"}))
     assert d0.selected == [], d0.as_json()
     assert d0.explained

@@ -59,6 +59,15 @@ TRUTH: dict[str, dict[str, float | Callable]] = {
 }
 
 
+#: gain of the runs' proportional position loop [1/m]. The nominal actuator's hydraulic mode
+#: is lightly damped (ζ ≈ 0.02: ideal critical-centre ports, bearing leakage 3e-13), and a P
+#: position loop is stable only below a critical gain of 1.3 1/m (x = 0.3 m) to 1.8 1/m
+#: (mid-stroke) (``test_position_loop_of_the_campaigns_is_stable``); at the example
+#: campaigns' 2 1/m the virtual rig limit-cycles at the hydraulic resonance (4.4 bar p-p of
+#: ΔP at rest), which would put the limit cycle, not the withheld effect, into the data
+KP_STABLE = 0.5
+
+
 @dataclasses.dataclass(frozen=True)
 class CampaignSize:
     """The runs of a withheld-effect campaign: valve-alone stepped sines (amplitudes,
@@ -72,7 +81,7 @@ class CampaignSize:
     actuator_hz: Sequence[float]
     settle_s: float = 0.5
     measure_s: float = 0.2
-    kp: float = 2.0
+    kp: float = KP_STABLE
     large_amplitude: float = 0.0
     large_hz: Sequence[float] = ()
 
@@ -87,7 +96,7 @@ TEST_CAMPAIGN = CampaignSize((0.05,), (5.0, 20.0, 80.0, 200.0),
 STUDY_CAMPAIGN = CampaignSize((0.02, 0.05, 0.15), tuple(np.geomspace(5.0, 200.0, 6)),
                               ((0.575, 5e5), (0.575, 10e5), (0.575, 20e5), (0.3, 10e5),
                                (0.85, 10e5)),
-                              tuple(np.geomspace(1.0, 60.0, 6)), kp=0.5, large_amplitude=0.5,
+                              tuple(np.geomspace(1.0, 60.0, 6)), large_amplitude=0.5,
                               large_hz=(0.5, 1.0, 2.0))
 
 ALL_CASES: list[tuple[str, ...]] = [(), *[(n,) for n in sorted(TRUTH)],
@@ -162,6 +171,19 @@ def nominal_ss(nominal_text):
     dae, _ = build_extended(nominal_text, "nominal", [])
     return linearise(dae, trim(dae, at=AT, free=["valve.u"]), inputs=["valve.u"],
                      outputs=OUTS)
+
+
+@pytest.mark.parametrize("x", [0.3, X_OP, 0.85])
+def test_position_loop_of_the_campaigns_is_stable(x, nominal_text):
+    """The closed loop u = kp (x_ref − x) of the linearised nominal at the campaigns' piston
+    positions: stable at KP_STABLE (every eigenvalue in the left half-plane), unstable at the
+    example campaigns' 2 1/m below mid-stroke (the hydraulic pair crosses: K_v > 2ζω_h)."""
+    dae, _ = build_extended(nominal_text, "nominal", [])
+    op = trim(dae, at={"actuator.x": x, "actuator.F_ext": 0.0}, free=["valve.u"])
+    ss = linearise(dae, op, inputs=["valve.u"], outputs=["actuator.x"])
+    assert max(np.linalg.eigvals(ss.A - KP_STABLE * ss.B @ ss.C).real) < 0
+    if x <= X_OP:
+        assert max(np.linalg.eigvals(ss.A - 2.0 * ss.B @ ss.C).real) > 0
 
 
 def test_library_is_the_issues_vocabulary():

@@ -228,21 +228,36 @@ def significant(gap_before: float, after: Score, k: int) -> bool:
                 gap_before - after.gap * (1 + PENALTY * k) > spread(after.units))
 
 
+def _view(unit: str) -> str:
+    """The view a held-out unit belongs to: ``"time"`` for a time-domain window (its name
+    carries the window's span in brackets, :attr:`td.Window.name`), else ``"sidf"``."""
+    return "time" if "[" in unit.split(":")[0] else "sidf"
+
+
 def explained_by(score: Score) -> bool:
-    """Explained: the final model's held-out gap is even across the held-out units (runs ×
-    signals, time-domain signals): no unit lies more than three spreads (standard deviation
-    of the other units, at least one noise unit) above the other units' median. A missing
-    effect outside the library leaves its trace concentrated where it acts (e.g. one signal
-    far above the rest). Known limit (tests): an effect whose trace the calibration spreads
-    evenly over all units (an 8 % span error of the x_p channel: gap 5.2 → 6.3) passes."""
-    v = sorted(x for x in score.units.values() if np.isfinite(x))
-    if len(v) < 3:
-        return True
-    for i, x in enumerate(v):
-        others = np.array(v[:i] + v[i + 1:])
-        s = float(np.std(others, ddof=1))
-        if x > float(np.median(others)) + 3.0 * max(s, 1.0):
-            return False
+    """Explained: the final model's held-out gap is even across the held-out units of each
+    view (SIDF: runs × signals; time domain: windows × signals): no unit lies more than three
+    spreads (standard deviation of the other units of its view, at least one noise unit)
+    above their median. A missing effect outside the library leaves its trace concentrated
+    where it acts (e.g. one signal far above the rest). Units are compared within their view
+    only: the two normalise by different noise measures (SIDF: the point's relative noise;
+    time domain: a record's NRMSE floor of 0.5 %, which the calibration error of a clean
+    model already exceeds several times on a large motion), and a view with fewer than three
+    units cannot show an outlier. Known limit (tests): an effect whose trace the calibration
+    spreads evenly over all units (an 8 % span error of the x_p channel) passes."""
+    views: dict[str, list[float]] = {}
+    for k, x in score.units.items():
+        if np.isfinite(x):
+            views.setdefault(_view(k), []).append(x)
+    for vals in views.values():
+        v = sorted(vals)
+        if len(v) < 3:
+            continue
+        for i, x in enumerate(v):
+            others = np.array(v[:i] + v[i + 1:])
+            s = float(np.std(others, ddof=1))
+            if x > float(np.median(others)) + 3.0 * max(s, 1.0):
+                return False
     return True
 
 

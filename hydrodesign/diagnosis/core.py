@@ -46,9 +46,11 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    alternatives sharing a parameter (overlap / underlap) leave the pool with the selected one;
 6. explained: see :func:`explained_by`.
 
-Cost: one refit per candidate and round (the SIDF NLP, one simulation of the large run's
-held-out window at 250 Hz, and for a parameter the SIDF cannot see about ten simulations of
-the training window); progress is reported through ``progress``.
+Cost: one refit per candidate and round (the SIDF NLP, one simulation per held-out
+stepped-sine run at the campaign's rate — measured 0.6 s for a 5 s valve run, 2.5 s for a
+22 s actuator run — one of the large run's held-out window at 250 Hz, and for a parameter
+the SIDF cannot see 17 grid points and up to ten Brent steps on the training window; three
+fits for a candidate with start factors); progress is reported through ``progress``.
 """
 
 from __future__ import annotations

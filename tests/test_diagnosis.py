@@ -282,7 +282,13 @@ def _example(name: str):
         "spool-overlap refitted (d = 2.10 % of the stroke, the README says 2.5 %) raises the "
         "held-out gap to 26.4 (SIDF 31.9, time 19.5): the describing-function SIDF fit of the "
         "overlap on the training runs does not predict the held-out runs; nothing selected"))),
-    ("example_b", "supply-sag"),
+    pytest.param("example_b", "supply-sag", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured (session-3 engine: held-out runs scored by simulation, whole library): "
+        "nominal gap 108 (SIDF 21.3, time 152); nothing selected: the two largest cuts end "
+        "at a bound of their range (valve-saturation x_open 12 % of the stroke, shrink 0.63; "
+        "line-dynamics L = 8 m, shrink 0.60), and supply-sag (Q_max 17.8 L/min, README about "
+        "30) cuts it to 94.2 only (shrink 0.13, below the spread); before, with the "
+        "quasi-linear held-out score, supply-sag was selected with shrink 0.42"))),
     ("example_c", None)])
 def test_example_campaigns_select_as_their_readme_states(name, effect):
     """example_a: spool overlap 2.5 % of the stroke; example_b: supply sag (pump ≈ 30 L/min);

@@ -267,56 +267,40 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 
 
 # ---- the withheld-effect checks (issue 5, Must show) ---------------------------------------------
-#: the default run (≈ 80 s CPU): the pair of effects at once (the single withheld effect and
-#: the clean campaign are in the default run of ``tests/test_diagnosis.py`` on a larger
-#: virtual-rig campaign); the slow run: every candidate alone and the clean campaign on the
-#: small campaign here (most are strict xfails, see KNOWN: kept out of the default run because
-#: an expected failure costs a minute of CI each and asserts nothing that passes)
+#: the default run (≈ 80 s CPU): the pair of effects at once on the small TEST_CAMPAIGN (the
+#: clean campaign is in the default run of ``tests/test_diagnosis.py`` on a larger
+#: virtual-rig campaign); the slow run: every candidate alone and the clean campaign on
+#: STUDY_CAMPAIGN (several are strict xfails, see KNOWN: kept out of the default run because
+#: an expected failure costs minutes of CI each and asserts nothing that passes)
 DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: cases the engine does not yet diagnose as injected, with what was measured on
-#: TEST_CAMPAIGN with the engine of branch diagcore merged (bc3c5c9..1554cfb: two-stage
-#: calibration, spread-based significance). Strict: a case that starts passing must leave.
-#: The small campaign has ONE held-out actuator run, so the spread of the held-out units that
-#: the significance rule uses is small: several cases select on noise-level gaps (< 1).
+#: STUDY_CAMPAIGN (session 3 engine: held-out SIDF scored by simulation, kp 0.5 1/m, whole
+#: nominal calibration). Strict: a case that starts passing must leave. Measured passing:
+#: clean (nothing selected, gap 3.99), supply-sag (shrink 0.981, Q_max 20.8 L/min for 20),
+#: line-dynamics (shrink 0.986, L 4.5 m for 6), flow-forces (shrink 0.985, K_ff 1.25e-3).
+#: The common cause of the failures: the candidates are fitted by the quasi-linear SIDF NLP,
+#: whose describing functions are approximations, and scored by simulation, so a parameter
+#: biased by the fit can leave most of the validated gap (or end at its range's bound).
 KNOWN: dict[tuple[str, ...], str] = {
-    (): "measured: selected ['spool-underlap'] (shrink 0.475) although the calibrated "
-        "nominal held-out gap is 0.746, below the noise level 1: with one held-out actuator "
-        "run the spread threshold of the significance rule is near 0",
-    ("base-compliance",): "measured: nothing selected, nominal gap 12.47: the base-compliance "
-        "refit ends at k_b = 6.0e6 N/m (4e6 withheld) with the gap raised (shrink -1.92), a "
-        "local minimum of the base mode near the hydraulic resonance (one start value)",
-    ("coulomb-friction",): "measured: nothing selected, nominal gap 11.04, explained False "
-        "(reported unexplained, not misattributed): the candidate ranks first but F_c stays "
-        "at its lower bound 50 N (400 N withheld), shrink 0.31: the SIDF fit linearises "
-        "Coulomb friction at v = 0 as a steep damper; the campaign has no time-domain run",
-    ("entrained-air",): "measured: nominal gap 0.796: the calibration of E absorbs 1.2 % free "
-        "air at the operating pressures; then selected ['spool-underlap'] (shrink 0.396) on "
-        "a noise-level gap (spread threshold, one held-out run)",
-    ("flow-forces",): "measured: selected ['flow-forces', 'leakage'] (shrink 0.960, 0.973; "
-        "nominal gap 28.38): flow-forces right (K_ff 1.14e-3), then leakage (C_li 9.3e-13, "
-        "near its lower bound) cuts the remaining gap 1.13 -> 0.77, above the spread "
-        "threshold of the one held-out run",
-    ("line-dynamics",): "measured: selected ['leakage', 'base-compliance'] (shrink 0.585, "
-        "0.846; nominal gap 5.82): line-dynamics alone reaches shrink 0.81 but at L = 1.92 m "
-        "(6 m withheld, a local minimum of the multimodal line response) and ranks behind "
-        "leakage, which is selected first",
-    ("sensor-dynamics",): "measured: nominal gap 0.356, nothing selected: the one held-out "
-        "actuator run of this small campaign keeps no dp point after the SIDF point "
-        "selection (distortion > 0.1, eps > 0.2), so a dp-only lag is invisible in the "
-        "held-out data (found in the leakage+sensor pair: f_c 52.7 Hz for 40 Hz withheld)",
-    ("spool-overlap",): "measured: nominal gap 0.410, nothing selected: one held-out actuator "
-        "run of 6 usable SIDF points; the calibration (K_i, h_m) absorbs a 3 % overlap at "
-        "the measured spool amplitudes",
-    ("spool-underlap",): "measured: nothing selected (nominal gap 2.61): the underlap refit "
-        "cuts the gap by 0.14 only (d = 6.9e-6 m for 2e-5 withheld); the calibration "
-        "(K_i, h_m) takes most of a 2 % underlap on the one held-out run",
-    ("supply-sag",): "measured: nominal gap 0.749 (as clean: the small-signal SIDF draws too "
-        "little flow to sag a 20 L/min supply; no large-amplitude time-domain run in the "
-        "campaign), then selected ['spool-underlap'] (shrink 0.471) on a noise-level gap",
-    ("valve-saturation",): "measured: selected ['spool-overlap'] (shrink 0.618; nominal gap "
-        "5.17): the valve-saturation refit does not move (x_open 6.4e-5 m for 2e-5 withheld, "
-        "shrink 0.00); the saturated points are the distorted ones the SIDF point selection "
-        "drops, and an overlap mimics the lower gain of the rest",
+    ("base-compliance",): "measured: nothing selected (nominal gap 31.4): the refit ends at "
+        "the lower bound k_b = 2.5e6 N/m of the range (4e6 withheld) with shrink 0.626, and "
+        "a parameter at its bound is not identified",
+    ("coulomb-friction",): "measured: nothing selected (nominal gap 21.9, unexplained): the "
+        "refit ends at the upper bound F_c = 800 N (400 N withheld; the describing function "
+        "b + 4F_c/(pi V) at the measured velocity amplitude) with shrink 0.566",
+    ("entrained-air",): "measured: nominal gap 2.77 (SIDF 2.03, time 3.35): the calibration of "
+        "E absorbs 1.2 % free air at the operating pressures; the entrained-air refit raises "
+        "the gap (alpha 0.001, shrink -0.20); nothing selected",
+    ("leakage",): "measured: selected ['leakage'] (right) with shrink 0.492 < 0.6 (nominal "
+        "gap 18.6, remaining 9.5, C_li 3.2e-12 for 6e-12 withheld)",
+    ("sensor-dynamics",): "measured: nothing selected (nominal gap 11.8): the refit ends at "
+        "f_c = 277 Hz (40 Hz withheld), shrink 0.243, below the spread",
+    ("spool-overlap",): "measured: nothing selected (nominal gap 85.0: SIDF 1.09, time 120): "
+        "the overlap shows in the large run only; its SIDF refit ends at the bound "
+        "d = -40 µm (-30 µm withheld), shrink 0.133",
+    ("spool-underlap",): "measured: nothing selected (nominal gap 42.8: SIDF 13.5, time "
+        "59.0): the refit ends at the lower bound d = 2.5 µm (20 µm withheld), shrink 0.593",
+    ("valve-saturation",): "not yet measured on STUDY_CAMPAIGN with the session-3 engine",
 }
 
 

@@ -277,7 +277,9 @@ DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: STUDY_CAMPAIGN (session 3 engine: held-out SIDF scored by simulation, kp 0.5 1/m, whole
 #: nominal calibration). Strict: a case that starts passing must leave. Measured passing:
 #: clean (nothing selected, gap 3.99), supply-sag (shrink 0.981, Q_max 20.8 L/min for 20),
-#: line-dynamics (shrink 0.986, L 4.5 m for 6), flow-forces (shrink 0.985, K_ff 1.25e-3).
+#: line-dynamics (shrink 0.986, L 4.5 m for 6), flow-forces (shrink 0.985, K_ff 1.25e-3),
+#: valve-saturation (shrink 0.995). The pair (not in this slow set: it is the default case,
+#: on TEST_CAMPAIGN, where it passes) selects nothing on STUDY_CAMPAIGN (gap 22.2).
 #: The common cause of the failures: the candidates are fitted by the quasi-linear SIDF NLP,
 #: whose describing functions are approximations, and scored by simulation, so a parameter
 #: biased by the fit can leave most of the validated gap (or end at its range's bound).
@@ -300,7 +302,6 @@ KNOWN: dict[tuple[str, ...], str] = {
         "d = -40 µm (-30 µm withheld), shrink 0.133",
     ("spool-underlap",): "measured: nothing selected (nominal gap 42.8: SIDF 13.5, time "
         "59.0): the refit ends at the lower bound d = 2.5 µm (20 µm withheld), shrink 0.593",
-    ("valve-saturation",): "not yet measured on STUDY_CAMPAIGN with the session-3 engine",
 }
 
 

@@ -278,10 +278,12 @@ def _example(name: str):
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured (whole library of 5): nominal gap 13.8 (SIDF 15.4, time 12.0); "
-        "spool-overlap refitted (d = 2.10 % of the stroke, the README says 2.5 %) raises the "
-        "held-out gap to 26.4 (SIDF 31.9, time 19.5): the describing-function SIDF fit of the "
-        "overlap on the training runs does not predict the held-out runs; nothing selected"))),
+        "measured (session-3 engine: held-out runs scored by simulation, whole library): "
+        "nominal gap 13.1 (SIDF 14.1, time 12.0); the spool-overlap refit ends at the small "
+        "end of its range (d = 0.25 % of the stroke, the README says 2.5 %) with the gap "
+        "raised to 14.2; nothing selected, reported unexplained. With --candidates "
+        "spool-overlap spool-underlap --f-max 60 (README tour) the overlap refits to 3.6 % "
+        "and halves the time-domain part (8.75 -> 4.4) but doubles the SIDF part"))),
     pytest.param("example_b", "supply-sag", marks=pytest.mark.xfail(strict=True, reason=(
         "measured (session-3 engine: held-out runs scored by simulation, whole library): "
         "nominal gap 108 (SIDF 21.3, time 152); nothing selected: the two largest cuts end "
@@ -300,9 +302,10 @@ def test_example_campaigns_select_as_their_readme_states(name, effect):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "measured: nominal gap 108 (SIDF 17.9, time 152: the large run's x_p is 3.9 dB below the "
-    "constant-supply model); with supply-sag (Q_max 19.8 L/min, README ≈ 30) 62.5 (SIDF "
-    "17.9, time 86.6): shrink 0.42 < 0.6, remaining gap unexplained. The candidate's 10 L "
+    "measured (session-3 engine): nominal gap 108 (SIDF 21.3, time 152: the large run's x_p "
+    "is below the constant-supply model); with supply-sag (Q_max 17.8 L/min, README ≈ 30) "
+    "94.2: shrink 0.13 < 0.6 (session 2, quasi-linear held-out score: Q_max 19.8 L/min, "
+    "shrink 0.42). The candidate's 10 L "
     "accumulator with a 5 bar compensator does not reproduce the rig's sag history (x_p "
     "NRMSE ≥ 0.27 for every Q_max 20-45 L/min and V_0 2-40 L tried)"))
 def test_example_b_supply_sag_closes_the_gap():

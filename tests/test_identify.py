@@ -376,14 +376,14 @@ def test_coulomb_friction_enters_as_its_describing_function(v_amp):
     relay = 4.0 * f_c / (math.pi * v_amp)
     # the smoothing lowers the DF by O((v_s/V)² ln(V/v_s)) below the relay's
     assert relay * (1.0 - (v_s / v_amp) ** 2 * math.log(v_amp / v_s)) < n_c < relay
-    lin, _ = build_extended(text, "viscous", [])
-    lin = lin.with_parameters(**{"actuator.b": lin.parameter_value("actuator.b") + n_c})
-    op = trim(lin, at={"actuator.x": 0.575, "actuator.F_ext": 0.0}, free=["valve.u"])
-    ss = linearise(lin, op, inputs=["valve.u"], outputs=["actuator.x", "actuator.dp"])
+    visc, _ = build_extended(text, "viscous", [])
+    lin = visc.with_parameters(**{"actuator.b": visc.parameter_value("actuator.b") + n_c})
+    at = {"actuator.x": 0.575, "actuator.F_ext": 0.0}
+    ss = linearise(lin, trim(lin, at=at, free=["valve.u"]), inputs=["valve.u"],
+                   outputs=["actuator.x", "actuator.dp"])
     ref = np.concatenate([bode(ss, "valve.u", o, f).h for o in ("actuator.x", "actuator.dp")])
     np.testing.assert_allclose(g, ref, rtol=0.01)
     # and the describing function matters here: the plain viscous model is far off
-    ss0 = linearise(*(lambda d: (d, trim(d, at={"actuator.x": 0.575, "actuator.F_ext": 0.0},
-                                         free=["valve.u"])))(build_extended(text, "v", [])[0]),
-                    inputs=["valve.u"], outputs=["actuator.x"])
+    ss0 = linearise(visc, trim(visc, at=at, free=["valve.u"]), inputs=["valve.u"],
+                    outputs=["actuator.x"])
     assert np.max(np.abs(bode(ss0, "valve.u", "actuator.x", f).h / ref[:3] - 1)) > 0.05

@@ -230,12 +230,6 @@ def significant(gap_before: float, after: Score, k: int) -> bool:
                 gap_before - after.gap * (1 + PENALTY * k) > spread(after.units))
 
 
-def _view(unit: str) -> str:
-    """The view a held-out unit belongs to: ``"time"`` for a time-domain window (its name
-    carries the window's span in brackets, :attr:`td.Window.name`), else ``"sidf"``."""
-    return "time" if "[" in unit.split(":")[0] else "sidf"
-
-
 def explained_by(score: Score) -> bool:
     """Explained: the final model's held-out gap is even across the held-out units of each
     view (SIDF: runs × signals; time domain: windows × signals): no unit lies more than three
@@ -247,10 +241,11 @@ def explained_by(score: Score) -> bool:
     model already exceeds several times on a large motion), and a view with fewer than three
     units cannot show an outlier. Known limit (tests): an effect whose trace the calibration
     spreads evenly over all units (an 8 % span error of the x_p channel) passes."""
-    views: dict[str, list[float]] = {}
+    time_units = {f"{s.window}:{s.signal}" for s in score.time}
+    views: dict[bool, list[float]] = {}
     for k, x in score.units.items():
         if np.isfinite(x):
-            views.setdefault(_view(k), []).append(x)
+            views.setdefault(k in time_units, []).append(x)
     for vals in views.values():
         v = sorted(vals)
         if len(v) < 3:
@@ -452,22 +447,16 @@ def refit(point: dict) -> dict:
     wins = point.get("windows") or []
     train_w = [w for w in wins if w.role == "train"]
     refined: list[str] = []
-    new = [k for k in LIBRARY[names[-1]].params] if names else []
-    for k in new:
+    bound: list[str] = []
+    for k in (LIBRARY[names[-1]].params if names else ()):
         sd, v = res.uncertainty.get(k, math.inf), params[k]
+        lo, hi = sorted((BOUNDS[0] * starts.get(k, v), BOUNDS[1] * starts.get(k, v)))
         if train_w and not sd < 0.5 * abs(v):
-            start = starts.get(k, v)
-            lo, hi = sorted((BOUNDS[0] * start, BOUNDS[1] * start))
-            val, _ = td.refine_scalar(fdae, k, lo, hi, train_w, point["sample_rate"])
-            params[k] = val
-            fdae = fdae.with_parameters(**{k: val})
+            v, _ = td.refine_scalar(fdae, k, lo, hi, train_w, point["sample_rate"])
+            params[k] = v
+            fdae = fdae.with_parameters(**{k: v})
             refined.append(k)
-    bound = []
-    for k in new:
-        start = starts.get(k, params[k])
-        lo, hi = sorted((BOUNDS[0] * start, BOUNDS[1] * start))
-        if k in refined:
-            if min(abs(math.log(params[k] / lo)), abs(math.log(params[k] / hi))) < BOUND_TOL:
+            if min(abs(math.log(v / lo)), abs(math.log(v / hi))) < BOUND_TOL:
                 bound.append(k)
         elif k in res.at_bound:
             bound.append(k)

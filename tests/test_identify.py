@@ -77,6 +77,30 @@ def test_fit_that_stops_early_is_reported(nominal, virtual):
     assert "Maximum" in res.status
 
 
+def test_parameter_the_data_do_not_see_stays_at_its_start(nominal, virtual):
+    """Valve-alone points do not depend on the actuator's bulk modulus (the valve is fitted
+    with blocked ports): fitted with them, E's standard deviation is infinite and E stays
+    near its start (the fit's weak pull to the start; measured 1.11 × start: Ipopt stops
+    once the pull's gradient is below its tolerance) instead of the centre of its box,
+    (¼ + 4)/2 = 2.125 × start, where an interior-point method ends on a flat cost; the
+    valve's gain is identified as without it."""
+
+    _, _, nom = nominal
+    _, camp = virtual
+    pts = fit_points(camp, estimate_sidf(camp), runs=["runs/valve.csv"])
+    alone = GreyBoxFit(nom, pts, ["valve.K_i"]).solve()
+    res = GreyBoxFit(nom, pts, ["valve.K_i", "actuator.E"]).solve()
+    assert res.converged, res.status
+    assert res.params["actuator.E"] == pytest.approx(nom.parameter_value("actuator.E"),
+                                                     rel=0.2)
+    assert res.uncertainty["actuator.E"] == math.inf
+    assert res.params["valve.K_i"] == pytest.approx(alone.params["valve.K_i"], rel=1e-4)
+    # the same σ, but for the residual variance's one degree of freedom less (s² = Σr²/(N − n))
+    n_res = 2 * len(pts)
+    assert res.uncertainty["valve.K_i"] == pytest.approx(
+        alone.uncertainty["valve.K_i"] * math.sqrt((n_res - 1) / (n_res - 2)), rel=1e-3)
+
+
 def test_virtual_rig_small_sine_has_the_linear_frf(nominal):
     """A 1 % sine through the (linear below its pilot-flow limit) valve: SIDF = FRF."""
     _, _, nom = nominal
@@ -185,10 +209,16 @@ def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal):
     below the datasheet sizing: stepped sines at 2 %, 10 % and 40 % command measured on the
     virtual rig (default sensor noise), fitted with the describing function of the limit at
     each point's measured spool amplitude. The limit comes back within 3 % (the σ from the
-    noise is ~0.05 %; measured 0.1 %) and the fitted model's SIDF matches every point within
-    1 dB and 5° whose harmonic distortion is below 5 % (measured: the one point beyond, 40 %
-    at 97.5 Hz, deep in the limit with 10 % distortion, is 3.0 dB off: the pilot flow is no
-    longer sinusoidal inside the spool loop, the single-sinusoid DF's assumption)."""
+    noise is ~0.05 %; measured 0.1 %), the fit's cost is no higher than the true parameters'
+    (it is an optimum of the stated problem; measured 1897 against 2639), and at every point
+    whose harmonic distortion is below 5 % the fitted model's SIDF is within 1 dB and 5°
+    of the measured one *beyond the true parameters' own describing-function error there*.
+    Why relative to the truth: the fit uses the points up to 30 % distortion, where the
+    single-sinusoid DF is approximate (truth 6.9° / 2.9 dB off at 40 % and 97.5 Hz: the pilot
+    flow is no longer sinusoidal inside the spool loop), and the optimum spreads that error
+    over its neighbours (measured: 40 % at 59.4 Hz, distortion 4.8 %: truth −3.1°, fitted
+    −5.5°; the pilot frequencies trade, f_p2 at its bound). An absolute 5° held only at an
+    earlier, non-optimal stop of the same fit (cost 3185, above the truth's)."""
     _, _, nom = nominal
     truth = nom.with_parameters(**{"valve.v_m_max": 0.15})
     f = np.geomspace(5.0, 160.0, 8)
@@ -197,15 +227,20 @@ def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal):
     camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
     pts = fit_points(camp, estimate_sidf(camp), distortion_max=0.3)
     v0 = nom.parameter_value("valve.v_m_max")
-    res = GreyBoxFit(nom, pts, ["valve.f_p1", "valve.f_p2", "valve.K_i", "valve.v_m_max"],
+    fitted = ["valve.f_p1", "valve.f_p2", "valve.K_i", "valve.v_m_max"]
+    res = GreyBoxFit(nom, pts, fitted,
                      additive={"valve.v_m_max": (v0, 0.02 * v0, 4 * v0)}).solve()
+    at_truth = GreyBoxFit(truth, pts, fitted).solve(max_iter=0)
     assert res.converged, res.status
     assert res.params["valve.v_m_max"] == pytest.approx(0.15, rel=0.03)
     assert abs(res.params["valve.v_m_max"] - 0.15) < 3 * res.uncertainty["valve.v_m_max"] \
         or res.params["valve.v_m_max"] == pytest.approx(0.15, rel=0.005)
+    assert res.cost <= at_truth.cost
     db, deg = res.errors()
+    db_t, deg_t = at_truth.errors()
     quasi = np.array([p.distortion < 0.05 for p in res.points])
-    assert np.max(np.abs(db[quasi])) < 1.0 and np.max(np.abs(deg[quasi])) < 5.0
+    assert np.all(np.abs(db[quasi]) < np.abs(db_t[quasi]) + 1.0)
+    assert np.all(np.abs(deg[quasi]) < np.abs(deg_t[quasi]) + 5.0)
     # the largest run is saturated: without the limit the linear model misses it by > 1 dB
     big = [i for i, p in enumerate(res.points) if p.run == "runs/v0.4.csv"]
     assert max(abs(20 * math.log10(abs(res.points[i].gain))) for i in big) > 1.0

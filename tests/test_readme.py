@@ -36,6 +36,8 @@ SHELL_TOOLS = ("cp", "sed", "mkdir")
 LONG = {
     "identify ../shared/data/example_c":
         "test_identify::test_identify_cli_json_and_fitted_model",
+    "diagnose ../shared/data/example_a":
+        "test_diagnosis::test_cli_writes_the_json_and_the_report",
     "diagnose ../shared/data/example_b":
         "test_diagnosis::test_cli_writes_the_json_and_the_report",
     "report --campaign":

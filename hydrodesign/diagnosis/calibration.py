@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -64,9 +64,17 @@ class Calibration:
 
 
 def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
-              max_iter: int = 200) -> Calibration:
+              max_iter: int = 200,
+              correct: Callable[[Dae, Sequence[FitPoint], np.ndarray], list[FitPoint]]
+              | None = None
+              ) -> Calibration:
     """The two-stage fit of ``params`` on the training ``points`` (module docstring). A stage
-    without points or parameters is skipped."""
+    without points or parameters is skipped. ``correct(dae, points, model_gain)``: the
+    actuator stage is refitted once, from the same start, on the points it returns for the
+    first fit's model and its quasi-linear gains (the diagnosis's defect correction,
+    :func:`hydrodesign.diagnosis.core.defect_corrected`: the actuator runs are where the
+    quasi-linear model's describing functions are approximate; the valve-alone runs are
+    small-signal and stay as measured)."""
     current = dae
     out: dict[str, float] = {}
     stages: list[tuple[str, FitResult]] = []
@@ -76,6 +84,9 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
         if not names or not pts:
             continue
         res = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR).solve(max_iter=max_iter)
+        if correct is not None and setup == "actuator":
+            pts = correct(current.with_parameters(**res.params), pts, res.model_gain)
+            res = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR).solve(max_iter=max_iter)
         stages.append((setup, res))
         out.update(res.params)
         current = current.with_parameters(**res.params)

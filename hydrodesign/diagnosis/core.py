@@ -12,7 +12,10 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
 2. calibration in the two stages of ``hydrodesign identify`` (:mod:`.calibration`): the valve
    parameters on the valve-alone training runs, then the actuator parameters (and the
    valve's port width) on the actuator training runs, the valve fixed — so that ordinary
-   parameter error is not mistaken for a missing effect;
+   parameter error is not mistaken for a missing effect; the actuator stage is refitted once
+   on defect-corrected points (:func:`defect_corrected`: the measured SIDF less the
+   quasi-linear model's describing-function error, as a simulation of the training runs
+   shows it);
 3. the gap (one dimensionless measure, in units of the measurement noise, ≈ 1 for a perfect
    model): the frequency-domain part g_f = RMS over the held-out SIDF points of the
    noise-normalised log-complex error r = log(G_model/G_meas)/ε (magnitude [Np] and phase
@@ -36,8 +39,12 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    (its parameters plus the actuator-stage parameters; the valve stage stays calibrated) on
    the training SIDF; a candidate parameter the SIDF cannot determine (standard deviation
    above half its value, e.g. the pump flow of a sagging supply, which a linearisation at
-   zero mean flow does not see) is then fitted on the time-domain training window (log grid
-   and bounded Brent, :func:`~hydrodesign.diagnosis.timedomain.refine_scalar`); a candidate
+   zero mean flow does not see) or that the SIDF fit puts at a bound of its range (an
+   overlap whose actuator points are all too distorted for the quasi-linear fit) is then
+   fitted on the time-domain training window (log grid and bounded Brent,
+   :func:`~hydrodesign.diagnosis.timedomain.refine_scalar`); then the other parameters are
+   refitted once on the defect-corrected training points (:func:`defect_corrected`, at the
+   first fit's parameters), the time-refined ones held; a candidate
    that adds a resonance (line length, base stiffness) is refitted from several starts
    (``Candidate.starts``), the lowest training cost kept; each is scored on
    the held-out data; greedy forward selection (the best joins the model, the rest are
@@ -46,7 +53,8 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    alternatives sharing a parameter (overlap / underlap) leave the pool with the selected one;
 6. explained: see :func:`explained_by`.
 
-Cost: one refit per candidate and round (the SIDF NLP, one simulation per held-out
+Cost: one refit per candidate and round (two SIDF NLPs with one simulation of the actuator
+training runs between them for the defect correction, one simulation per held-out
 stepped-sine run at the campaign's rate — measured 0.6 s for a 5 s valve run, 2.5 s for a
 22 s actuator run — one of the large run's held-out window at 250 Hz, and for a parameter
 the SIDF cannot see 17 grid points and up to ten Brent steps on the training window; three
@@ -86,6 +94,8 @@ BOUND_TOL = 0.01
 W_SIDF, W_TIME = 0.5, 0.5
 #: alternatives that share parameters: selecting one removes the others from the pool
 EXCLUSIVE = ({"spool-overlap", "spool-underlap"},)
+#: defect-correction passes of every training fit (:func:`defect_corrected`): one
+DEFECT_ITERATIONS = 1
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)
 GAP_NOISE = 1.5
@@ -427,39 +437,90 @@ def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
     return best
 
 
+def _range(name: str, start: float) -> tuple[float, float]:
+    """The candidate parameter's range [start/4, 4·start] (sorted, for a negative start)."""
+    from .candidates import BOUNDS
+
+    lo, hi = sorted((BOUNDS[0] * start, BOUNDS[1] * start))
+    return lo, hi
+
+
+def _log_distance(v: float, lo: float, hi: float) -> float:
+    """Log-distance of ``v`` from the nearer end of [lo, hi] (same sign)."""
+    return min(abs(math.log(v / lo)), abs(math.log(v / hi)))
+
+
+def defect_corrected(dae, points: Sequence[FitPoint], runs: dict[str, Run],
+                     sample_rate: float, ql: np.ndarray | None = None) -> list[FitPoint]:
+    """The training points with the quasi-linear model's describing-function error at
+    ``dae`` taken out: G'_meas = G_meas · G_ql(θ)/G_sim(θ), G_ql the quasi-linear SIDF of
+    :class:`GreyBoxFit` (:func:`evaluate`), G_sim the SIDF of the non-linear simulation of
+    the point's run (:func:`simulated_sidf`), both at the parameters of ``dae``.
+
+    Why (a defect correction, as in iterated defect correction for discretisations): the
+    quasi-linear model is what the NLP can differentiate, but its describing functions are
+    approximations where the motion is not sinusoidal (a spool under a seal friction's
+    stick-slip, a chamber near tank pressure, the resonance of a lightly damped mode): on a
+    virtual-rig campaign with 400 N Coulomb friction the true parameters' quasi-linear
+    training gap is 7.0 noise units, their simulated one 1.1, so the quasi-linear optimum
+    is biased (friction fitted at the upper end of its range, the viscous friction at 4×).
+    The ratio G_ql/G_sim changes slowly with θ, so a fit of the quasi-linear model to the
+    corrected points lands near the parameters whose *simulated* SIDF fits the measured
+    one — the view the held-out score uses. A point whose simulation fails keeps its
+    measured value. ``ql``: the quasi-linear gains at ``dae`` when known (a fit's
+    ``model_gain`` at its optimum), else evaluated."""
+    if ql is None:
+        ql = evaluate(dae, points).model_gain
+    sim = simulated_sidf(dae, points, runs, sample_rate).model_gain
+    out = []
+    for p, q, g in zip(points, ql, sim, strict=True):
+        ok = np.isfinite(q) and np.isfinite(g) and abs(q) > 0 and abs(g) > 0
+        out.append(dataclasses.replace(p, gain=complex(p.gain * q / g)) if ok else p)
+    return out
+
+
 def refit(point: dict) -> dict:
     """Fit the model with candidates ``point["names"]`` on the training data, score it on the
     held-out data (module docstring, item 5). ``point``: model text and where, names, fixed
     (values fitted before: the calibration and the selected candidates), nominal_params (the
     parameters refitted with the candidate), train/held FitPoints, windows, sample_rate.
     Returns the fitted parameters, the held-out Score, the training gap and status."""
-    from .candidates import BOUNDS
-
     names = list(point["names"])
     dae, starts = build_extended(point["model"], point["where"], names)
     dae = dae.with_parameters(**_known(dae, point["fixed"]))
     own = [k for n in names for k in LIBRARY[n].params]
     fitted = list(dict.fromkeys([*point["nominal_params"], *own]))
     fitted = [k for k in fitted if k in set(dae.parameter_names)]
-    res = _fit_multistart(dae, point["train"], fitted, names[-1] if names else None, starts)
+    newest = names[-1] if names else None
+    res = _fit_multistart(dae, point["train"], fitted, newest, starts)
     params = dict(res.params)
     fdae = res.fitted_dae
     wins = point.get("windows") or []
     train_w = [w for w in wins if w.role == "train"]
+    newest_params = list(LIBRARY[newest].params) if newest else []
     refined: list[str] = []
-    bound: list[str] = []
-    for k in (LIBRARY[names[-1]].params if names else ()):
+    for k in newest_params:
         sd, v = res.uncertainty.get(k, math.inf), params[k]
-        lo, hi = sorted((BOUNDS[0] * starts.get(k, v), BOUNDS[1] * starts.get(k, v)))
-        if train_w and not sd < 0.5 * abs(v):
+        lo, hi = _range(k, starts.get(k, v))
+        if train_w and (not sd < 0.5 * abs(v) or k in res.at_bound):
             v, _ = td.refine_scalar(fdae, k, lo, hi, train_w, point["sample_rate"])
             params[k] = v
             fdae = fdae.with_parameters(**{k: v})
             refined.append(k)
-            if min(abs(math.log(v / lo)), abs(math.log(v / hi))) < BOUND_TOL:
-                bound.append(k)
-        elif k in res.at_bound:
-            bound.append(k)
+    runs = point.get("runs")
+    for _ in range(DEFECT_ITERATIONS if runs else 0):
+        # the refined parameters stay where the time domain put them (the SIDF cannot see
+        # them); the rest are refitted on the defect-corrected training points
+        pts = defect_corrected(fdae, point["train"], runs, point["sample_rate"],
+                               None if refined else res.model_gain)
+        rest = [k for k in fitted if k not in refined]
+        own_left = newest if any(k in rest for k in newest_params) else None
+        res = _fit_multistart(dae.with_parameters(**{k: params[k] for k in refined}), pts,
+                              rest, own_left, starts)
+        params = {**res.params, **{k: params[k] for k in refined}}
+        fdae = dae.with_parameters(**params)
+    bound = [k for k in newest_params
+             if _log_distance(params[k], *_range(k, starts.get(k, params[k]))) < BOUND_TOL]
     score = score_model(fdae, point["held"], wins, point["sample_rate"], point.get("runs"))
     return {"names": names, "params": params, "score": score, "gap_after": score.gap,
             "gap_train": gap_of(res), "converged": res.converged, "status": res.status,
@@ -595,8 +656,12 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     _, info = loads_model(model_text, where)
     dae0 = info.dae
     nominal_params = [n for n in nominal_params if n in dae0.parameter_names]
+    sim_runs = {r.file: r for r in campaign.runs if r.file in set(held) | set(train)}
     say("calibrating the nominal model: valve stage, then actuator stage")
-    cal = calibrate(dae0, pts_train, nominal_params)
+    def correct(d, pts, ql):
+        return defect_corrected(d, pts, sim_runs, campaign.sample_rate, ql)
+    cal = calibrate(dae0, pts_train, nominal_params,
+                    correct=correct if DEFECT_ITERATIONS else None)
     act_params = [n for n in nominal_params if stage_of(n) == "actuator"]
     say("scoring the calibrated model on the held-out data")
     held_runs = {r.file: r for r in campaign.runs if r.file in set(held)}
@@ -604,7 +669,7 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     nominal_gap = score0.gap
     say(f"nominal gap {nominal_gap:.3g} (SIDF {score0.g_f:.3g}, time {score0.g_t:.3g})")
     base = {"model": model_text, "where": where, "nominal_params": act_params,
-            "train": pts_train, "held": pts_held, "windows": wins, "runs": held_runs,
+            "train": pts_train, "held": pts_held, "windows": wins, "runs": sim_runs,
             "sample_rate": campaign.sample_rate}
     selected: list[str] = []
     # refits start from the model's own values of the actuator-stage parameters and from the

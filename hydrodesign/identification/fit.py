@@ -41,13 +41,25 @@ dynamics of the reduced, physically structured model in the frequency domain. He
   i.e. magnitude in nepers (1 Np = 8.69 dB) and phase in radians weighed alike (1 rad ↔ 1 Np),
   with arg by atan2 of the ratio (no phase unwrapping needed while the error is below 180°),
   each divided by the SIDF's relative noise ε (module ``sidf``), floored at ``eps_floor``;
-- Ipopt solves min ½Σr² s.t. trim constraints and bounds, with exact gradients and Hessian
-  from CasADi; a run that does not reach Ipopt's "Solve_Succeeded" is reported
-  (``FitResult.converged``, ``status``), never hidden;
+- Ipopt solves min ½Σr² + ½λ²Σ(θ − 1)² s.t. trim constraints and bounds, with exact
+  gradients and Hessian from CasADi; a run that does not reach Ipopt's "Solve_Succeeded" is
+  reported (``FitResult.converged``, ``status``), never hidden. The second term, λ =
+  :data:`PRIOR_WEIGHT`, is a weak pull to the start: a direction the data do not see (e.g.
+  the actuator parameters when every actuator point is too distorted to be used) stays at
+  its start instead of drifting to the centre of its box, where an interior-point method
+  ends on a flat cost (seen: E, M, b, C_lb and the port width all at 2.125 = (¼ + 4)/2 ×
+  start). Its curvature λ² = 10⁻⁶ is six orders below one noise-normalised residual's: it
+  moves an identified parameter by about λ²(θ − 1)σ_θ² (σ_θ its relative standard
+  deviation; 5·10⁻⁹ for σ_θ = 10 % and a start 50 % off), far below σ_θ; it is not part of
+  the reported cost or of the uncertainty. It is weak: Ipopt stops once its gradient is
+  below the tolerance, so a flat direction ends near the start, not on it (measured: an
+  unseen bulk modulus at 1.11 × start; λ = 10⁻² made a multimodal valve fit fail);
 - uncertainty: the Jacobian S = dr/dθ at the optimum with the trim eliminated by the implicit
   function theorem (dx₀/dθ = −c_x⁻¹ c_θ), covariance (SᵀS)⁻¹ s², s² = Σr²/(N − n) (the
   residual variance, so that a noise weight that is off by a factor does not bias the
-  uncertainty). Standard deviations are reported in SI.
+  uncertainty), computed on the identifiable subspace (:func:`_covariance`): a parameter
+  the data do not see has an infinite standard deviation, and does not make the others'
+  infinite. Standard deviations are reported in SI.
 """
 
 from __future__ import annotations
@@ -74,6 +86,12 @@ from .sidf import SidfTable, estimate_sidf
 #: The pilot dampings stay at their start values: with both sections' frequencies and
 #: dampings free, the four trade off against each other inside the valve bandwidth (seen on
 #: virtual-rig data: standard deviations of 30-60 %); pass them in ``params`` to fit them.
+#: weight λ of the pull to the start values in the NLP objective (module docstring)
+PRIOR_WEIGHT = 1e-3
+#: an eigen-direction of the column-normalised information matrix below this fraction of the
+#: largest eigenvalue is not identified (condition number 10¹²)
+IDENTIFIABLE_RTOL = 1e-12
+
 DEFAULT_PARAMETERS: tuple[str, ...] = (
     "valve.f_p1", "valve.f_p2", "valve.K_i", "valve.h_m",
     "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",
@@ -514,6 +532,36 @@ def _frf_system(A, B, s: np.ndarray, omega: float):
     return M, ca.vertcat(Bs, ca.DM.zeros(n, 1))
 
 
+def _covariance(S: np.ndarray, sigma2: float) -> tuple[np.ndarray, np.ndarray]:
+    """(standard deviations, correlation matrix) of θ from the sensitivity S = dr/dθ: the
+    pseudo-inverse of SᵀS on its identifiable subspace. The columns are normalised first
+    (so that the threshold does not depend on the parameters' scaling); an eigen-direction
+    below :data:`IDENTIFIABLE_RTOL` of the largest is not identified, and a parameter with a
+    share of more than 10⁻⁶ in such a direction gets an infinite standard deviation (its
+    correlations NaN); a parameter the residuals do not depend on at all (a zero column,
+    e.g. a multiplicative parameter that starts at 0) likewise."""
+    n = S.shape[1]
+    norms = np.linalg.norm(S, axis=0)
+    seen = norms > 0
+    std = np.full(n, np.inf)
+    corr = np.full((n, n), np.nan)
+    if not seen.any():
+        return std, corr
+    Sn = S[:, seen] / norms[seen]
+    w, V = np.linalg.eigh(Sn.T @ Sn)
+    keep = w > IDENTIFIABLE_RTOL * max(float(w.max()), 1e-300)
+    cov_n = (V[:, keep] / w[keep]) @ V[:, keep].T * sigma2
+    lost = np.sum(V[:, ~keep] ** 2, axis=1) > 1e-6
+    idx = np.flatnonzero(seen)
+    d = np.diag(cov_n)
+    ok = (~lost) & (d > 0)
+    std[idx[ok]] = np.sqrt(d[ok]) / norms[idx[ok]]
+    sd_n = np.where(ok, np.sqrt(np.abs(d)), np.nan)
+    c = cov_n / np.outer(sd_n, sd_n)
+    corr[np.ix_(idx, idx)] = c
+    return std, corr
+
+
 class GreyBoxFit:
     """The SIDF fit of a model's parameters ``params`` (qualified names) to ``points``.
 
@@ -885,7 +933,8 @@ class GreyBoxFit:
         ``"limited-memory"`` (Ipopt's L-BFGS)."""
         n = len(self.names)
         v = ca.vertcat(self._theta, self._w)
-        nlp = {"x": v, "f": 0.5 * ca.sumsqr(self._r), "g": self._cons}
+        prior = 0.5 * PRIOR_WEIGHT ** 2 * ca.sumsqr(self._theta - 1.0)
+        nlp = {"x": v, "f": 0.5 * ca.sumsqr(self._r) + prior, "g": self._cons}
         opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": False,
                 "ipopt.sb": "yes", "ipopt.max_iter": max_iter, "ipopt.tol": tol,
                 "ipopt.hessian_approximation": hessian}
@@ -916,14 +965,7 @@ class GreyBoxFit:
         dof = max(r.size - n, 1)
         sigma2 = float(np.sum(r ** 2) / dof)
         scale = np.array([self._scale(k) for k in range(n)])
-        try:
-            cov = np.linalg.inv(S.T @ S) * sigma2
-            d = np.diag(cov)
-            std = np.where(d > 0, np.sqrt(np.abs(d)), np.inf)
-            corr = cov / np.outer(std, std)
-        except np.linalg.LinAlgError:
-            std = np.full(n, np.inf)
-            corr = np.full((n, n), np.nan)
+        std, corr = _covariance(S, sigma2)
         g = np.ravel(g)
         npt = len(self.points)
         static_model = g[2 * npt:]

@@ -484,7 +484,8 @@ def refit(point: dict) -> dict:
     held-out data (module docstring, item 5). ``point``: model text and where, names, fixed
     (values fitted before: the calibration and the selected candidates), nominal_params (the
     parameters refitted with the candidate), train/held FitPoints, windows, sample_rate.
-    Returns the fitted parameters, the held-out Score, the training gap and status."""
+    Returns the fitted parameters, the held-out Score, the training gap (of the last fit,
+    against its defect-corrected points) and status."""
     names = list(point["names"])
     dae, starts = build_extended(point["model"], point["where"], names)
     dae = dae.with_parameters(**_known(dae, point["fixed"]))

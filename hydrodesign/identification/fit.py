@@ -81,17 +81,17 @@ from .data import Campaign
 from .rig import COLUMNS, valve_alone
 from .sidf import SidfTable, estimate_sidf
 
-#: parameters fitted by default (those of the nominal model that a rig's facts do not pin down;
-#: dead volumes, areas and stroke are drawing facts and stay fixed, see PHYSICS.md §3)
-#: The pilot dampings stay at their start values: with both sections' frequencies and
-#: dampings free, the four trade off against each other inside the valve bandwidth (seen on
-#: virtual-rig data: standard deviations of 30-60 %); pass them in ``params`` to fit them.
 #: weight λ of the pull to the start values in the NLP objective (module docstring)
 PRIOR_WEIGHT = 1e-3
 #: an eigen-direction of the column-normalised information matrix below this fraction of the
 #: largest eigenvalue is not identified (condition number 10¹²)
 IDENTIFIABLE_RTOL = 1e-12
 
+#: parameters fitted by default (those of the nominal model that a rig's facts do not pin down;
+#: dead volumes, areas and stroke are drawing facts and stay fixed, see PHYSICS.md §3)
+#: The pilot dampings stay at their start values: with both sections' frequencies and
+#: dampings free, the four trade off against each other inside the valve bandwidth (seen on
+#: virtual-rig data: standard deviations of 30-60 %); pass them in ``params`` to fit them.
 DEFAULT_PARAMETERS: tuple[str, ...] = (
     "valve.f_p1", "valve.f_p2", "valve.K_i", "valve.h_m",
     "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",

@@ -273,38 +273,33 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 #: STUDY_CAMPAIGN (several are strict xfails, see KNOWN: kept out of the default run because
 #: an expected failure costs minutes of CI each and asserts nothing that passes)
 DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
-#: cases not yet measured to pass with the whole library on STUDY_CAMPAIGN. Session 4 changed
-#: the engine (a weak pull of every fit to its start, so that unseen parameters do not drift
-#: to the centre of their box; time-domain refinement of a candidate parameter the SIDF fit
-#: puts at a bound; defect-corrected training fits, ``diagnosis.core.defect_corrected``) and
-#: measured each case with its own candidate only (``diagnose(..., candidates=[name])``);
-#: the whole-library runs (about 10 CPU minutes each) were not repeated, so these marks are
-#: not strict: a case may pass. Measured before session 4 with the whole library: clean
-#: (nothing selected), supply-sag (0.981), line-dynamics (0.986), flow-forces (0.985) and
-#: valve-saturation (0.995) pass; the pair passes on TEST_CAMPAIGN (default run).
+#: cases not measured to pass with the whole library on STUDY_CAMPAIGN with this engine
+#: (session 4: a weak pull of every fit to its start, time-domain refinement of a candidate
+#: parameter the SIDF fit puts at a bound, defect-corrected training fits
+#: ``diagnosis.core.defect_corrected``, the viscous friction fitted on the large run
+#: ``diagnosis.core.TIME_CALIBRATED``). Measured with the whole library: clean passes (nothing
+#: selected, nominal gap 0.75: SIDF 0.88, time 0.58; 642 s on two workers). Measured with each
+#: case's own candidate only (``diagnose(..., candidates=[name])``, 100-180 s each): ten of
+#: the eleven single effects are selected with shrink ≥ 0.6 (numbers below); the
+#: whole-library runs (about 10 minutes each) were not repeated for them, so the marks are
+#: not strict. The pair passes on TEST_CAMPAIGN (default run).
+_ALONE = "selected with its own candidate alone, whole library not re-measured: "
 KNOWN: dict[tuple[str, ...], str] = {
-    ("base-compliance",): "candidate alone (held-out points of any distortion scored, no defect "
-        "correction): selected, "
-        "shrink 0.863, k_b 4.06e6 N/m for 4e6; whole library not re-measured (before: "
-        "refit at the bound k_b = 2.5e6)",
-    ("coulomb-friction",): "candidate alone: selected, shrink 0.688, F_c 433 N for 400 (held-out "
-        "points of any distortion scored; with the default distortion filter not "
-        "re-measured); whole library not re-measured (before: F_c at the bound 800 N)",
-    ("entrained-air",): "measured (candidate alone): nominal gap 1.88, at the noise level: "
-        "the calibration of E absorbs 1.2 % free air at the operating pressures; nothing "
-        "selected (alpha refitted at its lower bound 0.1 %)",
-    ("leakage",): "candidate alone: selected, shrink 0.792, C_li 5.46e-12 for 6e-12 (held-out "
-        "points of any distortion scored); whole library not re-measured (before: shrink "
-        "0.492)",
-    ("sensor-dynamics",): "candidate alone (held-out points of any distortion scored, no defect "
-        "correction): selected, "
-        "shrink 0.72, f_c 38.2 Hz for 40; whole library not re-measured (before: f_c 277 Hz)",
-    ("spool-overlap",): "candidate alone (this engine): selected, shrink 0.900, d -30.7 um for "
-        "-30 (the actuator-stage calibration no longer drifts: every actuator dp and x_p "
-        "point is too distorted for the quasi-linear fit); whole library not re-measured",
-    ("spool-underlap",): "candidate alone: selected, shrink 0.775, d 11.1 um for 20 (held-out "
-        "points of any distortion scored); whole library not re-measured (before: d at the "
-        "bound 2.5 um)",
+    ("spool-overlap",): _ALONE + "shrink 0.936, d -30.7 um for -30",
+    ("spool-underlap",): _ALONE + "shrink 0.703, d 11.1 um for 20",
+    ("coulomb-friction",): _ALONE + "shrink 0.883, F_c 433 N for 400",
+    ("leakage",): _ALONE + "shrink 0.927, C_li 5.46e-12 for 6e-12 (remaining gap "
+        "reported unexplained)",
+    ("sensor-dynamics",): _ALONE + "shrink 0.921, f_c 40.5 Hz for 40",
+    ("base-compliance",): _ALONE + "shrink 0.978, k_b 3.99e6 N/m for 4e6",
+    ("supply-sag",): _ALONE + "shrink 0.963, Q_max 20.8 L/min for 20",
+    ("line-dynamics",): _ALONE + "shrink 0.975, L 6.04 m for 6",
+    ("flow-forces",): _ALONE + "shrink 0.992, K_ff 1.24e-3",
+    ("valve-saturation",): _ALONE + "shrink 0.979, x_open 28.3 um for 20",
+    ("entrained-air",): "measured with its own candidate alone: not found. Nominal gap 1.52 "
+        "(SIDF 1.84, time 1.10), at the noise level: the calibration of E absorbs 1.2 % free "
+        "air at the operating pressures; the entrained-air refit raises the gap to 4.86 "
+        "(alpha at its lower bound 0.1 %)",
 }
 
 

@@ -66,15 +66,18 @@ class Calibration:
 def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
               max_iter: int = 200,
               correct: Callable[[Dae, Sequence[FitPoint], np.ndarray], list[FitPoint]]
-              | None = None
-              ) -> Calibration:
+              | None = None,
+              refine: Callable[[Dae], dict[str, float]] | None = None) -> Calibration:
     """The two-stage fit of ``params`` on the training ``points`` (module docstring). A stage
     without points or parameters is skipped. ``correct(dae, points, model_gain)``: the
     actuator stage is refitted once, from the same start, on the points it returns for the
     first fit's model and its quasi-linear gains (the diagnosis's defect correction,
     :func:`hydrodesign.diagnosis.core.defect_corrected`: the actuator runs are where the
     quasi-linear model's describing functions are approximate; the valve-alone runs are
-    small-signal and stay as measured)."""
+    small-signal and stay as measured). ``refine(dae)``: after that, values of actuator-stage
+    parameters fitted elsewhere (the diagnosis: the viscous friction on the large-amplitude
+    run, :data:`hydrodesign.diagnosis.core.TIME_CALIBRATED`); the stage's other parameters
+    are refitted with them held."""
     current = dae
     out: dict[str, float] = {}
     stages: list[tuple[str, FitResult]] = []
@@ -87,7 +90,13 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
         if correct is not None and setup == "actuator":
             pts = correct(current.with_parameters(**res.params), pts, res.model_gain)
             res = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR).solve(max_iter=max_iter)
+        held = refine(current.with_parameters(**res.params)) if (
+            refine is not None and setup == "actuator") else {}
+        rest = [n for n in names if n not in held]
+        if held and rest:
+            res = GreyBoxFit(current.with_parameters(**held), pts, rest,
+                             eps_floor=EPS_FLOOR).solve(max_iter=max_iter)
         stages.append((setup, res))
-        out.update(res.params)
-        current = current.with_parameters(**res.params)
+        out.update({**res.params, **held})
+        current = current.with_parameters(**res.params, **held)
     return Calibration(out, stages, current)

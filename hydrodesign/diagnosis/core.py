@@ -15,7 +15,8 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    parameter error is not mistaken for a missing effect; the actuator stage is refitted once
    on defect-corrected points (:func:`defect_corrected`: the measured SIDF less the
    quasi-linear model's describing-function error, as a simulation of the training runs
-   shows it);
+   shows it), and the viscous friction is fitted on the large run's training window instead
+   (:data:`TIME_CALIBRATED`), the rest of the stage refitted with it held;
 3. the gap (one dimensionless measure, in units of the measurement noise, ≈ 1 for a perfect
    model): the frequency-domain part g_f = RMS over the held-out SIDF points of the
    noise-normalised log-complex error r = log(G_model/G_meas)/ε (magnitude [Np] and phase
@@ -44,7 +45,8 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    fitted on the time-domain training window (log grid and bounded Brent,
    :func:`~hydrodesign.diagnosis.timedomain.refine_scalar`); then the other parameters are
    refitted once on the defect-corrected training points (:func:`defect_corrected`, at the
-   first fit's parameters), the time-refined ones held; a candidate
+   first fit's parameters), the time-refined ones held, and the viscous friction is refined
+   on the training window as in the calibration; a candidate
    that adds a resonance (line length, base stiffness) is refitted from several starts
    (``Candidate.starts``), the lowest training cost kept; each is scored on
    the held-out data; greedy forward selection (the best joins the model, the rest are
@@ -94,6 +96,15 @@ BOUND_TOL = 0.01
 W_SIDF, W_TIME = 0.5, 0.5
 #: alternatives that share parameters: selecting one removes the others from the pool
 EXCLUSIVE = ({"spool-overlap", "spool-underlap"},)
+#: nominal parameters fitted on the time-domain training window (the large-amplitude run),
+#: not on the SIDF, in the calibration and after every candidate's refit: the viscous
+#: friction b. Why: the SIDF sees b only through the damping of the hydraulic mode, where it
+#: trades with the bearing leakage (and the valve's pressure-flow coefficient), while a large
+#: motion sees it directly as the force b·v at velocities far above the stepped sines'.
+#: Measured on a clean virtual-rig campaign: SIDF-calibrated b = 0.52 × true (σ 27 %), the
+#: held-out time-domain gap 5.9 noise units, which a sagging supply "explained"; b refined on
+#: the training window: 1.06 × true, held-out time-domain gap 0.44 (true parameters 0.41)
+TIME_CALIBRATED = ("actuator.b",)
 #: defect-correction passes of every training fit (:func:`defect_corrected`): one
 DEFECT_ITERATIONS = 1
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
@@ -520,6 +531,12 @@ def refit(point: dict) -> dict:
                               rest, own_left, starts)
         params = {**res.params, **{k: params[k] for k in refined}}
         fdae = dae.with_parameters(**params)
+    for k in (TIME_CALIBRATED if train_w else ()):
+        if k in fitted and k not in newest_params:
+            v0 = dae.parameter_value(k)
+            v, _ = td.refine_scalar(fdae, k, *_range(k, v0), train_w, point["sample_rate"])
+            params[k] = v
+            fdae = fdae.with_parameters(**{k: v})
     bound = [k for k in newest_params
              if _log_distance(params[k], *_range(k, starts.get(k, params[k]))) < BOUND_TOL]
     score = score_model(fdae, point["held"], wins, point["sample_rate"], point.get("runs"))
@@ -659,10 +676,22 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     nominal_params = [n for n in nominal_params if n in dae0.parameter_names]
     sim_runs = {r.file: r for r in campaign.runs if r.file in set(held) | set(train)}
     say("calibrating the nominal model: valve stage, then actuator stage")
+    train_w = [w for w in wins if w.role == "train"]
+
     def correct(d, pts, ql):
         return defect_corrected(d, pts, sim_runs, campaign.sample_rate, ql)
+
+    def refine(d) -> dict[str, float]:
+        out = {}
+        for k in TIME_CALIBRATED if train_w else ():
+            if k in nominal_params:
+                v0 = dae0.parameter_value(k)
+                out[k], _ = td.refine_scalar(d, k, *_range(k, v0), train_w,
+                                             campaign.sample_rate)
+                d = d.with_parameters(**{k: out[k]})
+        return out
     cal = calibrate(dae0, pts_train, nominal_params,
-                    correct=correct if DEFECT_ITERATIONS else None)
+                    correct=correct if DEFECT_ITERATIONS else None, refine=refine)
     act_params = [n for n in nominal_params if stage_of(n) == "actuator"]
     say("scoring the calibrated model on the held-out data")
     held_runs = {r.file: r for r in campaign.runs if r.file in set(held)}

@@ -221,8 +221,9 @@ def simulate(dae: Dae, t: np.ndarray, inputs: Mapping[str, object] | None = None
     keep_idx = np.searchsorted(grid, t)
 
     # consistent algebraic start
+    controls = _controls(sampled_in, grid)
     u0_num = np.array(ca.Function("u0", [dae.t, ctrl], [U])(
-        grid[0], _controls(sampled_in, grid[0], grid[1]))).ravel() if nu else np.zeros(0)
+        grid[0], controls[:, 0])).ravel() if nu else np.zeros(0)
     z0 = consistent_algebraics(dae, x_init, u0_num, p_vals, z_init, float(grid[0]))
 
     dae_dict = {"x": xs, "t": dae.t, "u": ctrl, "ode": f}
@@ -249,8 +250,7 @@ def simulate(dae: Dae, t: np.ndarray, inputs: Mapping[str, object] | None = None
         t_start = grid[piece[0] - 1]
         tg = grid[piece]
         F = ca.integrator("sim", plugin, dae_dict, float(t_start), tg.tolist(), opts)
-        us = np.column_stack([_controls(sampled_in, grid[j - 1], grid[j]) for j in piece]) \
-            if sampled_in else np.zeros((0, piece.size))
+        us = controls[:, piece - 1]
         try:
             r = F(x0=xs_now, z0=zs_now, u=us)
         except RuntimeError as err:
@@ -272,10 +272,10 @@ def simulate(dae: Dae, t: np.ndarray, inputs: Mapping[str, object] | None = None
     Za = np.array(Z)[keep_idx] if dae.z.numel() else np.zeros((t.size, 0))
     Ua = np.zeros((t.size, nu))
     if nu:
-        ufun = ca.Function("u", [dae.t, ctrl], [U])
-        for k, tk in enumerate(t):
-            j = min(max(np.searchsorted(grid, tk, side="right"), 1), grid.size - 1)
-            Ua[k] = np.ravel(np.array(ufun(tk, _controls(sampled_in, grid[j - 1], grid[j]))))
+        # each sample's controls are those of the interval it starts (the last: the last)
+        j = np.clip(np.searchsorted(grid, t, side="right"), 1, grid.size - 1)
+        ufun = ca.Function("u", [dae.t, ctrl], [U]).map(t.size)
+        Ua = np.array(ufun(t[None, :], controls[:, j - 1])).T.reshape(t.size, nu)
     Y = outputs_fun(Xa, Za, Ua, t)
 
     signals: dict[str, np.ndarray] = {}
@@ -291,13 +291,15 @@ def simulate(dae: Dae, t: np.ndarray, inputs: Mapping[str, object] | None = None
     return SimResult(t.copy(), signals, units, dict(dae.aliases), dae.name)
 
 
-def _controls(sampled_in: list[tuple[int, Sampled]], ta: float, tb: float) -> np.ndarray:
-    """(value at ta, slope on [ta, tb], ta) for every sampled input."""
-    out = []
+def _controls(sampled_in: list[tuple[int, Sampled]], grid: np.ndarray) -> np.ndarray:
+    """(3·n_sampled, len(grid) − 1): per interval [t_a, t_b] of ``grid`` (columns), for every
+    sampled input the rows (value at t_a, slope on [t_a, t_b], t_a)."""
+    ta, tb = grid[:-1], grid[1:]
+    rows = []
     for _, s in sampled_in:
-        va, vb = s.at(np.array([ta, tb]))
-        out += [va, (vb - va) / (tb - ta), ta]
-    return np.array(out, dtype=float)
+        va, vb = s.at(ta), s.at(tb)
+        rows += [va, (vb - va) / (tb - ta), ta]
+    return np.array(rows, dtype=float).reshape(3 * len(sampled_in), ta.size)
 
 
 OutputFunction = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]

@@ -400,7 +400,7 @@ def test_coulomb_friction_enters_as_its_describing_function(v_amp):
     f = np.array([2.0, 6.0, 15.0])
     pts = [FitPoint("r", out, float(fk), 1.0 + 0j, 0.01, "actuator", 0.575,
                     velocity_amplitude=v_amp) for out in ("x_p", "dp") for fk in f]
-    g = GreyBoxFit(dae, pts, ["actuator.E"]).solve(max_iter=0).model_gain
+    g = GreyBoxFit(dae, pts, ["actuator.E"]).at_start().model_gain
     # the describing function of the model's smoothed sign v/√(v² + v_s²) by adaptive
     # quadrature (the relay's 4F_c/(πV) for V ≫ v_s)
     from scipy.integrate import quad
@@ -422,3 +422,47 @@ def test_coulomb_friction_enters_as_its_describing_function(v_amp):
     ss0 = linearise(visc, trim(visc, at=at, free=["valve.u"]), inputs=["valve.u"],
                     outputs=["actuator.x"])
     assert np.max(np.abs(bode(ss0, "valve.u", "actuator.x", f).h / ref[:3] - 1)) > 0.05
+
+
+def test_one_nlp_refits_other_targets_and_holds_parameters():
+    """The solver of a fit is reused for other measured gains at the same points
+    (``solve(points=...)``) and with fitted parameters held (``solve(fixed=...)``): on the
+    exact FRFs of two "rigs" (linearise + bode, E −10 %, M +5 %; then E +10 %, M −5 %) the
+    reused NLP recovers each rig's E and M (exact data: within 0.1 %), and with M held at
+    the second rig's value it fits E alone, reports E only and a model with M at the held
+    value. Fitting a point set other than the fit's own is refused."""
+    from hydrodesign.core.trim import trim
+    from hydrodesign.diagnosis import build_extended
+    from hydrodesign.diagnosis.core import nominal_model_text
+
+    text = nominal_model_text(read_campaign("../shared/data/example_c"))
+    nom, _ = build_extended(text, "nominal", [])
+    E0, M0 = nom.parameter_value("actuator.E"), nom.parameter_value("actuator.M")
+    f = np.geomspace(2.0, 40.0, 6)
+    at = {"actuator.x": 0.575, "actuator.F_ext": 0.0}
+
+    def points(E: float, M: float) -> list[FitPoint]:
+        rig_ = nom.with_parameters(**{"actuator.E": E, "actuator.M": M})
+        ss = linearise(rig_, trim(rig_, at=at, free=["valve.u"]), inputs=["valve.u"],
+                       outputs=["actuator.x", "actuator.dp"])
+        return [FitPoint("r", out, float(fk), complex(h), 0.01, "actuator", 0.575)
+                for out, name in (("x_p", "actuator.x"), ("dp", "actuator.dp"))
+                for fk, h in zip(f, bode(ss, "valve.u", name, f).h, strict=True)]
+
+    first, second = points(0.9 * E0, 1.05 * M0), points(1.1 * E0, 0.95 * M0)
+    fit = GreyBoxFit(nom, first, ["actuator.E", "actuator.M"])
+    res = fit.solve()
+    assert res.converged, res.status
+    assert res.params["actuator.E"] == pytest.approx(0.9 * E0, rel=1e-3)
+    assert res.params["actuator.M"] == pytest.approx(1.05 * M0, rel=1e-3)
+    res2 = fit.solve(points=second)
+    assert res2.converged, res2.status
+    assert res2.params["actuator.E"] == pytest.approx(1.1 * E0, rel=1e-3)
+    assert res2.params["actuator.M"] == pytest.approx(0.95 * M0, rel=1e-3)
+    held = fit.solve(points=second, fixed={"actuator.M": 0.95 * M0})
+    assert held.converged, held.status
+    assert set(held.params) == {"actuator.E"} and set(held.uncertainty) == {"actuator.E"}
+    assert held.params["actuator.E"] == pytest.approx(1.1 * E0, rel=1e-3)
+    assert held.fitted_dae.parameter_value("actuator.M") == pytest.approx(0.95 * M0)
+    with pytest.raises(ValueError, match="fit's own"):
+        fit.solve(points=second[1:])

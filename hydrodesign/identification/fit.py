@@ -521,6 +521,15 @@ def _first_harmonic(f: ca.Function, X, Z, U, p, iy: int, amp_y, n: int):
     return acc
 
 
+def _first_harmonic_function(f: ca.Function, iy: int) -> ca.Function:
+    """:func:`_first_harmonic` of ``f`` over state ``iy`` as one Function of (x, z, u, p,
+    amplitude), for repeated numeric evaluation (one call instead of ``PILOT_NODES``)."""
+    x, z, u, p = f.mx_in()
+    a = ca.MX.sym("a")
+    return ca.Function("fh", [x, z, u, p, a],
+                       [_first_harmonic(f, x, z, u, p, iy, a, PILOT_NODES)])
+
+
 def _frf_system(A, B, s: np.ndarray, omega: float):
     """(M, rhs) of the real 2n system [−A_s, −ωI; ωI, −A_s][X_r; X_i] = [B_s; 0] for
     (jωI − A)X = B with the states scaled by ``s`` (A_s = S⁻¹AS, B_s = S⁻¹B)."""
@@ -746,6 +755,8 @@ class GreyBoxFit:
             sx = dae.x_nominal()
             im, xscale = self._df_state(dae)
             pilot = self._pilot(dae, outs)
+            # the pilot first harmonic as one numeric function (start values by bisection)
+            pilot_fh = _first_harmonic_function(pilot[1], pilot[0]) if pilot else None
             velocity = self._velocity(dae, outs)
             cache: dict[tuple[float, float], tuple[ca.SX, ca.SX]] = {}
             for i in idx:
@@ -770,7 +781,7 @@ class GreyBoxFit:
                         iy, fxm, colf, slope0, sc = pilot
                         vel = om * pt.spool_amplitude * sc  # first harmonic of dx_m/dt
                         a0 = vel / slope0
-                        alpha0 = self._pilot_alpha(fxm, X0, Z0, U0, p_start, iy, a0, vel)
+                        alpha0 = self._pilot_alpha(pilot_fh, X0, Z0, U0, p_start, a0, vel)
                         al = ca.SX.sym(f"a_{len(lifted)}")
                         lifted.append(al)
                         lifted0.append(np.array([alpha0]))
@@ -798,15 +809,20 @@ class GreyBoxFit:
                 gr, gi = cache[ck]
                 k = outs.index(self.columns[pt.output])
                 g_re[i], g_im[i] = gr[k], gi[k]
+        # the measured points enter as NLP parameters (target: per point 1/G_meas as
+        # (re, im) and the weight 1/max(ε, floor)), so that one solver serves fits to other
+        # targets at the same points (:meth:`solve` ``points``)
+        target = ca.SX.sym("target", 3 * len(self.points))
         resid: list[ca.SX] = []
-        for i, pt in enumerate(self.points):
-            m = pt.gain
-            m2 = abs(m) ** 2
-            rr = (g_re[i] * m.real + g_im[i] * m.imag) / m2
-            ri = (g_im[i] * m.real - g_re[i] * m.imag) / m2
-            wgt = 1.0 / max(pt.eps, self.eps_floor)
+        for i in range(len(self.points)):
+            a, b, wgt = target[3 * i], target[3 * i + 1], target[3 * i + 2]
+            rr = g_re[i] * a - g_im[i] * b  # Re(G_model / G_meas)
+            ri = g_im[i] * a + g_re[i] * b  # Im(G_model / G_meas)
             resid += [0.5 * ca.log(rr ** 2 + ri ** 2) * wgt, ca.atan2(ri, rr) * wgt]
         resid += static_r
+        self._target = target
+        self._target0 = self._targets(self.points)
+        self._solvers: dict[tuple, ca.Function] = {}
         self._theta = theta
         self._w = ca.vertcat(*[g.w for g in self._groups], *lifted)
         self._w0 = np.concatenate([g.w0 for g in self._groups] + lifted0)
@@ -815,9 +831,23 @@ class GreyBoxFit:
         self._gain = ca.vertcat(*[ca.vertcat(a, b) for a, b in zip(g_re, g_im, strict=True)],
                                 *static_expr)
         v = ca.vertcat(theta, self._w)
-        self._funs = ca.Function("fit", [theta, self._w],
+        self._funs = ca.Function("fit", [theta, self._w, target],
                                  [self._r, self._cons, self._gain,
                                   ca.jacobian(self._r, v), ca.jacobian(self._cons, v)])
+
+    def _targets(self, points: Sequence[FitPoint]) -> np.ndarray:
+        """The NLP's target parameters of ``points`` (see :meth:`_build`): they must be the
+        fit's own points (run, output, frequency) with other gains or noise."""
+        if len(points) != len(self.points) or any(
+                (p.run, p.output, p.frequency_hz) != (q.run, q.output, q.frequency_hz)
+                for p, q in zip(points, self.points, strict=True)):
+            raise ValueError("targets: the points must be the fit's own (run, output, "
+                             "frequency), in its order")
+        out = np.empty(3 * len(points))
+        for i, pt in enumerate(points):
+            inv = 1.0 / complex(pt.gain)
+            out[3 * i:3 * i + 3] = inv.real, inv.imag, 1.0 / max(pt.eps, self.eps_floor)
+        return out
 
     def _centre(self, dae: Dae, pt: FitPoint, xscale: float) -> dict[int, float]:
         """State index → measured window mean (state units) for ``df_centre="measured"``."""
@@ -890,12 +920,12 @@ class GreyBoxFit:
         return iv, ca.Function("fh", [dae.x, dae.z, dae.u, dae.p], [dae.f, h])
 
     @staticmethod
-    def _pilot_alpha(f: ca.Function, X0, Z0, U0, p0, iy: int, a0: float, vel: float) -> float:
+    def _pilot_alpha(fh: ca.Function, X0, Z0, U0, p0, a0: float, vel: float) -> float:
         """Start value of the pilot-amplitude factor: F(α a0) = vel solved by bisection
-        (F, the first harmonic of the spool rate, grows monotonically with the amplitude)."""
+        (F, the first harmonic of the spool rate, grows monotonically with the amplitude);
+        ``fh(x, z, u, p, a)``: :func:`_first_harmonic_function`."""
         def F(al: float) -> float:
-            return float(_first_harmonic(f, ca.DM(X0), ca.DM(Z0), ca.DM(U0), ca.DM(p0), iy,
-                                         al * a0, PILOT_NODES)) - vel
+            return float(fh(X0, Z0, U0, p0, al * a0)) - vel
         lo, hi = 1.0, 2.0
         if F(lo) >= 0:
             return 1.0
@@ -924,37 +954,77 @@ class GreyBoxFit:
 
     # -- solving --
     def residuals(self, theta: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return np.ravel(np.array(self._funs(theta, w)[0]))
+        return np.ravel(np.array(self._funs(theta, w, self._target0)[0]))
 
     def solve(self, max_iter: int = 200, tol: float = 1e-8, verbose: bool = False,
-              hessian: str = "exact") -> FitResult:
+              hessian: str = "exact", points: Sequence[FitPoint] | None = None,
+              fixed: Mapping[str, float] | None = None) -> FitResult:
         """Solve the NLP with Ipopt and return the :class:`FitResult`. Gradients and
         constraint Jacobians are exact (CasADi); ``hessian``: ``"exact"`` (CasADi) or
-        ``"limited-memory"`` (Ipopt's L-BFGS)."""
+        ``"limited-memory"`` (Ipopt's L-BFGS).
+
+        ``points``: fit other targets at the fit's own points (same run, output and
+        frequency, e.g. defect-corrected gains); ``fixed``: fitted parameters held at these
+        SI values (bounds lb = ub, which Ipopt takes out of the problem): the result is that
+        of a fit of the others on the model with these values. Either reuses the solver of
+        an earlier call (its construction, the exact Hessian of the Lagrangian, costs more
+        than the solve)."""
         n = len(self.names)
-        v = ca.vertcat(self._theta, self._w)
-        prior = 0.5 * PRIOR_WEIGHT ** 2 * ca.sumsqr(self._theta - 1.0)
-        nlp = {"x": v, "f": 0.5 * ca.sumsqr(self._r) + prior, "g": self._cons}
-        opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": False,
-                "ipopt.sb": "yes", "ipopt.max_iter": max_iter, "ipopt.tol": tol,
-                "ipopt.hessian_approximation": hessian}
-        solver = ca.nlpsol("greybox", "ipopt", nlp, opts)
+        target = self._target0 if points is None else self._targets(points)
+        fixed = {self.dae.canonical(k): float(v) for k, v in (fixed or {}).items()}
+        for k in fixed:
+            if k not in self.names:
+                raise ValueError(f"fixed: '{k}' is not a fitted parameter of this fit")
+        key = (max_iter, tol, verbose, hessian)
+        if key not in self._solvers:
+            v = ca.vertcat(self._theta, self._w)
+            prior = 0.5 * PRIOR_WEIGHT ** 2 * ca.sumsqr(self._theta - 1.0)
+            nlp = {"x": v, "p": self._target, "f": 0.5 * ca.sumsqr(self._r) + prior,
+                   "g": self._cons}
+            opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": False,
+                    "ipopt.sb": "yes", "ipopt.max_iter": max_iter, "ipopt.tol": tol,
+                    "ipopt.hessian_approximation": hessian}
+            self._solvers[key] = ca.nlpsol("greybox", "ipopt", nlp, opts)
+        solver = self._solvers[key]
+        th0 = np.ones(n)
+        lo, hi = self._lo.copy(), self._hi.copy()
+        for k, name in enumerate(self.names):
+            if name in fixed:
+                th0[k] = lo[k] = hi[k] = self._theta_of(k, fixed[name])
         w0 = self._w0
-        lbx = np.concatenate([self._lo, np.full(w0.size, -np.inf)])
-        ubx = np.concatenate([self._hi, np.full(w0.size, np.inf)])
+        lbx = np.concatenate([lo, np.full(w0.size, -np.inf)])
+        ubx = np.concatenate([hi, np.full(w0.size, np.inf)])
         t0 = time.perf_counter()
-        sol = solver(x0=np.concatenate([np.ones(n), w0]), lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+        sol = solver(x0=np.concatenate([th0, w0]), p=target, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
         seconds = time.perf_counter() - t0
         stats = solver.stats()
         x = np.ravel(np.array(sol["x"]))
         th, w = x[:n], x[n:]
         return self._result(th, w, bool(stats.get("success")), str(stats.get("return_status")),
-                            int(stats.get("iter_count", -1)), seconds)
+                            int(stats.get("iter_count", -1)), seconds, points, fixed)
+
+    def at_start(self) -> FitResult:
+        """The result at the start parameters, without solving (the model's quasi-linear
+        SIDF at the points: the trim and the lifted FRF variables of the start are the
+        solution of the constraints there), reported as not converged."""
+        return self._result(np.ones(len(self.names)), self._w0, False, "not solved (start)",
+                            0, 0.0)
+
+    def _theta_of(self, k: int, value: float) -> float:
+        """The scaled variable of parameter ``k`` at the SI ``value`` (inverse of _value)."""
+        n = self.names[k]
+        if n in self.additive:
+            return 1.0 + (value - self.start[n]) / self.additive[n][0]
+        return value / self.start[n]
 
     def _result(self, th: np.ndarray, w: np.ndarray, converged: bool, status: str,
-                iterations: int, seconds: float) -> FitResult:
+                iterations: int, seconds: float, points: Sequence[FitPoint] | None = None,
+                fixed: Mapping[str, float] | None = None) -> FitResult:
         n = len(self.names)
-        r, c, g, jr_dm, jc_dm = self._funs(th, w)
+        points = list(self.points if points is None else points)
+        fixed = dict(fixed or {})
+        target = self._targets(points)
+        r, c, g, jr_dm, jc_dm = self._funs(th, w, target)
         r, c, g = (np.ravel(np.array(ca.DM(a))) for a in (r, c, g))
         jr, jc = csc_matrix(jr_dm.sparse()), csc_matrix(jc_dm.sparse())
         # total sensitivity: trim and lifted FRF eliminated (implicit function theorem)
@@ -962,36 +1032,42 @@ class GreyBoxFit:
         dw = np.asarray(spsolve(cw.tocsc(), ct)).reshape(-1, n) if cw.shape[1] else \
             np.zeros((0, n))
         S = jr[:, :n].toarray() + jr[:, n:] @ dw
-        dof = max(r.size - n, 1)
+        # held parameters (``fixed``) are not fitted: no column, no uncertainty, not reported
+        free = [k for k in range(n) if self.names[k] not in fixed]
+        names = [self.names[k] for k in free]
+        S = S[:, free]
+        dof = max(r.size - len(free), 1)
         sigma2 = float(np.sum(r ** 2) / dof)
-        scale = np.array([self._scale(k) for k in range(n)])
+        scale = np.array([self._scale(k) for k in free])
         std, corr = _covariance(S, sigma2)
         g = np.ravel(g)
-        npt = len(self.points)
+        npt = len(points)
         static_model = g[2 * npt:]
         gains = g[0:2 * npt:2] + 1j * g[1:2 * npt:2]
         per: dict[str, list[int]] = {}
-        for i, pt in enumerate(self.points):
+        for i, pt in enumerate(points):
             per.setdefault(pt.run, []).append(i)
-        db = NEPER_DB * np.log(np.abs(gains / np.array([p.gain for p in self.points])))
-        deg = np.degrees(np.angle(gains / np.array([p.gain for p in self.points])))
+        db = NEPER_DB * np.log(np.abs(gains / np.array([p.gain for p in points])))
+        deg = np.degrees(np.angle(gains / np.array([p.gain for p in points])))
         residuals = {}
         for run, idx in per.items():
             rr = np.concatenate([r[2 * i:2 * i + 2] for i in idx])
             residuals[run] = RunResidual(run, float(np.sqrt(np.mean(rr ** 2))),
                                          float(np.max(np.abs(db[idx]))),
                                          float(np.max(np.abs(deg[idx]))), len(idx))
-        at_bound = [k for k, t, lo, hi in zip(self.names, th, self._lo, self._hi, strict=True)
-                    if min(t - lo, hi - t) < 1e-4 * max(abs(t), 1e-3)]
-        params = {k: float(self._value(i, t)) for i, (k, t) in enumerate(zip(self.names, th,
+        at_bound = [self.names[k] for k in free
+                    if min(th[k] - self._lo[k], self._hi[k] - th[k])
+                    < 1e-4 * max(abs(th[k]), 1e-3)]
+        values = {k: float(self._value(i, t)) for i, (k, t) in enumerate(zip(self.names, th,
                                                                            strict=True))}
+        params = {k: values[k] for k in names}
         # a standard deviation is a magnitude: |scale| (an additive parameter's scale is
         # negative for a negative start, e.g. an overlap); an unidentifiable direction
         # (singular or indefinite information matrix) has an infinite one, never NaN
         unc = {k: float(sd * abs(s)) if np.isfinite(sd) else math.inf
-               for k, sd, s in zip(self.names, std, scale, strict=True)}
+               for k, sd, s in zip(names, std, scale, strict=True)}
         for t_name, src in self.tied.items():  # tied parameters take their source's value
-            params[t_name], unc[t_name] = params[src], unc[src]
+            params[t_name], unc[t_name] = values[src], unc.get(src, 0.0)
         statics = {}
         for (j, col), val in zip(self._static_rows, static_model, strict=True):
             st = self.statics[j]
@@ -1003,11 +1079,12 @@ class GreyBoxFit:
             status = f"{status} (trim constraints violated)"
         return FitResult(
             params=params,
-            start=dict(self.start),
+            start={k: self.start[k] for k in names},
             uncertainty=unc,
-            correlation=corr, residuals=residuals, points=list(self.points),
+            correlation=corr, residuals=residuals, points=points,
             model_gain=gains, converged=converged, status=status, iterations=iterations,
-            cost=float(0.5 * np.sum(r ** 2)), sigma2=sigma2, seconds=seconds, dae=self.dae,
+            cost=float(0.5 * np.sum(r ** 2)), sigma2=sigma2, seconds=seconds,
+            dae=self.dae.with_parameters(**fixed) if fixed else self.dae,
             at_bound=at_bound, statics=statics)
 
     # -- a plain residual function (for the least-squares baseline of the benchmark) --
@@ -1017,12 +1094,12 @@ class GreyBoxFit:
         rf = ca.rootfinder("trim_w", "newton",
                            ca.Function("c", [self._w, self._theta], [self._cons]),
                            {"abstol": 1e-12, "max_iter": 50})
-        rfun = ca.Function("r", [self._theta, self._w], [self._r])
-        w0 = self._w0
+        rfun = ca.Function("r", [self._theta, self._w, self._target], [self._r])
+        w0, target = self._w0, self._target0
 
         def fun(th: np.ndarray) -> np.ndarray:
             w = np.ravel(np.array(rf(w0, th[:n])))
-            return np.ravel(np.array(rfun(th[:n], w)))
+            return np.ravel(np.array(rfun(th[:n], w, target)))
         return fun
 
 

@@ -86,16 +86,17 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
         pts = [p for p in points if p.setup == setup]
         if not names or not pts:
             continue
-        res = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR).solve(max_iter=max_iter)
+        # one NLP per stage: the refits below change its targets or hold parameters
+        fit = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR)
+        res = fit.solve(max_iter=max_iter)
         if correct is not None and setup == "actuator":
             pts = correct(current.with_parameters(**res.params), pts, res.model_gain)
-            res = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR).solve(max_iter=max_iter)
+            res = fit.solve(max_iter=max_iter, points=pts)
         held = refine(current.with_parameters(**res.params)) if (
             refine is not None and setup == "actuator") else {}
         rest = [n for n in names if n not in held]
         if held and rest:
-            res = GreyBoxFit(current.with_parameters(**held), pts, rest,
-                             eps_floor=EPS_FLOOR).solve(max_iter=max_iter)
+            res = fit.solve(max_iter=max_iter, points=pts, fixed=held)
         stages.append((setup, res))
         out.update({**res.params, **held})
         current = current.with_parameters(**res.params, **held)

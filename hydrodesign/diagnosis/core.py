@@ -171,10 +171,10 @@ def combine(g_f: float, g_t: float) -> float:
 
 
 def evaluate(dae, points: Sequence[FitPoint]) -> FitResult:
-    """The model's SIDF at ``points`` (no fitting: Ipopt stopped at the start)."""
+    """The model's quasi-linear SIDF at ``points`` (no fitting: the NLP at its start)."""
     name = next(s.name for s in dae.parameters if s.name.startswith("actuator.")
                 or s.name.startswith("valve."))
-    return GreyBoxFit(dae, points, [name], eps_floor=EPS_FLOOR).solve(max_iter=0)
+    return GreyBoxFit(dae, points, [name], eps_floor=EPS_FLOOR).at_start()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -424,26 +424,33 @@ def score_model(dae, held: Sequence[FitPoint], wins: Sequence[td.Window],
     return Score.of(sidf, time)
 
 
+#: Ipopt iterations of a candidate's training fit
+REFIT_MAX_ITER = 150
+
+
 def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
-                    newest: str | None, starts: dict[str, float]) -> FitResult:
-    """The training fit; for a candidate with start factors (``Candidate.starts``) one fit per
-    factor of its parameters' start, within the same bounds (start/4 … 4·start, as
-    additive parameters), the converged one with the lowest training cost kept."""
+                    newest: str | None, starts: dict[str, float]
+                    ) -> tuple[FitResult, GreyBoxFit]:
+    """The training fit and its NLP; for a candidate with start factors
+    (``Candidate.starts``) one fit per factor of its parameters' start, within the same
+    bounds (start/4 … 4·start, as additive parameters), the converged one with the lowest
+    training cost kept (with its NLP, which the later refits of the candidate reuse)."""
     from .candidates import BOUNDS
 
     factors = LIBRARY[newest].starts if newest is not None else ()
     if not factors:
-        return GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR).solve(max_iter=150)
+        fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR)
+        return fit.solve(max_iter=REFIT_MAX_ITER), fit
     own = [k for k in LIBRARY[newest].params if k in fitted]
-    best: FitResult | None = None
+    best: tuple[FitResult, GreyBoxFit] | None = None
     for f in factors:
         additive = {k: (f * starts[k], *sorted((BOUNDS[0] * starts[k], BOUNDS[1] * starts[k])))
                     for k in own}
-        res = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR,
-                         start={k: f * starts[k] for k in own},
-                         additive=additive).solve(max_iter=150)
-        if best is None or (res.converged, -res.cost) > (best.converged, -best.cost):
-            best = res
+        fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR,
+                         start={k: f * starts[k] for k in own}, additive=additive)
+        res = fit.solve(max_iter=REFIT_MAX_ITER)
+        if best is None or (res.converged, -res.cost) > (best[0].converged, -best[0].cost):
+            best = res, fit
     assert best is not None
     return best
 
@@ -490,6 +497,22 @@ def defect_corrected(dae, points: Sequence[FitPoint], runs: dict[str, Run],
     return out
 
 
+def time_calibrated(dae, start, names: Sequence[str], train_w: Sequence[td.Window],
+                    sample_rate: float) -> dict[str, float]:
+    """The :data:`TIME_CALIBRATED` parameters among ``names`` fitted on the time-domain
+    training windows ``train_w`` (:func:`~hydrodesign.diagnosis.timedomain.refine_scalar`),
+    one after the other from ``dae``, each in its range about its value in ``start`` (the
+    model's own value, so that the range does not drift with earlier fits); nothing
+    without training windows. Used by the calibration and after every candidate's refit."""
+    out: dict[str, float] = {}
+    for k in TIME_CALIBRATED if train_w else ():
+        if k in names:
+            out[k], _ = td.refine_scalar(dae, k, *_range(k, start.parameter_value(k)),
+                                         train_w, sample_rate)
+            dae = dae.with_parameters(**{k: out[k]})
+    return out
+
+
 def refit(point: dict) -> dict:
     """Fit the model with candidates ``point["names"]`` on the training data, score it on the
     held-out data (module docstring, item 5). ``point``: model text and where, names, fixed
@@ -504,7 +527,7 @@ def refit(point: dict) -> dict:
     fitted = list(dict.fromkeys([*point["nominal_params"], *own]))
     fitted = [k for k in fitted if k in set(dae.parameter_names)]
     newest = names[-1] if names else None
-    res = _fit_multistart(dae, point["train"], fitted, newest, starts)
+    res, fit = _fit_multistart(dae, point["train"], fitted, newest, starts)
     params = dict(res.params)
     fdae = res.fitted_dae
     wins = point.get("windows") or []
@@ -525,18 +548,15 @@ def refit(point: dict) -> dict:
         # them); the rest are refitted on the defect-corrected training points
         pts = defect_corrected(fdae, point["train"], runs, point["sample_rate"],
                                None if refined else res.model_gain)
-        rest = [k for k in fitted if k not in refined]
-        own_left = newest if any(k in rest for k in newest_params) else None
-        res = _fit_multistart(dae.with_parameters(**{k: params[k] for k in refined}), pts,
-                              rest, own_left, starts)
-        params = {**res.params, **{k: params[k] for k in refined}}
+        # the same NLP (for a candidate with several starts: that of the best start)
+        held = {k: params[k] for k in refined}
+        res = fit.solve(max_iter=REFIT_MAX_ITER, points=pts, fixed=held)
+        params = {**res.params, **held}
         fdae = dae.with_parameters(**params)
-    for k in (TIME_CALIBRATED if train_w else ()):
-        if k in fitted and k not in newest_params:
-            v0 = dae.parameter_value(k)
-            v, _ = td.refine_scalar(fdae, k, *_range(k, v0), train_w, point["sample_rate"])
-            params[k] = v
-            fdae = fdae.with_parameters(**{k: v})
+    held_b = time_calibrated(fdae, dae, [k for k in fitted if k not in newest_params],
+                             train_w, point["sample_rate"])
+    params.update(held_b)
+    fdae = fdae.with_parameters(**held_b)
     bound = [k for k in newest_params
              if _log_distance(params[k], *_range(k, starts.get(k, params[k]))) < BOUND_TOL]
     score = score_model(fdae, point["held"], wins, point["sample_rate"], point.get("runs"))
@@ -682,14 +702,7 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
         return defect_corrected(d, pts, sim_runs, campaign.sample_rate, ql)
 
     def refine(d) -> dict[str, float]:
-        out = {}
-        for k in TIME_CALIBRATED if train_w else ():
-            if k in nominal_params:
-                v0 = dae0.parameter_value(k)
-                out[k], _ = td.refine_scalar(d, k, *_range(k, v0), train_w,
-                                             campaign.sample_rate)
-                d = d.with_parameters(**{k: out[k]})
-        return out
+        return time_calibrated(d, dae0, nominal_params, train_w, campaign.sample_rate)
     cal = calibrate(dae0, pts_train, nominal_params,
                     correct=correct if DEFECT_ITERATIONS else None, refine=refine)
     act_params = [n for n in nominal_params if stage_of(n) == "actuator"]

@@ -991,7 +991,7 @@ class GreyBoxFit:
         for k, name in enumerate(self.names):
             if name in fixed:
                 th0[k] = lo[k] = hi[k] = self._theta_of(k, fixed[name])
-        w0 = self._w0
+        w0 = self._consistent_w(th0) if fixed else self._w0
         lbx = np.concatenate([lo, np.full(w0.size, -np.inf)])
         ubx = np.concatenate([hi, np.full(w0.size, np.inf)])
         t0 = time.perf_counter()
@@ -1002,6 +1002,23 @@ class GreyBoxFit:
         th, w = x[:n], x[n:]
         return self._result(th, w, bool(stats.get("success")), str(stats.get("return_status")),
                             int(stats.get("iter_count", -1)), seconds, points, fixed)
+
+    def _consistent_w(self, th: np.ndarray) -> np.ndarray:
+        """The trim and lifted FRF variables that satisfy the constraints at ``th`` (Newton
+        from the start's): a held parameter away from its start would otherwise begin
+        Ipopt from an infeasible point, where a fit built at that value begins feasible
+        (measured on a clean virtual-rig campaign: the entrained-air candidate, its air
+        content time-refined to the bound and held, refitted from the inconsistent start
+        to a held-out gap of 8.1 instead of 0.75). The start's values when Newton fails."""
+        if not hasattr(self, "_newton"):
+            self._newton = ca.rootfinder(
+                "w_at", "newton", ca.Function("c", [self._w, self._theta], [self._cons]),
+                {"abstol": 1e-10, "max_iter": 50, "error_on_fail": True})
+        try:
+            w = np.ravel(np.array(self._newton(self._w0, th)))
+        except RuntimeError:
+            return self._w0
+        return w if np.all(np.isfinite(w)) else self._w0
 
     def at_start(self) -> FitResult:
         """The result at the start parameters, without solving (the model's quasi-linear

@@ -172,15 +172,6 @@ def test_time_domain_scalar_search_handles_a_negative_parameter(monkeypatch):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "measured (held-out SIDF scored by simulation, kp 0.5 1/m, whole nominal calibration): "
-    "leakage is refitted right (C_li 4.33e-12 for 4e-12 withheld) and cuts the held-out gap "
-    "4.98 -> 2.96 (shrink 0.40 < 0.6), but not significantly: the penalised reduction 1.868 "
-    "is below the spread 1.879 of the after-model's units, because the refit (quasi-linear, "
-    "with E, M, b, C_lb refitted alongside) halves the dp and a_p units (11.3 -> 5.6, "
-    "8.9 -> 4.2) while it raises the x_p units (1.4-1.6 -> 3.8-4.4). With the four-parameter "
-    "calibration (K_i, E, M, b) it is found (shrink 0.71, C_li 2.5e-12), but the clean "
-    "campaign then selects leakage too (gap 5.26 -> 0.92)"))
 def test_withheld_internal_leakage_is_found(nominal_text):
     """Internal leakage C_li = 4e-12 m³/(s Pa) withheld: selected, shrink ≥ 0.6, its
     parameter within a factor 3 (it trades off against the viscous friction b, which is
@@ -275,27 +266,24 @@ def _example(name: str):
     return _EXAMPLES[name]
 
 
-#: The slow marks below are not strict since session 4: its engine change (weak pull to the
-#: start in every fit, time-domain refinement of a parameter at a bound, defect-corrected
-#: training fits) was measured on the withheld single-effect cases with their own candidate,
-#: and on example_a with the README's two candidates (nothing selected, overlap 2.1 % of the
-#: stroke), not on these whole-library runs; their reasons are the session-3 measurements.
+#: The slow marks below, measured with the session-5 engine (whole library) where it says so.
+#: example_a was measured with the README's two candidates only (nothing selected: nominal gap
+#: 8.8, overlap refitted to 2.1 % of the stroke, gap 9.46), not with the whole library, so its
+#: mark is not strict; example_b's marks are strict.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=False, reason=(
-        "measured (session-3 engine: held-out runs scored by simulation, whole library): "
-        "nominal gap 13.1 (SIDF 14.1, time 12.0); the spool-overlap refit ends at the small "
-        "end of its range (d = 0.25 % of the stroke, the README says 2.5 %) with the gap "
-        "raised to 14.2; nothing selected, reported unexplained. With --candidates "
-        "spool-overlap spool-underlap --f-max 60 (README tour) the overlap refits to 3.6 % "
-        "and halves the time-domain part (8.75 -> 4.4) but doubles the SIDF part"))),
-    pytest.param("example_b", "supply-sag", marks=pytest.mark.xfail(strict=False, reason=(
-        "measured (session-3 engine: held-out runs scored by simulation, whole library): "
-        "nominal gap 108 (SIDF 21.3, time 152); nothing selected: the two largest cuts end "
-        "at a bound of their range (valve-saturation x_open 12 % of the stroke, shrink 0.63; "
-        "line-dynamics L = 8 m, shrink 0.60), and supply-sag (Q_max 17.8 L/min, README about "
-        "30) cuts it to 94.2 only (shrink 0.13, below the spread); before, with the "
-        "quasi-linear held-out score, supply-sag was selected with shrink 0.42"))),
+        "measured with the README's candidates (spool-overlap, spool-underlap, --f-max 60), "
+        "session-5 engine: nominal gap 8.8 (SIDF 6.22, time 10.8); the overlap refits to "
+        "d = 2.1 % of the stroke (README: 2.5 %) but raises the held-out gap to 9.46 (SIDF "
+        "6.22 -> 10.7, the held-out dp points 2-3 dB low; time 10.8 -> 8.0); nothing "
+        "selected. Whole library not re-measured"))),
+    pytest.param("example_b", "supply-sag", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured (session-5 engine, whole library): nominal gap 103 (SIDF 19.0, time 144); "
+        "nothing selected, reported unexplained: the two largest cuts end at a bound of "
+        "their range (valve-saturation x_open 12 % of the stroke, shrink 0.63; line-dynamics "
+        "L = 8 m, shrink 0.62), and supply-sag (Q_max 17.8 L/min, README about 30) cuts it "
+        "to 91.6 only (shrink 0.11, below the spread 48.9)"))),
     ("example_c", None)])
 def test_example_campaigns_select_as_their_readme_states(name, effect):
     """example_a: spool overlap 2.5 % of the stroke; example_b: supply sag (pump ≈ 30 L/min);
@@ -306,13 +294,13 @@ def test_example_campaigns_select_as_their_readme_states(name, effect):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "measured (session-3 engine): nominal gap 108 (SIDF 21.3, time 152: the large run's x_p "
-    "is below the constant-supply model); with supply-sag (Q_max 17.8 L/min, README ≈ 30) "
-    "94.2: shrink 0.13 < 0.6 (session 2, quasi-linear held-out score: Q_max 19.8 L/min, "
-    "shrink 0.42). The candidate's 10 L "
-    "accumulator with a 5 bar compensator does not reproduce the rig's sag history (x_p "
-    "NRMSE ≥ 0.27 for every Q_max 20-45 L/min and V_0 2-40 L tried)"))
+@pytest.mark.xfail(strict=True, reason=(
+    "measured (session-5 engine, whole library): nominal gap 103 (SIDF 19.0, time 144: the "
+    "large run's x_p is below the constant-supply model); with supply-sag (Q_max 17.8 L/min, "
+    "README ≈ 30) 91.6: shrink 0.11 < 0.6. The candidate's 10 L accumulator with a 5 bar "
+    "compensator does not reproduce the rig's sag history (session 3: x_p NRMSE ≥ 0.27 for "
+    "every Q_max 20-45 L/min and V_0 2-40 L tried; session 5, V_0 as a second parameter "
+    "refined in the time domain: Q_max at the lower end 15 L/min, gap 121)"))
 def test_example_b_supply_sag_closes_the_gap():
     d = _example("example_b")
     c = next(c for c in d.candidates if c.name == "supply-sag")

@@ -270,41 +270,29 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 #: the default run (≈ 80 s CPU): the pair of effects at once on the small TEST_CAMPAIGN (the
 #: clean campaign is in the default run of ``tests/test_diagnosis.py`` on a larger
 #: virtual-rig campaign); the slow run: every candidate alone and the clean campaign on
-#: STUDY_CAMPAIGN (several are strict xfails, see KNOWN: kept out of the default run because
+#: STUDY_CAMPAIGN (entrained-air a strict xfail, see KNOWN: kept out of the default run because
 #: an expected failure costs minutes of CI each and asserts nothing that passes)
 DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
-#: cases not measured to pass with the whole library on STUDY_CAMPAIGN with this engine
-#: (session 4: a weak pull of every fit to its start, time-domain refinement of a candidate
-#: parameter the SIDF fit puts at a bound, defect-corrected training fits
-#: ``diagnosis.core.defect_corrected``, the viscous friction fitted on the large run
-#: ``diagnosis.core.TIME_CALIBRATED``). Measured with the whole library: clean passes (nothing
-#: selected, nominal gap 0.75: SIDF 0.88, time 0.58; 642 s on two workers). Measured with each
-#: case's own candidate only (``diagnose(..., candidates=[name])``, 100-180 s each): ten of
-#: the eleven single effects are selected with shrink ≥ 0.6 (numbers below); the
-#: whole-library runs (about 10 minutes each) were not repeated for them, so the marks are
-#: not strict. The pair passes on TEST_CAMPAIGN (default run).
-_ALONE = "selected with its own candidate alone, whole library not re-measured: "
+#: cases measured to fail with the whole library on STUDY_CAMPAIGN (strict xfails). Measured
+#: with the session-5 engine (``studies/diagnosis_withheld.py``'s cases, one at a time on two
+#: workers), each selected with exactly its injected effect (shrink; identified / withheld):
+#: clean nothing (nominal gap 0.747, 175 s); spool-overlap 0.936 (d -30.7 / -30 um);
+#: spool-underlap 0.703 (11.1 / 20 um); coulomb-friction 0.883 (433 / 400 N); leakage 0.927
+#: (5.46e-12 / 6e-12, remainder reported unexplained); sensor-dynamics 0.921 (40.5 / 40 Hz);
+#: base-compliance 0.978 (3.99e6 / 4e6 N/m); supply-sag 0.963 (20.8 / 20 L/min);
+#: line-dynamics 0.975 (6.04 / 6 m); flow-forces 0.992 (K_ff 1.24e-3);
+#: valve-saturation 0.832 (x_open 10.9 / 20 um; the remainder, 152 noise units, reported
+#: unexplained). The pair passes on TEST_CAMPAIGN (default run).
 KNOWN: dict[tuple[str, ...], str] = {
-    ("spool-overlap",): _ALONE + "shrink 0.936, d -30.7 um for -30",
-    ("spool-underlap",): _ALONE + "shrink 0.703, d 11.1 um for 20",
-    ("coulomb-friction",): _ALONE + "shrink 0.883, F_c 433 N for 400",
-    ("leakage",): _ALONE + "shrink 0.927, C_li 5.46e-12 for 6e-12 (remaining gap "
-        "reported unexplained)",
-    ("sensor-dynamics",): _ALONE + "shrink 0.921, f_c 40.5 Hz for 40",
-    ("base-compliance",): _ALONE + "shrink 0.978, k_b 3.99e6 N/m for 4e6",
-    ("supply-sag",): _ALONE + "shrink 0.963, Q_max 20.8 L/min for 20",
-    ("line-dynamics",): _ALONE + "shrink 0.975, L 6.04 m for 6",
-    ("flow-forces",): _ALONE + "shrink 0.992, K_ff 1.24e-3",
-    ("valve-saturation",): _ALONE + "shrink 0.979, x_open 28.3 um for 20",
-    ("entrained-air",): "measured with its own candidate alone: not found. Nominal gap 1.52 "
-        "(SIDF 1.84, time 1.10), at the noise level: the calibration of E absorbs 1.2 % free "
-        "air at the operating pressures; the entrained-air refit raises the gap to 4.86 "
-        "(alpha at its lower bound 0.1 %)",
+    ("entrained-air",): "measured (session-5 engine, whole library): nothing selected. "
+        "Nominal gap 1.52 (SIDF 1.84, time 1.10), at the noise level: the calibration of E "
+        "absorbs 1.2 % free air at the operating pressures; the entrained-air refit raises "
+        "the gap to 4.86 (alpha at its lower bound 0.1 %)",
 }
 
 
 def _case(case: tuple[str, ...]):
-    marks = [pytest.mark.xfail(strict=False, reason=KNOWN[case])] if case in KNOWN else []
+    marks = [pytest.mark.xfail(strict=True, reason=KNOWN[case])] if case in KNOWN else []
     return pytest.param(case, marks=marks, id="+".join(case) or "clean")
 
 

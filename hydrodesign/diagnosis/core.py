@@ -55,12 +55,14 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    alternatives sharing a parameter (overlap / underlap) leave the pool with the selected one;
 6. explained: see :func:`explained_by`.
 
-Cost: one refit per candidate and round (two SIDF NLPs with one simulation of the actuator
-training runs between them for the defect correction, one simulation per held-out
-stepped-sine run at the campaign's rate — measured 0.6 s for a 5 s valve run, 2.5 s for a
-22 s actuator run — one of the large run's held-out window at 250 Hz, and for a parameter
-the SIDF cannot see 17 grid points and up to ten Brent steps on the training window; three
-fits for a candidate with start factors); progress is reported through ``progress``.
+Cost: one refit per candidate and round (one SIDF NLP, built once and solved twice: on the
+training points and, after one simulation of the actuator training runs, on the
+defect-corrected ones; one simulation per held-out stepped-sine run at the campaign's rate —
+measured 1.2 s for a 17 s actuator run at 2 kHz — one of the large run's held-out window at
+250 Hz, 0.14 s, and for a parameter the SIDF cannot see 17 grid points and up to ten Brent
+steps on the training window; three NLPs for a candidate with start factors). Measured: the
+whole library on the clean study campaign of ``tests/test_diagnosis_withheld.py``, 175 s on
+two workers; progress is reported through ``progress``.
 """
 
 from __future__ import annotations

@@ -269,9 +269,10 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 # ---- the withheld-effect checks (issue 5, Must show) ---------------------------------------------
 #: the default run (≈ 80 s CPU): the pair of effects at once on the small TEST_CAMPAIGN (the
 #: clean campaign is in the default run of ``tests/test_diagnosis.py`` on a larger
-#: virtual-rig campaign); the slow run: every candidate alone and the clean campaign on
-#: STUDY_CAMPAIGN (entrained-air a strict xfail, see KNOWN: kept out of the default run because
-#: an expected failure costs minutes of CI each and asserts nothing that passes)
+#: virtual-rig campaign); the slow run: every candidate alone, the clean campaign and the
+#: pair on STUDY_CAMPAIGN (entrained-air and the pair strict xfails, see KNOWN: kept out of
+#: the default run because an expected failure costs minutes of CI each and asserts nothing
+#: that passes)
 DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: cases measured to fail with the whole library on STUDY_CAMPAIGN (strict xfails). Measured
 #: with the session-5 engine (``studies/diagnosis_withheld.py``'s cases, one at a time on two
@@ -282,7 +283,8 @@ DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: base-compliance 0.978 (3.99e6 / 4e6 N/m); supply-sag 0.963 (20.8 / 20 L/min);
 #: line-dynamics 0.975 (6.04 / 6 m); flow-forces 0.992 (K_ff 1.24e-3);
 #: valve-saturation 0.832 (x_open 10.9 / 20 um; the remainder, 152 noise units, reported
-#: unexplained). The pair passes on TEST_CAMPAIGN (default run).
+#: unexplained). The pair passes on TEST_CAMPAIGN (default run), not on STUDY_CAMPAIGN
+#: (:data:`KNOWN_STUDY_PAIR`).
 KNOWN: dict[tuple[str, ...], str] = {
     ("entrained-air",): "measured (session-5 engine, whole library): nothing selected. "
         "Nominal gap 1.52 (SIDF 1.84, time 1.10), at the noise level: the calibration of E "
@@ -291,12 +293,22 @@ KNOWN: dict[tuple[str, ...], str] = {
 }
 
 
-def _case(case: tuple[str, ...]):
-    marks = [pytest.mark.xfail(strict=True, reason=KNOWN[case])] if case in KNOWN else []
+#: the pair on STUDY_CAMPAIGN (the default run has it on TEST_CAMPAIGN, where it passes)
+KNOWN_STUDY_PAIR = (
+    "measured (session-5 engine, whole library, 175 s on two workers): nothing selected, "
+    "nominal gap 37.3 reported unexplained. Leakage alone refits right (C_li 3.45e-12 for "
+    "6e-12) and cuts the gap to 18.1 (shrink 0.51), not significant: the penalised "
+    "reduction is below the spread of the after-model's units, the sensor lag still in "
+    "them; sensor-dynamics alone ends at the lower end of its range (25 Hz for 40) with the "
+    "gap raised (shrink -0.69), so greedy forward selection adds neither")
+
+
+def _case(case: tuple[str, ...], known: dict[tuple[str, ...], str] = KNOWN):
+    marks = [pytest.mark.xfail(strict=True, reason=known[case])] if case in known else []
     return pytest.param(case, marks=marks, id="+".join(case) or "clean")
 
 
-@pytest.mark.parametrize("case", [_case(c) for c in DEFAULT_CASES])
+@pytest.mark.parametrize("case", [_case(c, {}) for c in DEFAULT_CASES])
 def test_withheld_effect_is_diagnosed(case, nominal_text, size=TEST_CAMPAIGN):
     """A campaign with ``case`` switched on in the virtual rig, diagnosed with the whole library
     without being told: selected = injected, each selected shrink ≥ 0.6; clean: nothing."""
@@ -309,9 +321,11 @@ def test_withheld_effect_is_diagnosed(case, nominal_text, size=TEST_CAMPAIGN):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", [_case(c) for c in ALL_CASES if c not in DEFAULT_CASES])
+@pytest.mark.parametrize("case", [_case(c, {**KNOWN, DEFAULT_CASES[0]: KNOWN_STUDY_PAIR})
+                                  for c in ALL_CASES])
 def test_withheld_effect_is_diagnosed_every_candidate(case, nominal_text):
-    """As :func:`test_withheld_effect_is_diagnosed`, for every other candidate of the library,
-    on the study's campaign (the structure of the example campaigns, with a large-amplitude
-    run; the full set is also the study ``studies/diagnosis_withheld.py``)."""
+    """As :func:`test_withheld_effect_is_diagnosed`, for every candidate of the library alone,
+    the clean campaign and the pair, on the study's campaign (the structure of the example
+    campaigns, with a large-amplitude run; the full set is also the study
+    ``studies/diagnosis_withheld.py``)."""
     test_withheld_effect_is_diagnosed(case, nominal_text, STUDY_CAMPAIGN)

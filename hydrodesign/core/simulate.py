@@ -272,7 +272,8 @@ def simulate(dae: Dae, t: np.ndarray, inputs: Mapping[str, object] | None = None
     Za = np.array(Z)[keep_idx] if dae.z.numel() else np.zeros((t.size, 0))
     Ua = np.zeros((t.size, nu))
     if nu:
-        # each sample's controls are those of the interval it starts (the last: the last)
+        # each sample's controls are those of the interval starting at it (the last
+        # sample, which starts none: those of the last interval)
         j = np.clip(np.searchsorted(grid, t, side="right"), 1, grid.size - 1)
         ufun = ca.Function("u", [dae.t, ctrl], [U]).map(t.size)
         Ua = np.array(ufun(t[None, :], controls[:, j - 1])).T.reshape(t.size, nu)

@@ -823,6 +823,7 @@ class GreyBoxFit:
         self._target = target
         self._target0 = self._targets(self.points)
         self._solvers: dict[tuple, ca.Function] = {}
+        self._newton: ca.Function | None = None
         self._theta = theta
         self._w = ca.vertcat(*[g.w for g in self._groups], *lifted)
         self._w0 = np.concatenate([g.w0 for g in self._groups] + lifted0)
@@ -1010,7 +1011,7 @@ class GreyBoxFit:
         (measured on a clean virtual-rig campaign: the entrained-air candidate, its air
         content time-refined to the bound and held, refitted from the inconsistent start
         to a held-out gap of 8.1 instead of 0.75). The start's values when Newton fails."""
-        if not hasattr(self, "_newton"):
+        if self._newton is None:
             self._newton = ca.rootfinder(
                 "w_at", "newton", ca.Function("c", [self._w, self._theta], [self._cons]),
                 {"abstol": 1e-10, "max_iter": 50, "error_on_fail": True})

@@ -296,8 +296,8 @@ KNOWN: dict[tuple[str, ...], str] = {
 #: the pair on STUDY_CAMPAIGN (the default run has it on TEST_CAMPAIGN, where it passes)
 KNOWN_STUDY_PAIR = (
     "measured (session-5 engine, whole library, 175 s on two workers): nothing selected, "
-    "nominal gap 37.3 reported unexplained. Leakage alone refits right (C_li 3.45e-12 for "
-    "6e-12) and cuts the gap to 18.1 (shrink 0.51), not significant: the penalised "
+    "nominal gap 37.3 reported unexplained. Leakage alone refits to C_li 3.45e-12 (for "
+    "6e-12 withheld) and cuts the gap to 18.1 (shrink 0.51), not significant: the penalised "
     "reduction is below the spread of the after-model's units, the sensor lag still in "
     "them; sensor-dynamics alone ends at the lower end of its range (25 Hz for 40) with the "
     "gap raised (shrink -0.69), so greedy forward selection adds neither")

@@ -109,7 +109,7 @@ def _check_schema(out: dict) -> None:
 
 def test_library_names_and_meanings():
     for name, c in LIBRARY.items():
-        assert name == c.name and c.meaning and 1 <= len(c.params) <= 2
+        assert name == c.name and c.meaning and 1 <= len(c.params) <= 3
     assert {"spool-overlap", "spool-underlap", "leakage", "entrained-air",
             "supply-sag"} <= set(LIBRARY)
 
@@ -169,6 +169,60 @@ def test_time_domain_scalar_search_handles_a_negative_parameter(monkeypatch):
     assert gap == pytest.approx(1.0, abs=0.01)
     with pytest.raises(ValueError, match="share one sign"):
         td.refine_scalar(Model(), "valve.d_m1", -1e-5, 1e-5, [], 2000.0)
+
+
+def test_time_domain_joint_search_finds_a_narrow_valley_and_its_partners(monkeypatch):
+    """The joint search of several parameters the SIDF cannot see (a pump flow, an
+    accumulator's size and precharge) finds the minimum of a cost with the shape measured on
+    example_b's supply: a narrow valley in the first parameter (the gap ×20 at ±17 %), the
+    others coupled to it and to each other, the minimum inside the bounds and away from the
+    start; the returned gap is the cost at the returned point."""
+    truth = {"q": 5e-4, "v": 5e-4, "p": 4.7e6}
+
+    class Model:
+        def __init__(self, **kw: float):
+            self.kw = kw
+
+        def with_parameters(self, **kw):
+            return Model(**{**self.kw, **kw})
+
+        def parameter_value(self, k: str) -> float:
+            return self.kw[k]
+
+    def cost(m: Model) -> float:
+        e = [math.log(m.kw[k] / truth[k]) for k in ("q", "v", "p")]
+        return 1.0 + 600.0 * e[0] ** 2 + 8.0 * (e[1] + 0.5 * e[2]) ** 2 + 3.0 * (e[2] - e[0]) ** 2
+
+    def fake(dae, wins, rate):
+        return [td.SignalResidual("w", "x_p", 0.01 * cost(dae), 0.01, 0.0, 0.0)]
+
+    monkeypatch.setattr(td, "residuals", fake)
+    start = Model(q=1e-3, v=2e-3, p=4.2e6)
+    ranges = {"q": (2.5e-4, 4e-3), "v": (1e-4, 4e-2), "p": (1e6, 1.8e7)}
+    found, gap = td.refine_joint(start, ranges, [], 2000.0)
+    for k, v in truth.items():
+        assert found[k] == pytest.approx(v, rel=0.05), (k, found)
+    assert gap == pytest.approx(cost(start.with_parameters(**found)), rel=1e-12)
+    assert gap < 1.01
+    with pytest.raises(ValueError, match="positive"):
+        td.refine_joint(start, {"q": (-1.0, 1.0), "v": (1.0, 2.0)}, [], 2000.0)
+    with pytest.raises(ValueError, match="two parameters"):
+        td.refine_joint(start, {"q": (1.0, 2.0)}, [], 2000.0)
+
+    # a valley along which only v·p^0.7 counts (a gas content above the precharge): the
+    # anchored p stays at its start, v takes up the content
+    def degenerate(m: Model) -> float:
+        e = math.log(m.kw["q"] / truth["q"])
+        c = math.log(m.kw["v"] / truth["v"]) + 0.7 * math.log(m.kw["p"] / truth["p"])
+        return 1.0 + 600.0 * e * e + 8.0 * c * c
+
+    monkeypatch.setattr(td, "residuals", lambda dae, wins, rate: [
+        td.SignalResidual("w", "x_p", 0.01 * degenerate(dae), 0.01, 0.0, 0.0)])
+    found, gap = td.refine_joint(start, ranges, [], 2000.0, anchored=("p",))
+    assert found["p"] == pytest.approx(start.kw["p"], rel=0.05)
+    content = found["v"] * found["p"] ** 0.7
+    assert content == pytest.approx(truth["v"] * truth["p"] ** 0.7, rel=0.05)
+    assert gap < 1.01
 
 
 @pytest.mark.slow

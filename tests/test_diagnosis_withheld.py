@@ -49,7 +49,8 @@ TRUTH: dict[str, dict[str, float | Callable]] = {
     "spool-underlap": {"valve.d_m1": 2e-5},                   # 2 % of the stroke
     "leakage": {"actuator.C_li": 6e-12},                      # m^3/(s Pa)
     "entrained-air": {"actuator.alpha_air": 0.012},           # 1.2 % free air at 1 bar
-    "supply-sag": {"supply.Q_max": 20.0 / 60000.0},           # 20 L/min pump
+    "supply-sag": {"supply.Q_max": 20.0 / 60000.0,            # 20 L/min pump,
+                   "supply.V_0": 1e-2, "supply.p_0": 1.2e7},  # 10 L precharged to 120 bar
     "line-dynamics": {"line_A.length": 6.0},                  # m
     "coulomb-friction": {"actuator.F_coulomb": 400.0},        # N
     "valve-saturation": {"valve.x_m_open": 2e-5},             # 2 % of the stroke
@@ -189,7 +190,7 @@ def test_position_loop_of_the_campaigns_is_stable(x, nominal_text):
 def test_library_is_the_issues_vocabulary():
     assert set(LIBRARY) == ISSUE_NAMES
     for name, c in LIBRARY.items():
-        assert name == c.name and c.meaning and 1 <= len(c.params) <= 2
+        assert name == c.name and c.meaning and 1 <= len(c.params) <= 3
 
 
 @pytest.mark.parametrize("name", sorted(ISSUE_NAMES))

@@ -16,7 +16,21 @@ plausible range stated per candidate.
 - ``entrained-air``: free air in the oil, pressure-dependent bulk modulus
   (``Actuator`` effect ``entrained_air``, ``components/fluid.effective_bulk_modulus``).
 - ``supply-sag``: the constant supply replaced by an accumulator charged by a
-  pressure-compensated pump of limited flow (``components/supply.Accumulator``, PHYSICS.md §8).
+  pressure-compensated pump of limited flow (``components/supply.Accumulator``, PHYSICS.md §8):
+  three parameters, the pump flow Q_max, the accumulator's gas volume V_0 at its precharge
+  p_0 and the precharge itself. How deep the supply sags is set by Q_max against the mean
+  demand; how fast it sags and swings within a cycle by the gas capacitance V_g/(n p), which
+  vanishes below the precharge (an empty bladder). Measured on ``../shared/data/example_b``,
+  whose large run's p₁ + p₂ (which follows p_s + p_t for the symmetric valve and actuator)
+  falls from 200 to about 90 bar within 1 s and then swings between 65 and 115 bar in every
+  cycle: the earlier one-parameter candidate (the pump flow, with a 10 L accumulator
+  precharged to 0.6 p_s) refitted to Q_max 17.8 L/min and cut the held-out gap from 103 to
+  91.6 only, having no gas below 120 bar; with the size and the precharge free as well, the
+  training window's gap falls to 2.5 noise units at Q_max 30.4 L/min, V_0 0.52 L, p_0 47 bar
+  (held-out time-domain gap 5.7 against 144). Their plausible ranges are wider than the
+  refit's [start/4, 4·start] (``Candidate.ranges``); the three are fitted together in the
+  time domain (``timedomain.refine_joint``), the size and the precharge anchored at their
+  starts (``Candidate.anchored``).
 
 - ``line-dynamics``: the lines between valve and actuator carry pressure waves: each a
   ``LumpedLine`` (``components/line.py``, PHYSICS.md §4, 4 segments) of length L (both lines
@@ -83,6 +97,14 @@ class Candidate:
     #: base stiffness) has a multimodal fit: the resonance can lock onto the wrong feature of
     #: the measured FRF, so it is refitted from a log grid over its range (same bounds)
     starts: tuple[float, ...] = ()
+    #: explicit ranges (lo, hi) of parameters whose plausible range is wider than the refit's
+    #: [start/4, 4·start] (functions of the nominal Dae, SI): used where the time domain fits
+    #: them and for the at-a-bound test; the SIDF fit keeps its factor bounds
+    ranges: Mapping[str, Callable[[Dae], tuple[float, float]]] = dataclasses.field(
+        default_factory=dict)
+    #: parameters held near their start by a weak prior when the time domain fits them
+    #: (``timedomain.refine_joint``): determined by the data only in some campaigns
+    anchored: tuple[str, ...] = ()
 
     def build(self, system_factory: Callable[[], System]) -> tuple[Dae, dict[str, float]]:
         """The extended Dae and the start values of the candidate's parameters."""
@@ -93,6 +115,15 @@ class Candidate:
             dae = self.tie(dae)
         start = {k: float(f(dae)) for k, f in self.params.items()}
         return dae.with_parameters(**start), start
+
+    def range_of(self, dae: Dae, name: str, start: float) -> tuple[float, float]:
+        """The range of parameter ``name`` (of this candidate): its explicit range, else
+        [start/4, 4·start] (sorted, for a negative start)."""
+        if name in self.ranges:
+            lo, hi = self.ranges[name](dae)
+        else:
+            lo, hi = BOUNDS[0] * start, BOUNDS[1] * start
+        return (float(lo), float(hi)) if lo <= hi else (float(hi), float(lo))
 
 
 def with_effect(component: str, effect: str, **values: float) -> Callable[[System], None]:
@@ -127,10 +158,27 @@ def _lands(sign: float) -> Callable[[Dae], float]:
     return lambda dae: sign * 0.01 * dae.parameter_value("valve.x_m_max")
 
 
+#: supply-sag: ranges of the accumulator's gas volume at precharge [m^3] (0.1 … 40 L, from a
+#: small pressure-line accumulator to a large bladder one) and of its precharge as a fraction
+#: of the supply pressure (5 … 90 %; sizing rules put it at 0.6–0.9 of the lowest working
+#: pressure). Both start at a usual sizing (a 10 L bladder accumulator precharged to 0.6 p_s,
+#: the ``Accumulator`` defaults), where they are anchored (``Candidate.anchored``): above the
+#: precharge only the gas content V_0·p_0^(1/n) counts, so the precharge is seen only once
+#: the supply falls below it, and on a short window the size trades with the pump flow
+SAG_V0_RANGE = (1e-4, 4e-2)
+SAG_P0_RANGE = (0.05, 0.9)
+SAG_V0_START, SAG_P0_START = 1e-2, 0.6
+
+
+def _supply_pressure(dae: Dae) -> float:
+    v = dae.parameter_value
+    return v("supply.p_s") if "supply.p_s" in dae.parameter_names else v("supply.p_set")
+
+
 def _supply_sag(system: System) -> None:
     """Swap the pressure source for an accumulator of the same setting: p_set = p_s with the
     compensator band of 5 bar above the nominal supply (so that the zero-draw pressure is the
-    listed one), a 10 L accumulator precharged to 0.6 p_s (Accumulator defaults, assumed)."""
+    listed one); gas volume and precharge are the candidate's parameters."""
     old = system.components["supply"]
     p_s = old.values["p_s"]
     dp_comp = 5e5
@@ -189,8 +237,7 @@ def _flow_force_gain(share: float) -> Callable[[Dae], float]:
     def start(dae: Dae) -> float:
         v = dae.parameter_value
         om = v("valve.K_pm") * v("valve.K_ms") * v("valve.K_i")
-        dp = (v("supply.p_s") if "supply.p_s" in dae.parameter_names else
-              v("supply.p_set")) - v("tank.p_t")
+        dp = _supply_pressure(dae) - v("tank.p_t")
         return share * om / (2.0 * 0.358 * v("valve.C_d") * v("valve.h_m") * dp)
     return start
 
@@ -210,9 +257,17 @@ LIBRARY: dict[str, Candidate] = {c.name: c for c in (
               "air fraction at 1 bar in 0.1 … 1.6 %",
               {"actuator.alpha_air": lambda d: 0.004},
               with_effect("actuator", "entrained_air")),
-    Candidate("supply-sag", "the supply is an accumulator fed by a pump of limited flow "
-              "Q_max (15 … 240 L/min): the supply pressure sags at large flows",
-              {"supply.Q_max": lambda d: 60.0 / 60000.0}, _supply_sag),
+    Candidate("supply-sag", "the supply is an accumulator (gas volume V_0 at precharge p_0) "
+              "fed by a pump of limited flow Q_max: the supply pressure sags at large flows; "
+              "Q_max in 15 … 240 L/min, V_0 in 0.1 … 40 L, p_0 in 5 … 90 % of p_s",
+              {"supply.Q_max": lambda d: 60.0 / 60000.0,
+               "supply.V_0": lambda d: SAG_V0_START,
+               "supply.p_0": lambda d: SAG_P0_START * _supply_pressure(d)},
+              _supply_sag,
+              ranges={"supply.V_0": lambda d: SAG_V0_RANGE,
+                      "supply.p_0": lambda d: (SAG_P0_RANGE[0] * _supply_pressure(d),
+                                               SAG_P0_RANGE[1] * _supply_pressure(d))},
+              anchored=("supply.V_0", "supply.p_0")),
     Candidate("line-dynamics", "the valve-actuator lines carry pressure waves (lumped "
               "lines of length L in 0.5 … 8 m, the oil volume kept)",
               {"line_A.length": lambda d: LINE_LENGTH}, _line_dynamics, _tie_lines,

@@ -42,8 +42,10 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    above half its value, e.g. the pump flow of a sagging supply, which a linearisation at
    zero mean flow does not see) or that the SIDF fit puts at a bound of its range (an
    overlap whose actuator points are all too distorted for the quasi-linear fit) is then
-   fitted on the time-domain training window (log grid and bounded Brent,
-   :func:`~hydrodesign.diagnosis.timedomain.refine_scalar`); then the other parameters are
+   fitted on the time-domain training window (one parameter: log grid and bounded Brent,
+   :func:`~hydrodesign.diagnosis.timedomain.refine_scalar`; several, e.g. a supply's pump
+   flow, accumulator size and precharge: a grid on the first, then Nelder–Mead on all,
+   :func:`~hydrodesign.diagnosis.timedomain.refine_joint`); then the other parameters are
    refitted once on the defect-corrected training points (:func:`defect_corrected`, at the
    first fit's parameters), the time-refined ones held, and the viscous friction is refined
    on the training window as in the calibration; a candidate
@@ -518,32 +520,52 @@ def time_calibrated(dae, start, names: Sequence[str], train_w: Sequence[td.Windo
 def refit(point: dict) -> dict:
     """Fit the model with candidates ``point["names"]`` on the training data, score it on the
     held-out data (module docstring, item 5). ``point``: model text and where, names, fixed
-    (values fitted before: the calibration and the selected candidates), nominal_params (the
-    parameters refitted with the candidate), train/held FitPoints, windows, sample_rate.
+    (values fitted before: the calibration and the selected candidates), hold (optional: the
+    parameters of selected candidates that the time domain fitted, held at their values: the
+    SIDF cannot see them, and only the newest candidate's are fitted in the time domain),
+    nominal_params (the parameters refitted with the candidate), train/held FitPoints,
+    windows, sample_rate.
     Returns the fitted parameters, the held-out Score, the training gap (of the last fit,
     against its defect-corrected points) and status."""
     names = list(point["names"])
     dae, starts = build_extended(point["model"], point["where"], names)
-    dae = dae.with_parameters(**_known(dae, point["fixed"]))
+    hold = _known(dae, point.get("hold") or {})
+    dae = dae.with_parameters(**{**_known(dae, point["fixed"]), **hold})
     own = [k for n in names for k in LIBRARY[n].params]
     fitted = list(dict.fromkeys([*point["nominal_params"], *own]))
-    fitted = [k for k in fitted if k in set(dae.parameter_names)]
+    fitted = [k for k in fitted if k in set(dae.parameter_names) and k not in hold]
     newest = names[-1] if names else None
     res, fit = _fit_multistart(dae, point["train"], fitted, newest, starts)
-    params = dict(res.params)
+    params = {**dict(res.params), **hold}
     fdae = res.fitted_dae
     wins = point.get("windows") or []
     train_w = [w for w in wins if w.role == "train"]
     newest_params = list(LIBRARY[newest].params) if newest else []
-    refined: list[str] = []
-    for k in newest_params:
-        sd, v = res.uncertainty.get(k, math.inf), params[k]
-        lo, hi = _range(k, starts.get(k, v))
-        if train_w and (not sd < 0.5 * abs(v) or k in res.at_bound):
-            v, _ = td.refine_scalar(fdae, k, lo, hi, train_w, point["sample_rate"])
-            params[k] = v
-            fdae = fdae.with_parameters(**{k: v})
-            refined.append(k)
+
+    def span(k: str) -> tuple[float, float]:
+        return LIBRARY[newest].range_of(dae, k, starts.get(k, params[k]))
+    # the parameters the SIDF cannot determine or puts at a bound: fitted in the time domain,
+    # one alone by a grid and Brent, several together (from their starts, the SIDF having
+    # said nothing of them) by a grid on the first and Nelder-Mead, together with the
+    # time-calibrated nominal parameters (the viscous friction: on a large motion it trades
+    # with a sagging supply; measured on a virtual rig with a 20 L/min pump and a 10 L
+    # accumulator, a search at the SIDF's friction put the pump at 22 L/min and left a
+    # held-out gap that leakage, Coulomb friction or sensor dynamics then "explained")
+    refined = [k for k in newest_params if train_w and (
+        not res.uncertainty.get(k, math.inf) < 0.5 * abs(params[k]) or k in res.at_bound)]
+    if len(refined) == 1:
+        k = refined[0]
+        params[k], _ = td.refine_scalar(fdae, k, *span(k), train_w, point["sample_rate"])
+    elif refined:
+        spans = {k: span(k) for k in refined}
+        spans.update({k: _range(k, dae.parameter_value(k)) for k in TIME_CALIBRATED
+                      if k in fitted})
+        found, _ = td.refine_joint(fdae.with_parameters(**{k: starts[k] for k in refined}),
+                                   spans, train_w, point["sample_rate"],
+                                   anchored=LIBRARY[newest].anchored)
+        params.update(found)
+        fdae = fdae.with_parameters(**found)
+    fdae = fdae.with_parameters(**{k: params[k] for k in refined})
     runs = point.get("runs")
     for _ in range(DEFECT_ITERATIONS if runs else 0):
         # the refined parameters stay where the time domain put them (the SIDF cannot see
@@ -553,14 +575,13 @@ def refit(point: dict) -> dict:
         # the same NLP (for a candidate with several starts: that of the best start)
         held = {k: params[k] for k in refined}
         res = fit.solve(max_iter=REFIT_MAX_ITER, points=pts, fixed=held)
-        params = {**res.params, **held}
+        params = {**res.params, **held, **hold}
         fdae = dae.with_parameters(**params)
     held_b = time_calibrated(fdae, dae, [k for k in fitted if k not in newest_params],
                              train_w, point["sample_rate"])
     params.update(held_b)
     fdae = fdae.with_parameters(**held_b)
-    bound = [k for k in newest_params
-             if _log_distance(params[k], *_range(k, starts.get(k, params[k]))) < BOUND_TOL]
+    bound = [k for k in newest_params if _log_distance(params[k], *span(k)) < BOUND_TOL]
     score = score_model(fdae, point["held"], wins, point["sample_rate"], point.get("runs"))
     return {"names": names, "params": params, "score": score, "gap_after": score.gap,
             "gap_train": gap_of(res), "converged": res.converged, "status": res.status,
@@ -721,6 +742,8 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     # candidates' start values (GreyBoxFit bounds each parameter to [1/4, 4] × its start, so
     # starting from an earlier fit would let the bounds drift); the valve stage stays fixed
     valve_fixed = {k: v for k, v in cal.params.items() if stage_of(k) == "valve"}
+    # the selected candidates' parameters that the time domain fitted: held in later rounds
+    hold: dict[str, float] = {}
     fixed = dict(cal.params)
     current = score0
     final_train_gap = cal.train_gap
@@ -730,7 +753,8 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
         rnd += 1
         say(f"round {rnd}: refitting {len(pool)} candidates on top of "
             f"{', '.join(selected) or 'the calibrated model'}")
-        grid = [{**base, "names": [*selected, n], "fixed": valve_fixed} for n in pool]
+        grid = [{**base, "names": [*selected, n], "fixed": valve_fixed, "hold": hold}
+                for n in pool]
         results = _sweep(refit, grid, scheduler, workers, f"diagnose round {rnd}")
         for n, r in zip(pool, results, strict=True):
             say(f"  {n}: gap {r['gap_after']:.3g} (SIDF {r['score'].g_f:.3g}, time "
@@ -757,6 +781,7 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
                 scores[best].significant = False
             break
         selected.append(best)
+        hold = {**hold, **{k: res["params"][k] for k in res["refined_in_time"]}}
         fixed = {**valve_fixed, **res["params"]}
         current = res["score"]
         final_train_gap = res["gap_train"]

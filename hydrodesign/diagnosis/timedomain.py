@@ -239,3 +239,79 @@ def refine_scalar(dae: Dae, name: str, lo: float, hi: float, wins: Sequence[Wind
     if r.fun <= costs[i]:
         return value(float(r.x)), float(r.fun)
     return value(float(grid[i])), float(costs[i])
+
+
+#: evaluations of the Nelder-Mead stage of :func:`refine_joint` (measured on example_b's
+#: supply, three parameters, unanchored from near the optimum: converged to 0.01 in the log
+#: parameters within 53; the diagnosis adds the viscous friction as a fourth; each costs one
+#: simulation of the training window, ≈ 1 s there)
+JOINT_MAX_EVALS = 80
+
+
+#: weight of the prior of an anchored parameter of :func:`refine_joint` [noise units per
+#: ln² of the factor from its start]: moving it by a factor e must buy one noise unit of the
+#: training gap
+ANCHOR_WEIGHT = 1.0
+
+
+def refine_joint(dae: Dae, ranges: dict[str, tuple[float, float]], wins: Sequence[Window],
+                 sample_rate: float, max_evals: int = JOINT_MAX_EVALS,
+                 anchored: Sequence[str] = ()) -> tuple[dict[str, float], float]:
+    """Fit several parameters ``ranges`` (name → (lo, hi), positive) together to minimise the
+    time-domain gap of the training windows ``wins``, starting from their values in ``dae``;
+    returns (values, gap). The first parameter is the one that sets the large-signal limit
+    (a pump flow): its narrow valley is found first by :func:`refine_scalar`'s log grid at the
+    others' start values; then bounded Nelder–Mead on the logarithms of all (no derivative:
+    the cost is a simulation), from that point, with a simplex of half a grid step along the
+    first and a sixth of the log range along each other (towards the middle of its range).
+    Every evaluation is kept, so the returned point is the best one simulated.
+
+    ``anchored``: parameters held near their start by a weak prior, the search minimising
+    gap + :data:`ANCHOR_WEIGHT`·ln²(v/v_start) (the returned gap is the gap alone): for a
+    parameter the window can determine only sometimes (an accumulator's precharge, seen only
+    when the pressure falls below it; above it only the gas content V_0·p_0^(1/n) counts, a
+    valley along which the search would drift to a bound), so that without evidence it stays
+    at its stated typical value."""
+    from scipy.optimize import minimize
+
+    names = list(ranges)
+    if len(names) < 2:
+        raise ValueError("refine_joint needs two parameters or more (one: refine_scalar)")
+    logs = []
+    for k in names:
+        lo, hi = sorted(ranges[k])
+        if lo <= 0.0:
+            raise ValueError(f"refine_joint {k}: bounds [{lo:g}, {hi:g}] must be positive")
+        logs.append((math.log(lo), math.log(hi)))
+    best: dict = {"cost": math.inf, "gap": math.inf, "x": None}
+    x0 = np.array([math.log(dae.parameter_value(k)) for k in names])
+    x0 = np.clip(x0, [a for a, _ in logs], [b for _, b in logs])
+    prior = [(i, float(x0[i])) for i, k in enumerate(names) if k in set(anchored)]
+
+    def cost(x: np.ndarray) -> float:
+        x = np.clip(x, [a for a, _ in logs], [b for _, b in logs])
+        g = td_gap(residuals(dae.with_parameters(**dict(zip(names, np.exp(x), strict=True))),
+                             wins, sample_rate))
+        g = g if np.isfinite(g) else 1e12
+        c = g + ANCHOR_WEIGHT * sum((x[i] - m) ** 2 for i, m in prior)
+        if c < best["cost"]:
+            best.update(cost=c, gap=g, x=np.array(x))
+        return c
+
+    a0, b0 = logs[0]
+    grid = np.linspace(a0, b0, GRID_POINTS)
+    costs = [cost(np.r_[s, x0[1:]]) for s in grid]
+    x0[0] = grid[int(np.argmin(costs))]
+    simplex = [x0.copy()]
+    for i, (a, b) in enumerate(logs):
+        v = x0.copy()
+        if i == 0:
+            step = 0.5 * (b0 - a0) / (GRID_POINTS - 1)
+            v[0] += step if x0[0] + step <= b0 else -step
+        else:
+            v[i] += (b - a) / 6.0 * (1.0 if x0[i] < 0.5 * (a + b) else -1.0)
+        simplex.append(v)
+    minimize(cost, x0, method="Nelder-Mead", bounds=logs,
+             options={"initial_simplex": np.array(simplex), "maxfev": max_evals,
+                      "xatol": 0.01, "fatol": 0.01})
+    return dict(zip(names, map(float, np.exp(best["x"])), strict=True)), float(best["gap"])

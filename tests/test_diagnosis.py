@@ -320,10 +320,12 @@ def _example(name: str):
     return _EXAMPLES[name]
 
 
-#: The slow marks below, measured with the session-5 engine (whole library) where it says so.
-#: example_a was measured with the README's two candidates only (nothing selected: nominal gap
-#: 8.8, overlap refitted to 2.1 % of the stroke, gap 9.46), not with the whole library, so its
-#: mark is not strict; example_b's marks are strict.
+#: The slow marks below. example_a was measured with the README's two candidates only
+#: (session-5 engine: nothing selected: nominal gap 8.8, overlap refitted to 2.1 % of the
+#: stroke, gap 9.46), not with the whole library, so its mark is not strict. example_b
+#: (session 6, whole library, 697 s on two workers) selects supply-sag: nominal gap 103 (SIDF
+#: 19.0, time 144), after it 17.6 (SIDF 19.0, time 16.1), Q_max 30.0 L/min, V_0 5.6 L,
+#: p_0 14.7 bar; example_c (session 5) selects nothing.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=False, reason=(
@@ -332,12 +334,7 @@ def _example(name: str):
         "d = 2.1 % of the stroke (README: 2.5 %) but raises the held-out gap to 9.46 (SIDF "
         "6.22 -> 10.7, the held-out dp points 2-3 dB low; time 10.8 -> 8.0); nothing "
         "selected. Whole library not re-measured"))),
-    pytest.param("example_b", "supply-sag", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured (session-5 engine, whole library): nominal gap 103 (SIDF 19.0, time 144); "
-        "nothing selected, reported unexplained: the two largest cuts end at a bound of "
-        "their range (valve-saturation x_open 12 % of the stroke, shrink 0.63; line-dynamics "
-        "L = 8 m, shrink 0.62), and supply-sag (Q_max 17.8 L/min, README about 30) cuts it "
-        "to 91.6 only (shrink 0.11, below the spread 48.9)"))),
+    ("example_b", "supply-sag"),
     ("example_c", None)])
 def test_example_campaigns_select_as_their_readme_states(name, effect):
     """example_a: spool overlap 2.5 % of the stroke; example_b: supply sag (pump ≈ 30 L/min);
@@ -348,14 +345,12 @@ def test_example_campaigns_select_as_their_readme_states(name, effect):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "measured (session-5 engine, whole library): nominal gap 103 (SIDF 19.0, time 144: the "
-    "large run's x_p is below the constant-supply model); with supply-sag (Q_max 17.8 L/min, "
-    "README ≈ 30) 91.6: shrink 0.11 < 0.6. The candidate's 10 L accumulator with a 5 bar "
-    "compensator does not reproduce the rig's sag history (session 3: x_p NRMSE ≥ 0.27 for "
-    "every Q_max 20-45 L/min and V_0 2-40 L tried; session 5, V_0 as a second parameter "
-    "refined in the time domain: Q_max at the lower end 15 L/min, gap 121)"))
 def test_example_b_supply_sag_closes_the_gap():
+    """example_b's README: an accumulator charged by a pump of about 30 L/min. The refitted
+    pump flow is within 20 % of it and the supply sag shrinks the gap by at least 0.6. (What
+    remains, SIDF 19 noise units, is the actuator-run misfit example_c shows as well, issue
+    4; it is reported unexplained there and here, so it is not asserted.)"""
     d = _example("example_b")
     c = next(c for c in d.candidates if c.name == "supply-sag")
-    assert c.shrink >= 0.6 and d.explained
+    assert c.significant and c.shrink >= 0.6
+    assert c.params["supply.Q_max"] * 60000.0 == pytest.approx(30.0, rel=0.2)

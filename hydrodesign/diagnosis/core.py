@@ -468,7 +468,13 @@ def _range(name: str, start: float) -> tuple[float, float]:
 
 
 def _log_distance(v: float, lo: float, hi: float) -> float:
-    """Log-distance of ``v`` from the nearer end of [lo, hi] (same sign)."""
+    """Log-distance of ``v`` from the nearer end of [lo, hi] (same sign); 0 outside the range
+    (a parameter the SIDF fitted within its factor bounds but outside the candidate's
+    explicit range, ``Candidate.ranges``, e.g. a precharge above the supply pressure, counts
+    as at a bound: measured on the study's entrained-air case, p_0 223 bar)."""
+    a, b = sorted((abs(lo), abs(hi)))
+    if not a <= abs(v) <= b:
+        return 0.0
     return min(abs(math.log(v / lo)), abs(math.log(v / hi)))
 
 

@@ -325,7 +325,7 @@ def _example(name: str):
 #: stroke, gap 9.46), not with the whole library, so its mark is not strict. example_b
 #: (session 6, whole library, 697 s on two workers) selects supply-sag: nominal gap 103 (SIDF
 #: 19.0, time 144), after it 17.6 (SIDF 19.0, time 16.1), Q_max 30.0 L/min, V_0 5.6 L,
-#: p_0 14.7 bar; example_c (session 5) selects nothing.
+#: p_0 14.7 bar; example_c (session 6, 434 s) selects nothing, nominal gap 14.0 unexplained.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=False, reason=(

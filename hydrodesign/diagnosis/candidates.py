@@ -119,11 +119,17 @@ class Candidate:
     def range_of(self, dae: Dae, name: str, start: float) -> tuple[float, float]:
         """The range of parameter ``name`` (of this candidate): its explicit range, else
         [start/4, 4·start] (sorted, for a negative start)."""
-        if name in self.ranges:
-            lo, hi = self.ranges[name](dae)
-        else:
-            lo, hi = BOUNDS[0] * start, BOUNDS[1] * start
-        return (float(lo), float(hi)) if lo <= hi else (float(hi), float(lo))
+        if name not in self.ranges:
+            return factor_range(start)
+        lo, hi = sorted(map(float, self.ranges[name](dae)))
+        return lo, hi
+
+
+def factor_range(start: float) -> tuple[float, float]:
+    """The refit's range of a parameter, [start/4, 4·start] (:data:`BOUNDS`; sorted, for a
+    negative start)."""
+    lo, hi = sorted((BOUNDS[0] * start, BOUNDS[1] * start))
+    return lo, hi
 
 
 def with_effect(component: str, effect: str, **values: float) -> Callable[[System], None]:

@@ -86,7 +86,7 @@ from hydrodesign.identification.sidf import estimate_sidf
 
 from . import timedomain as td
 from .calibration import DEFAULT_NOMINAL, calibrate, stage_of
-from .candidates import LIBRARY
+from .candidates import LIBRARY, factor_range
 
 #: penalty per added parameter on the validated gap (ranking and significance)
 PENALTY = 0.05
@@ -439,8 +439,6 @@ def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
     (``Candidate.starts``) one fit per factor of its parameters' start, within the same
     bounds (start/4 … 4·start, as additive parameters), the converged one with the lowest
     training cost kept (with its NLP, which the later refits of the candidate reuse)."""
-    from .candidates import BOUNDS
-
     factors = LIBRARY[newest].starts if newest is not None else ()
     if not factors:
         fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR)
@@ -448,8 +446,7 @@ def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
     own = [k for k in LIBRARY[newest].params if k in fitted]
     best: tuple[FitResult, GreyBoxFit] | None = None
     for f in factors:
-        additive = {k: (f * starts[k], *sorted((BOUNDS[0] * starts[k], BOUNDS[1] * starts[k])))
-                    for k in own}
+        additive = {k: (f * starts[k], *factor_range(starts[k])) for k in own}
         fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR,
                          start={k: f * starts[k] for k in own}, additive=additive)
         res = fit.solve(max_iter=REFIT_MAX_ITER)
@@ -457,14 +454,6 @@ def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
             best = res, fit
     assert best is not None
     return best
-
-
-def _range(name: str, start: float) -> tuple[float, float]:
-    """The candidate parameter's range [start/4, 4·start] (sorted, for a negative start)."""
-    from .candidates import BOUNDS
-
-    lo, hi = sorted((BOUNDS[0] * start, BOUNDS[1] * start))
-    return lo, hi
 
 
 def _log_distance(v: float, lo: float, hi: float) -> float:
@@ -517,7 +506,7 @@ def time_calibrated(dae, start, names: Sequence[str], train_w: Sequence[td.Windo
     out: dict[str, float] = {}
     for k in TIME_CALIBRATED if train_w else ():
         if k in names:
-            out[k], _ = td.refine_scalar(dae, k, *_range(k, start.parameter_value(k)),
+            out[k], _ = td.refine_scalar(dae, k, *factor_range(start.parameter_value(k)),
                                          train_w, sample_rate)
             dae = dae.with_parameters(**{k: out[k]})
     return out
@@ -562,16 +551,16 @@ def refit(point: dict) -> dict:
     if len(refined) == 1:
         k = refined[0]
         params[k], _ = td.refine_scalar(fdae, k, *span(k), train_w, point["sample_rate"])
+        fdae = fdae.with_parameters(**{k: params[k]})
     elif refined:
         spans = {k: span(k) for k in refined}
-        spans.update({k: _range(k, dae.parameter_value(k)) for k in TIME_CALIBRATED
+        spans.update({k: factor_range(dae.parameter_value(k)) for k in TIME_CALIBRATED
                       if k in fitted})
         found, _ = td.refine_joint(fdae.with_parameters(**{k: starts[k] for k in refined}),
                                    spans, train_w, point["sample_rate"],
                                    anchored=LIBRARY[newest].anchored)
         params.update(found)
         fdae = fdae.with_parameters(**found)
-    fdae = fdae.with_parameters(**{k: params[k] for k in refined})
     runs = point.get("runs")
     for _ in range(DEFECT_ITERATIONS if runs else 0):
         # the refined parameters stay where the time domain put them (the SIDF cannot see

@@ -11,7 +11,7 @@ from hydrodesign.core import Component, ModelError, System, positive
 from hydrodesign.core.frequency import bode, fourier_coefficient, modal_table, zeros
 from hydrodesign.core.linearise import linearise
 from hydrodesign.core.reduce import balanced_truncation, modal_truncation
-from hydrodesign.core.simulate import sampled, simulate, sine, step
+from hydrodesign.core.simulate import sampled, simulate, sine, spline, step
 from hydrodesign.core.trim import OperatingPoint, TrimError, consistent_algebraics, trim
 
 M, K, C = 2.0, 800.0, 8.0  # kg, N/m, N s/m
@@ -107,6 +107,31 @@ def test_sampled_input_equals_time_function():
                  rtol=1e-9, atol=1e-10)
     # linear interpolation of a 5 Hz sine at 4 kHz: error ≈ (ωh)²/8 of the amplitude
     assert np.max(np.abs(a["x"] - b["x"])) < 1e-4 * np.max(np.abs(a["x"]))
+
+
+def test_spline_input_equals_time_function():
+    """The cubic spline through the samples of a 5 Hz sine, taken 200 times per period:
+    its interpolation error is O((ωh)⁴) (≈ 5/384 (ωh)⁴ of the amplitude, 1e-8 here), far
+    below the linear interpolation's (ωh)²/8; the response equals the analytic sine's to the
+    integrator's tolerance, with no restart at the samples."""
+    dae = msd()
+    t = np.linspace(0, 0.5, 201)
+    a = simulate(dae, t, inputs={"F": sine(5.0, 3.0)}, rtol=1e-9, atol=1e-10)
+    b = simulate(dae, t, inputs={"F": spline(t, 3.0 * np.sin(2 * np.pi * 5 * t))},
+                 rtol=1e-9, atol=1e-10)
+    c = simulate(dae, t, inputs={"F": sampled(t, 3.0 * np.sin(2 * np.pi * 5 * t))},
+                 rtol=1e-9, atol=1e-10)
+    scale = np.max(np.abs(a["x"]))
+    assert np.max(np.abs(a["x"] - b["x"])) < 1e-6 * scale
+    # the linear interpolation at the same samples: (ωh)²/8 = 6e-5 of the amplitude
+    assert np.max(np.abs(a["x"] - c["x"])) > 10 * np.max(np.abs(a["x"] - b["x"]))
+    # outside the record the end values hold: a record of a constant over [0, 0.25 s] drives
+    # a 0.6 s simulation as the constant does
+    grid = np.linspace(0, 0.6, 61)
+    late = simulate(dae, grid, inputs={"F": spline(t[:51], np.full(51, 2.0))},
+                    rtol=1e-9, atol=1e-10)
+    const = simulate(dae, grid, inputs={"F": 2.0}, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(late["x"], const["x"], atol=1e-6 * np.max(np.abs(const["x"])))
 
 
 def series_orifices():

@@ -10,7 +10,8 @@ used for fitting, and the physical reconstruction
 
 Stage one fits the pilot sections, the main-loop gain and the pilot-flow limit
 (``valve.v_m_max``, through its describing function at the measured spool amplitude) to every
-valve-alone run; stage two the flow gain, bulk modulus, mass, friction, bearing leakage and the
+valve-alone run (:mod:`hydrodesign.identification.valve_stage`: the linear valve on the small
+runs first); stage two the flow gain, bulk modulus, mass, friction, bearing leakage and the
 spool's radial clearance (``valve.c_rm``) to the actuator runs and to the rest values of the
 step runs (chamber pressures and holding command, :func:`~hydrodesign.identification.fit.
 static_points`).
@@ -42,10 +43,6 @@ VALVE_PARAMETERS = ("valve.f_p1", "valve.zeta_p1", "valve.f_p2", "valve.zeta_p2"
                     "valve.v_m_max")
 ACTUATOR_PARAMETERS = ("valve.h_m", "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",
                        "valve.c_rm")
-#: range (factors on the start) of the pilot-flow limit: the datasheet sizing v_m_max = K_i
-#: (full pilot command) is a guess, seen 6× off (example campaigns: 0.14 against 0.82 m/s);
-#: the other parameters keep the default bounds 1/4 … 4
-VELOCITY_LIMIT_RANGE = (0.02, 4.0)
 
 
 def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
@@ -90,6 +87,7 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
     from ..identification.reconstruct import reconstruct
     from ..identification.sidf import estimate_sidf
     from ..identification.validate import cross_validate
+    from ..identification.valve_stage import fit_valve_stage
     from ..modelfile import loads_model
 
     _, info = loads_model(model_text, where)
@@ -120,22 +118,13 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         # the rest values of the step runs (chamber pressures, holding command) carry the
         # valve's null leakage and the bearing leakage (module fit, StaticPoint)
         statics = static_points(campaign) if setup == "actuator" else []
-        additive = {}
-        if setup == "valve" and "valve.v_m_max" in names:
-            # the linear valve first, on the two smallest runs up to 100 Hz (unsaturated),
-            # then with the pilot-flow limit over its wide range (VELOCITY_LIMIT_RANGE)
-            small = sorted(chosen, key=lambda f: max((s.amplitude for s in by_file[f].segments),
-                                                     default=by_file[f].amplitude or 0.0))[:2]
-            lin_names = [n for n in names if n != "valve.v_m_max"]
-            pts_lin = fit_points(campaign, table, runs=small, f_max=100.0)
-            if pts_lin and lin_names:
-                pre = GreyBoxFit(current, pts_lin, lin_names).solve()
-                if pre.converged:
-                    current = current.with_parameters(**pre.params)
-            v0 = current.parameter_value("valve.v_m_max")
-            lo, hi = VELOCITY_LIMIT_RANGE
-            additive = {"valve.v_m_max": (v0, lo * v0, hi * v0)}
-        res = GreyBoxFit(current, pts, names, statics=statics, additive=additive).solve()
+        if setup == "valve":
+            # the linear valve first on the small runs, then with the pilot-flow limit over
+            # its wide range (identification.valve_stage; from the pre-fit's start only, as
+            # this command's example-campaign fits were measured)
+            res, _, current = fit_valve_stage(current, pts, names, model_start=False)
+        else:
+            res = GreyBoxFit(current, pts, names, statics=statics).solve()
         stages.append((label, res))
         params.update(res.params)
         unc.update(res.uncertainty)

@@ -3,10 +3,11 @@
 parameters on the valve-alone runs, then the actuator parameters (and the valve's port width,
 which only the actuator runs see) on the actuator runs, the valve fixed at its stage-1 values.
 
-Fitting the valve on its own data first keeps the valve's pilot dynamics from trading off
-against the hydraulic resonance (seen on ``example_a``: fitted in one stage, the valve-alone
-gap at 100–250 Hz stayed at 3 dB), so that ordinary parameter error is not mistaken for a
-missing effect.
+The valve stage is :func:`~hydrodesign.identification.valve_stage.fit_valve_stage`, as in
+``identify``. Fitting the valve on its own data first keeps the valve's pilot dynamics from
+trading off against the hydraulic resonance (seen on ``example_a``: fitted in one stage, the
+valve-alone gap at 100–250 Hz stayed at 3 dB), so that ordinary parameter error is not
+mistaken for a missing effect.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 from hydrodesign.commands.identify import ACTUATOR_PARAMETERS, VALVE_PARAMETERS
 from hydrodesign.core.system import Dae
 from hydrodesign.identification.fit import FitPoint, FitResult, GreyBoxFit
+from hydrodesign.identification.valve_stage import fit_valve_stage
 
 #: the parameters calibrated by default: both stages of ``hydrodesign identify``
 DEFAULT_NOMINAL: tuple[str, ...] = (*VALVE_PARAMETERS, *ACTUATOR_PARAMETERS)
@@ -73,11 +75,15 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
     actuator stage is refitted once, from the same start, on the points it returns for the
     first fit's model and its quasi-linear gains (the diagnosis's defect correction,
     :func:`hydrodesign.diagnosis.core.defect_corrected`: the actuator runs are where the
-    quasi-linear model's describing functions are approximate; the valve-alone runs are
-    small-signal and stay as measured). ``refine(dae)``: after that, values of actuator-stage
-    parameters fitted elsewhere (the diagnosis: the viscous friction on the large-amplitude
-    run, :data:`hydrodesign.diagnosis.core.TIME_CALIBRATED`); the stage's other parameters
-    are refitted with them held."""
+    quasi-linear model's describing functions are approximate). The valve runs that reach
+    the pilot-flow limit are approximate too, but a corrected valve refit is fragile
+    (measured on ``example_c``: held-out gap 7.32 against 8.42 uncorrected from the
+    pre-fit's start, 30 from the model's start, where the refit took the main-loop gain to
+    1.7 although both starts' first fits were alike), so the valve stage stays as
+    measured. ``refine(dae)``: after that, values of
+    actuator-stage parameters fitted elsewhere (the diagnosis: the viscous friction on the
+    large-amplitude run, :data:`hydrodesign.diagnosis.core.TIME_CALIBRATED`); the stage's
+    other parameters are refitted with them held."""
     current = dae
     out: dict[str, float] = {}
     stages: list[tuple[str, FitResult]] = []
@@ -86,17 +92,24 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
         pts = [p for p in points if p.setup == setup]
         if not names or not pts:
             continue
-        # one NLP per stage: the refits below change its targets or hold parameters
-        fit = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR)
-        res = fit.solve(max_iter=max_iter)
+        # one NLP per stage: the refits below change its targets or hold parameters; the
+        # valve stage as identify fits it (identification.valve_stage: the linear valve on
+        # the small runs first, the pilot-flow limit over its wide range)
+        if setup == "valve":
+            res, fit, current = fit_valve_stage(current, pts, names, max_iter, EPS_FLOOR)
+        else:
+            fit = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR)
+            res = fit.solve(max_iter=max_iter)
+        # what the stage's fit held (a pilot-flow limit its points do not show)
+        kept = {n: current.parameter_value(n) for n in names if n not in res.params}
         if correct is not None and setup == "actuator":
             pts = correct(current.with_parameters(**res.params), pts, res.model_gain)
-            res = fit.solve(max_iter=max_iter, points=pts)
+            res = fit.solve(max_iter=max_iter, points=pts, fixed=kept)
         held = refine(current.with_parameters(**res.params)) if (
             refine is not None and setup == "actuator") else {}
-        rest = [n for n in names if n not in held]
+        rest = [n for n in names if n not in held and n not in kept]
         if held and rest:
-            res = fit.solve(max_iter=max_iter, points=pts, fixed=held)
+            res = fit.solve(max_iter=max_iter, points=pts, fixed={**kept, **held})
         stages.append((setup, res))
         out.update({**res.params, **held})
         current = current.with_parameters(**res.params, **held)

@@ -251,10 +251,10 @@ def _flow_force_gain(share: float) -> Callable[[Dae], float]:
 LIBRARY: dict[str, Candidate] = {c.name: c for c in (
     Candidate("spool-overlap", "the main-spool lands overlap the ports by d (dead band of "
               "the flow gain around centre); d in 0.25 … 4 % of the spool stroke",
-              {"valve.d_m1": _lands(-1.0)}, lambda s: None, tie_lands()),
+              {"valve.d_m1": _lands(-1.0)}, lambda s: None, tie_lands(), starts=MULTI_STARTS),
     Candidate("spool-underlap", "the main-spool lands underlap the ports by d (flow gain and "
               "pressure-flow coefficient raised around centre); d in 0.25 … 4 % of the stroke",
-              {"valve.d_m1": _lands(1.0)}, lambda s: None, tie_lands()),
+              {"valve.d_m1": _lands(1.0)}, lambda s: None, tie_lands(), starts=MULTI_STARTS),
     Candidate("leakage", "laminar leakage across the piston, Q = C_li (p1 - p2), C_li in "
               "5e-13 … 8e-12 m^3/(s Pa)",
               {"actuator.C_li": lambda d: 2e-12},

@@ -636,8 +636,9 @@ class GreyBoxFit:
         for k, n in enumerate(self.names):
             if n in self.additive:
                 sc, a, b = self.additive[n]
-                self._lo[k] = 1.0 + (a - self.start[n]) / sc
-                self._hi[k] = 1.0 + (b - self.start[n]) / sc
+                # a negative scale (the start of an overlap, d < 0) turns the bounds round
+                self._lo[k], self._hi[k] = sorted((1.0 + (a - self.start[n]) / sc,
+                                                   1.0 + (b - self.start[n]) / sc))
         self._build()
 
     # -- construction --

@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from hydrodesign.core.simulate import Sampled, TimeFunction, simulate
+from hydrodesign.core.simulate import TimeFunction, simulate, spline
 from hydrodesign.core.system import Dae, Signal
 from hydrodesign.core.trim import OperatingPoint, trim
 
@@ -199,17 +199,18 @@ def simulate_run(dae: Dae, run: Run, sample_rate: float = 2000.0,
     """Simulate ``dae`` for ``run`` (its setup, excitation, controller and outputs) and return
     a new Run with the recorded columns (``t, r, u`` and the run's outputs).
 
-    ``use_recorded_r``: drive with the run's measured ``r`` column (linear interpolation)
-    instead of the excitation described by its segments (cross-validation with the measured
-    excitation). ``sensors=None``: noise-free. Time grid: the run's ``t`` if it has samples,
-    else uniform at ``sample_rate`` over the described duration. The start is the steady state
+    ``use_recorded_r``: drive with the run's measured ``r`` column (its interpolating cubic
+    spline, :func:`~hydrodesign.core.simulate.spline`) instead of the excitation described by
+    its segments (cross-validation with the measured excitation). ``sensors=None``:
+    noise-free. Time grid: the run's ``t`` if it has samples, else uniform at
+    ``sample_rate`` over the described duration. The start is the steady state
     at the run's operating point (r = 0), so the record has no start-up transient.
     """
     cols = dict(COLUMNS if columns is None else columns)
     t = run.data["t"] if "t" in run.data else \
         np.arange(0.0, _duration(run) + 0.5 / sample_rate, 1.0 / sample_rate)
-    r_in: object = (Sampled(t, run.data["r"]) if use_recorded_r and "r" in run.data
-                    else excitation(run))
+    r_in: object = (spline(t, run.data["r"], f"recorded r of {run.file}")
+                    if use_recorded_r and "r" in run.data else excitation(run))
     out_cols = [c for c in run.outputs if c not in ("t", "r", "u")]
     # one sample at most per step: from a steady state CVODES would otherwise take steps so
     # long that it steps over a reference step and back (seen: a step run that never moved)

@@ -1,0 +1,106 @@
+"""The valve stage of a two-stage identification (PHYSICS.md §5): the pilot sections, the
+main-loop gain and the pilot-flow limit fitted to the valve-alone stepped-sine runs. Used by
+``hydrodesign identify`` and by the diagnosis's calibration, so that both fit the valve the
+same way.
+
+One fit of all parameters on every given valve point, each parameter bounded about its value
+in the model (1/4 … 4 ×), the pilot-flow limit ``valve.v_m_max`` over the wide range
+:data:`VELOCITY_LIMIT_RANGE` (fitted through its describing function at the measured spool
+amplitude, ``GreyBoxFit(df_pilot=True)``), from the first of two starts whose fit converges:
+
+1. a linear pre-fit (every parameter but the limit) on the small-amplitude runs up to
+   100 Hz: the valve-alone runs except the largest, at most the two smallest (ranked by
+   their largest measured spool amplitude), where the pilot flow stays below its limit;
+2. the model's own values.
+
+If the points do not determine the limit (standard deviation above half its value: no run
+reaches it), it is held at the model's value and the rest refitted.
+
+Why: the datasheet sizing of the limit (v_m_max = K_i, the main-spool velocity at full pilot
+command) is a guess, seen 6× off on the example campaigns (0.14 against 0.82 m/s), so the
+default bounds do not reach it. Fitted within those bounds on ``example_c``'s training runs
+(a002, a040), the limit ended at its lower bound (0.205 m/s) and the pilot sections took up
+the large run's saturation (f_p1 1586 Hz, ζ_p1 2.8 at its bound): the held-out valve run a010
+was then 1 dB / 14° off at 94 Hz, 30 noise units, the larger part of the campaign's held-out
+SIDF gap (12.9 noise units in all; 8.63 with this stage: the fit from the pre-fit's start
+stops at its 200 iterations there, the one from the model's values converges, f_p1 at its
+bound 2000 Hz with f_p2 244 Hz, K_i 0.587, v_m_max 0.142 m/s). Why the pre-fit first:
+``identify``'s example-campaign fits were measured from it; why the fallback: on the study
+campaigns (valve runs at 2 % and 15 %) the fit from the pre-fit does not converge (K_i 1.87,
+v_m_max 0.037). Known weakness: on six points up to 100 Hz (``tests/test_identify.py``) the
+pre-fit leaves the pilot sections in a degenerate optimum that still converges. Why the
+hold: fitted over the wide range on a single small valve run (``tests/test_diagnosis.py``'s
+clean campaign, 0.03 of full command) the limit went to 0.025 m/s (σ 0.067) and the larger
+held-out run then saturated.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from hydrodesign.core.system import Dae
+
+from .fit import FitPoint, FitResult, GreyBoxFit
+
+VELOCITY_LIMIT = "valve.v_m_max"
+#: range (factors on the start) of the pilot-flow limit (module docstring); the other
+#: parameters keep the default bounds 1/4 … 4
+VELOCITY_LIMIT_RANGE = (0.02, 4.0)
+#: highest frequency of the linear pre-fit [Hz]
+LINEAR_F_MAX = 100.0
+#: the limit is not seen by the points when its standard deviation exceeds this fraction of
+#: its value; it is then held at its start
+UNSEEN = 0.5
+
+
+def small_runs(points: Sequence[FitPoint]) -> list[str]:
+    """The valve-alone runs of the linear pre-fit: all but the largest (ranked by the largest
+    measured spool amplitude of their points), at most the two smallest; the only run if
+    there is one."""
+    size: dict[str, float] = {}
+    for p in points:
+        size[p.run] = max(size.get(p.run, 0.0), abs(p.spool_amplitude))
+    ranked = sorted(size, key=lambda r: size[r])
+    return ranked[:max(1, min(2, len(ranked) - 1))]
+
+
+def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
+                    max_iter: int = 200, eps_floor: float = 0.005, prefit: bool = True,
+                    model_start: bool = True) -> tuple[FitResult, GreyBoxFit, Dae]:
+    """The fit of the module docstring on the valve-alone ``points``; returns its result, its
+    NLP and the Dae at its start (whose values the result's ``fitted_dae`` extends).
+    ``prefit`` / ``model_start``: which starts are tried (the model's values alone if no
+    pre-fit is possible)."""
+    names = [n for n in names if n in dae.parameter_names]
+    starts = []
+    if prefit and VELOCITY_LIMIT in names:
+        lin = [n for n in names if n != VELOCITY_LIMIT]
+        chosen = set(small_runs(points))
+        pts_lin = [p for p in points if p.run in chosen and p.frequency_hz <= LINEAR_F_MAX]
+        if pts_lin and lin:
+            pre = GreyBoxFit(dae, pts_lin, lin, eps_floor=eps_floor).solve(max_iter=max_iter)
+            if pre.converged:
+                starts.append(dae.with_parameters(**pre.params))
+    if model_start or not starts:
+        starts.append(dae)
+    # bounds about the model's own values whatever the start (bounds about a pre-fit's values
+    # would drift with a pre-fit that a few small-signal points leave at a bound)
+    additive: dict[str, tuple[float, float, float]] = {}
+    for n in names:
+        v = dae.parameter_value(n)
+        lo, hi = VELOCITY_LIMIT_RANGE if n == VELOCITY_LIMIT else (0.25, 4.0)
+        additive[n] = (abs(v), *sorted((lo * v, hi * v)))
+    tried: list[tuple[FitResult, GreyBoxFit, Dae]] = []
+    for start in starts:
+        fit = GreyBoxFit(start, points, names, eps_floor=eps_floor, additive=additive)
+        res = fit.solve(max_iter=max_iter)
+        if VELOCITY_LIMIT in names and not res.uncertainty.get(VELOCITY_LIMIT, math.inf) < \
+                UNSEEN * abs(res.params[VELOCITY_LIMIT]):
+            # the points do not show the limit (no run reaches it): held at the model's value
+            res = fit.solve(max_iter=max_iter,
+                            fixed={VELOCITY_LIMIT: dae.parameter_value(VELOCITY_LIMIT)})
+        if res.converged:  # the first start that converges (the pre-fit's, if any)
+            return res, fit, start
+        tried.append((res, fit, start))
+    return min(tried, key=lambda t: t[0].cost)

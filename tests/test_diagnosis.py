@@ -348,8 +348,9 @@ def test_example_campaigns_select_as_their_readme_states(name, effect):
 def test_example_b_supply_sag_closes_the_gap():
     """example_b's README: an accumulator charged by a pump of about 30 L/min. The refitted
     pump flow is within 20 % of it and the supply sag shrinks the gap by at least 0.6. (What
-    remains, SIDF 19 noise units, is the actuator-run misfit example_c shows as well, issue
-    4; it is reported unexplained there and here, so it is not asserted.)"""
+    remains, SIDF 8.0 and time 21.1 noise units, is reported unexplained; its SIDF part is
+    the actuator-run misfit example_c shows as well, issue 4; so "explained" is not
+    asserted.)"""
     d = _example("example_b")
     c = next(c for c in d.candidates if c.name == "supply-sag")
     assert c.significant and c.shrink >= 0.6

@@ -76,11 +76,10 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
     first fit's model and its quasi-linear gains (the diagnosis's defect correction,
     :func:`hydrodesign.diagnosis.core.defect_corrected`: the actuator runs are where the
     quasi-linear model's describing functions are approximate). The valve runs that reach
-    the pilot-flow limit are approximate too, but a corrected valve refit is fragile
-    (measured on ``example_c``: held-out gap 7.32 against 8.42 uncorrected from the
-    pre-fit's start, 30 from the model's start, where the refit took the main-loop gain to
-    1.7 although both starts' first fits were alike), so the valve stage stays as
-    measured. ``refine(dae)``: after that, values of
+    the pilot-flow limit are approximate too, but a corrected valve refit was measured to be
+    fragile (on ``example_c``, from one of two near-equal first fits the corrected refit took
+    the main-loop gain to 1.7 and the held-out gap to 30 noise units; from the other it gave
+    7.3), so the valve stage stays as measured. ``refine(dae)``: after that, values of
     actuator-stage parameters fitted elsewhere (the diagnosis: the viscous friction on the
     large-amplitude run, :data:`hydrodesign.diagnosis.core.TIME_CALIBRATED`); the stage's
     other parameters are refitted with them held."""

@@ -546,8 +546,16 @@ def refit(point: dict) -> dict:
     # with a sagging supply; measured on a virtual rig with a 20 L/min pump and a 10 L
     # accumulator, a search at the SIDF's friction put the pump at 22 L/min and left a
     # held-out gap that leakage, Coulomb friction or sensor dynamics then "explained")
+    # A parameter counts as at a bound by the selection's own test (BOUND_TOL, outside an
+    # explicit range included), not only by the NLP's 1e-4; a candidate with several
+    # parameters has them all refined together once one of them needs it (they trade: a
+    # supply's precharge that the SIDF fit put at 348 bar, above the supply, while the pump
+    # flow and the size looked determined, left the study's supply-sag case unselected)
     refined = [k for k in newest_params if train_w and (
-        not res.uncertainty.get(k, math.inf) < 0.5 * abs(params[k]) or k in res.at_bound)]
+        not res.uncertainty.get(k, math.inf) < 0.5 * abs(params[k]) or k in res.at_bound
+        or _log_distance(params[k], *span(k)) < BOUND_TOL)]
+    if refined and len(newest_params) > 1:
+        refined = list(newest_params)
     if len(refined) == 1:
         k = refined[0]
         params[k], _ = td.refine_scalar(fdae, k, *span(k), train_w, point["sample_rate"])

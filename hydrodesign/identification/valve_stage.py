@@ -3,32 +3,33 @@ main-loop gain and the pilot-flow limit fitted to the valve-alone stepped-sine r
 ``hydrodesign identify`` and by the diagnosis's calibration, so that both fit the valve the
 same way.
 
-One fit of all parameters on every given valve point, each parameter bounded about its value
-in the model (1/4 … 4 ×), the pilot-flow limit ``valve.v_m_max`` over the wide range
-:data:`VELOCITY_LIMIT_RANGE` (fitted through its describing function at the measured spool
-amplitude, ``GreyBoxFit(df_pilot=True)``), from the first of two starts whose fit converges:
+One fit of all parameters on every given valve point, each parameter bounded about its start
+value (1/4 … 4 ×), the pilot-flow limit ``valve.v_m_max`` over the wide range
+:data:`VELOCITY_LIMIT_RANGE` about the model's value (fitted through its describing function
+at the measured spool amplitude, ``GreyBoxFit(df_pilot=True)``), from up to two starts, the
+converged fit of lowest cost kept (same points, same weights):
 
 1. a linear pre-fit (every parameter but the limit) on the small-amplitude runs up to
    100 Hz: the valve-alone runs except the largest, at most the two smallest (ranked by
    their largest measured spool amplitude), where the pilot flow stays below its limit;
-2. the model's own values.
+2. the model's own values (``model_start``; ``identify`` uses the pre-fit's start only, as
+   its example-campaign fits were measured).
 
-If the points do not determine the limit (standard deviation above half its value: no run
-reaches it), it is held at the model's value and the rest refitted.
+If a fit's points do not determine the limit (standard deviation above half its value: no
+run reaches it), it is held at the model's value and the rest refitted.
 
-Why: the datasheet sizing of the limit (v_m_max = K_i, the main-spool velocity at full pilot
-command) is a guess, seen 6× off on the example campaigns (0.14 against 0.82 m/s), so the
-default bounds do not reach it. Fitted within those bounds on ``example_c``'s training runs
-(a002, a040), the limit ended at its lower bound (0.205 m/s) and the pilot sections took up
-the large run's saturation (f_p1 1586 Hz, ζ_p1 2.8 at its bound): the held-out valve run a010
-was then 1 dB / 14° off at 94 Hz, 30 noise units, the larger part of the campaign's held-out
-SIDF gap (12.9 noise units in all; 8.63 with this stage: the fit from the pre-fit's start
-stops at its 200 iterations there, the one from the model's values converges, f_p1 at its
-bound 2000 Hz with f_p2 244 Hz, K_i 0.587, v_m_max 0.142 m/s). Why the pre-fit first:
-``identify``'s example-campaign fits were measured from it; why the fallback: on the study
-campaigns (valve runs at 2 % and 15 %) the fit from the pre-fit does not converge (K_i 1.87,
-v_m_max 0.037). Known weakness: on six points up to 100 Hz (``tests/test_identify.py``) the
-pre-fit leaves the pilot sections in a degenerate optimum that still converges. Why the
+Why the wide range: the datasheet sizing of the limit (v_m_max = K_i, the main-spool
+velocity at full pilot command) is a guess, seen 6× off on the example campaigns (0.14
+against 0.82 m/s), so the default bounds do not reach it. Fitted within those bounds on
+``example_c``'s training runs (a002, a040), the limit ended at its lower bound (0.205 m/s)
+and the pilot sections took up the large run's saturation (f_p1 1586 Hz, ζ_p1 2.8 at its
+bound): the held-out valve run a010 was then 1 dB / 14° off at 94 Hz, 30 noise units, and
+the campaign's held-out gap 12.9; with this stage 8.63 (the pre-fit's start stops at 200
+iterations there; from the model's values: f_p1 2000 Hz at its bound, f_p2 244 Hz, K_i
+0.587, v_m_max 0.142 m/s). Why two starts, measured: on the three valve runs of
+``tests/test_identify.py`` (limit 0.15 m/s) the fit from the pre-fit loses the limit (held,
+cost 43689), the one from the model's values finds 0.1506 m/s (cost 1897); on the study
+campaigns (valve runs at 2 % and 15 %) the fit from the pre-fit does not converge. Why the
 hold: fitted over the wide range on a single small valve run (``tests/test_diagnosis.py``'s
 clean campaign, 0.03 of full command) the limit went to 0.025 m/s (σ 0.067) and the larger
 held-out run then saturated.
@@ -68,10 +69,10 @@ def small_runs(points: Sequence[FitPoint]) -> list[str]:
 def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
                     max_iter: int = 200, eps_floor: float = 0.005, prefit: bool = True,
                     model_start: bool = True) -> tuple[FitResult, GreyBoxFit, Dae]:
-    """The fit of the module docstring on the valve-alone ``points``; returns its result, its
-    NLP and the Dae at its start (whose values the result's ``fitted_dae`` extends).
-    ``prefit`` / ``model_start``: which starts are tried (the model's values alone if no
-    pre-fit is possible)."""
+    """The fit of the module docstring on the valve-alone ``points``; returns the kept fit's
+    result, its NLP and the Dae at its start (whose values the result's ``fitted_dae``
+    extends). ``prefit`` / ``model_start``: which starts are tried (the model's values alone
+    if no pre-fit is possible)."""
     names = [n for n in names if n in dae.parameter_names]
     starts = []
     if prefit and VELOCITY_LIMIT in names:
@@ -84,15 +85,14 @@ def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
                 starts.append(dae.with_parameters(**pre.params))
     if model_start or not starts:
         starts.append(dae)
-    # bounds about the model's own values whatever the start (bounds about a pre-fit's values
-    # would drift with a pre-fit that a few small-signal points leave at a bound)
     additive: dict[str, tuple[float, float, float]] = {}
-    for n in names:
-        v = dae.parameter_value(n)
-        lo, hi = VELOCITY_LIMIT_RANGE if n == VELOCITY_LIMIT else (0.25, 4.0)
-        additive[n] = (abs(v), *sorted((lo * v, hi * v)))
+    if VELOCITY_LIMIT in names:
+        v0 = dae.parameter_value(VELOCITY_LIMIT)
+        lo, hi = VELOCITY_LIMIT_RANGE
+        additive[VELOCITY_LIMIT] = (v0, lo * v0, hi * v0)
     tried: list[tuple[FitResult, GreyBoxFit, Dae]] = []
     for start in starts:
+        # the other parameters bounded 1/4 … 4 × their start values (GreyBoxFit's default)
         fit = GreyBoxFit(start, points, names, eps_floor=eps_floor, additive=additive)
         res = fit.solve(max_iter=max_iter)
         if VELOCITY_LIMIT in names and not res.uncertainty.get(VELOCITY_LIMIT, math.inf) < \
@@ -100,7 +100,6 @@ def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
             # the points do not show the limit (no run reaches it): held at the model's value
             res = fit.solve(max_iter=max_iter,
                             fixed={VELOCITY_LIMIT: dae.parameter_value(VELOCITY_LIMIT)})
-        if res.converged:  # the first start that converges (the pre-fit's, if any)
-            return res, fit, start
         tried.append((res, fit, start))
-    return min(tried, key=lambda t: t[0].cost)
+    # the converged fit of lowest cost (all fits are of the same points and weights)
+    return min(tried, key=lambda t: (not t[0].converged, t[0].cost))

@@ -321,19 +321,23 @@ def _example(name: str):
 
 
 #: The slow marks below. example_a was measured with the README's two candidates only
-#: (session-5 engine: nothing selected: nominal gap 8.8, overlap refitted to 2.1 % of the
-#: stroke, gap 9.46), not with the whole library, so its mark is not strict. example_b
-#: (session 6, whole library, 697 s on two workers) selects supply-sag: nominal gap 103 (SIDF
-#: 19.0, time 144), after it 17.6 (SIDF 19.0, time 16.1), Q_max 30.0 L/min, V_0 5.6 L,
-#: p_0 14.7 bar; example_c (session 6, 434 s) selects nothing, nominal gap 14.0 unexplained.
+#: (session-7 engine: nothing selected: nominal gap 8.67, overlap refitted from three starts
+#: to 4.0 % of the stroke, the end of its range, gap 9.24), not with the whole library, so
+#: its mark is not strict. example_b (session 7, whole library, 435 s on two workers)
+#: selects supply-sag: nominal gap 99.4 (SIDF 8.33, time 140), after it 16.0 (SIDF 8.03,
+#: time 21.1), Q_max 29.1 L/min, V_0 5.5 L, p_0 21 bar; example_c (session 7, 233 s) selects
+#: nothing, nominal gap 8.63 unexplained.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=False, reason=(
         "measured with the README's candidates (spool-overlap, spool-underlap, --f-max 60), "
-        "session-5 engine: nominal gap 8.8 (SIDF 6.22, time 10.8); the overlap refits to "
-        "d = 2.1 % of the stroke (README: 2.5 %) but raises the held-out gap to 9.46 (SIDF "
-        "6.22 -> 10.7, the held-out dp points 2-3 dB low; time 10.8 -> 8.0); nothing "
-        "selected. Whole library not re-measured"))),
+        "session-7 engine: nominal gap 8.67 (SIDF 5.94, time 10.7); the overlap refits from "
+        "three starts to 4.0 % of the stroke (README: 2.5 %), the end of its range, and "
+        "raises the gap to 9.24; nothing selected. Measured once with an intermediate "
+        "engine of the session (overlap alone, all frequencies): from a start of 2 % "
+        "(range 0.5-8 %) it refits to 2.6 % and cuts the time-domain part 6.77 -> 0.74, "
+        "but the SIDF part (13.6 -> 13.4, the actuator-run misfit of issue 4) keeps it "
+        "below significance. Whole library not re-measured"))),
     ("example_b", "supply-sag"),
     ("example_c", None)])
 def test_example_campaigns_select_as_their_readme_states(name, effect):

@@ -276,24 +276,23 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 #: that passes)
 DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: cases measured to fail with the whole library on STUDY_CAMPAIGN (strict xfails). Measured
-#: with the session-6 engine (supply-sag with three parameters fitted jointly with b; later
-#: rounds holding time-fitted parameters; ``studies/diagnosis_withheld.py``'s cases, one at a
-#: time on two workers), each selected with exactly its injected effect (shrink; identified /
-#: withheld): supply-sag 0.945 (Q_max 21.0 / 20 L/min, V_0 9.9 / 10 L, p_0 121 / 120 bar);
-#: spool-overlap 0.936 (d -30.7 / -30 um); coulomb-friction 0.883 (433 / 400 N); leakage
-#: 0.927 (5.46e-12 / 6e-12, remainder reported unexplained); sensor-dynamics 0.921 (40.5 /
-#: 40 Hz); valve-saturation 0.832 (x_open 10.9 / 20 um; the remainder, 152 noise units,
-#: reported unexplained); base-compliance 0.978 (3.99e6 / 4e6 N/m); line-dynamics 0.975
-#: (6.04 / 6 m); flow-forces 0.992 (K_ff 1.24e-3). The clean campaign's nominal gap is
-#: 0.747, below the noise level, so nothing can be selected (session 5: 175 s). The pair
-#: passes on TEST_CAMPAIGN (default run), not on STUDY_CAMPAIGN (:data:`KNOWN_STUDY_PAIR`).
+#: with the session-7 engine (the spool candidates from three starts; the valve stage of
+#: ``identification.valve_stage``; a multi-parameter candidate refined in the time domain as
+#: a whole; ``studies/diagnosis_withheld.py``'s cases, one at a time on two workers; where a
+#: full run was made with an intermediate engine of the session, the final engine's
+#: calibration and round 1 were checked to give the same numbers), each selected with
+#: exactly its injected effect (shrink; identified / withheld): supply-sag 0.950 (Q_max
+#: 20.7 / 20 L/min, V_0 10.2 / 10 L, p_0 122 / 120 bar); spool-underlap 0.948 (d 18.4 / 20
+#: um; session 6 also selected a false supply-sag, its underlap fit stopping in a local
+#: optimum at 11.1 um); spool-overlap 0.963 (d -30.3 / -30 um); leakage 0.927 (5.45e-12 /
+#: 6e-12, remainder reported unexplained); coulomb-friction 0.908 (433 / 400 N);
+#: valve-saturation 0.995 (x_open 29.2 / 20 um, explained; session 6: 10.9 um and a
+#: remainder of 152). The clean campaign's nominal gap is 0.52, below the noise level, so
+#: nothing can be selected. Measured with the session-6 engine, not re-measured:
+#: sensor-dynamics 0.921 (40.5 / 40 Hz); base-compliance 0.978 (3.99e6 / 4e6 N/m);
+#: line-dynamics 0.975 (6.04 / 6 m); flow-forces 0.992 (K_ff 1.24e-3). The pair passes on
+#: TEST_CAMPAIGN (default run), not on STUDY_CAMPAIGN (:data:`KNOWN_STUDY_PAIR`).
 KNOWN: dict[tuple[str, ...], str] = {
-    ("spool-underlap",): "measured (session-6 engine, whole library, 290 s): selected "
-        "spool-underlap and supply-sag. The underlap refits to d = 11.1 um (20 withheld, "
-        "shrink 0.703, gap 41.1 -> 12.2, time-domain part 16.5 left); in round 2 the "
-        "four-parameter supply fit (Q_max 92.5 L/min, V_0 1.4 L, p_0 21 bar, with b) takes "
-        "up that remainder, 12.2 -> 6.13, above the spread 3.89: a false second effect. "
-        "(Session 5, with the one-parameter supply, the case passed.)",
     ("entrained-air",): "measured (session-5 and -6 engines, whole library): nothing "
         "selected. "
         "Nominal gap 1.52 (SIDF 1.84, time 1.10), at the noise level: the calibration of E "

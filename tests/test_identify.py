@@ -251,12 +251,11 @@ def test_valve_stage_finds_a_limit_outside_the_default_bounds_and_holds_an_unsee
     """``identification.valve_stage`` (the valve stage of ``identify`` and of the diagnosis's
     calibration) on the virtual rig of the test above (pilot-flow limit 0.15 m/s, 5.5× below
     the sizing, so outside the default 1/4 … 4 bounds; fitted: the pilot frequencies, the
-    main-loop gain and the limit). On the three runs the limit comes back within 3 % (the
-    lower-cost of the two starts: measured, from the linear pre-fit on the two smaller runs
-    the limit is lost and held, cost 43689; from the model's values 0.1506 m/s, cost 1897).
-    On the 2 % run alone, which never reaches the limit, the limit is not determined and is
-    held at the model's value (not reported as fitted) instead of drifting over its wide
-    range."""
+    main-loop gain and the limit; the calibration's settings: bounds about the model's
+    values, the linear pre-fit on the two smaller runs first). On the three runs the limit
+    comes back within 3 %. On the 2 % run alone, which never reaches the limit, the limit
+    is not determined and is held at the model's value (not reported as fitted) instead of
+    drifting over its wide range."""
     from hydrodesign.identification.valve_stage import fit_valve_stage, small_runs
 
     _, _, nom = nominal

@@ -122,7 +122,8 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
             # the linear valve first on the small runs, then with the pilot-flow limit over
             # its wide range (identification.valve_stage; from the pre-fit's start only, as
             # this command's example-campaign fits were measured)
-            res, _, current = fit_valve_stage(current, pts, names, model_start=False)
+            res, _, current = fit_valve_stage(current, pts, names, model_start=False,
+                                              bounds_about="start")
         else:
             res = GreyBoxFit(current, pts, names, statics=statics).solve()
         stages.append((label, res))

@@ -1,19 +1,18 @@
 """The valve stage of a two-stage identification (PHYSICS.md §5): the pilot sections, the
 main-loop gain and the pilot-flow limit fitted to the valve-alone stepped-sine runs. Used by
-``hydrodesign identify`` and by the diagnosis's calibration, so that both fit the valve the
-same way.
+``hydrodesign identify`` and by the diagnosis's calibration.
 
-One fit of all parameters on every given valve point, each parameter bounded about its start
-value (1/4 … 4 ×), the pilot-flow limit ``valve.v_m_max`` over the wide range
-:data:`VELOCITY_LIMIT_RANGE` about the model's value (fitted through its describing function
-at the measured spool amplitude, ``GreyBoxFit(df_pilot=True)``), from up to two starts, the
-converged fit of lowest cost kept (same points, same weights):
+One fit of all parameters on every given valve point, the pilot-flow limit ``valve.v_m_max``
+over the wide range :data:`VELOCITY_LIMIT_RANGE` about the model's value (fitted through its
+describing function at the measured spool amplitude, ``GreyBoxFit(df_pilot=True)``), the
+others within 1/4 … 4 × the model's values (``bounds_about="model"``, the calibration) or
+their start values (``"start"``, ``identify``), from the first of two starts whose fit
+converges:
 
 1. a linear pre-fit (every parameter but the limit) on the small-amplitude runs up to
    100 Hz: the valve-alone runs except the largest, at most the two smallest (ranked by
    their largest measured spool amplitude), where the pilot flow stays below its limit;
-2. the model's own values (``model_start``; ``identify`` uses the pre-fit's start only, as
-   its example-campaign fits were measured).
+2. the model's own values (``model_start``; ``identify`` uses the pre-fit's start only).
 
 If a fit's points do not determine the limit (standard deviation above half its value: no
 run reaches it), it is held at the model's value and the rest refitted.
@@ -26,13 +25,17 @@ and the pilot sections took up the large run's saturation (f_p1 1586 Hz, ζ_p1 2
 bound): the held-out valve run a010 was then 1 dB / 14° off at 94 Hz, 30 noise units, and
 the campaign's held-out gap 12.9; with this stage 8.63 (the pre-fit's start stops at 200
 iterations there; from the model's values: f_p1 2000 Hz at its bound, f_p2 244 Hz, K_i
-0.587, v_m_max 0.142 m/s). Why two starts, measured: on the three valve runs of
-``tests/test_identify.py`` (limit 0.15 m/s) the fit from the pre-fit loses the limit (held,
-cost 43689), the one from the model's values finds 0.1506 m/s (cost 1897); on the study
-campaigns (valve runs at 2 % and 15 %) the fit from the pre-fit does not converge. Why the
-hold: fitted over the wide range on a single small valve run (``tests/test_diagnosis.py``'s
-clean campaign, 0.03 of full command) the limit went to 0.025 m/s (σ 0.067) and the larger
-held-out run then saturated.
+0.587, v_m_max 0.142 m/s). Why the fallback: on the study campaigns (valve runs at 2 % and
+15 %) the fit from the pre-fit does not converge (K_i 1.87, v_m_max 0.037). Why two kinds of
+bounds, measured: with bounds about the model's values ``identify``'s fit of example_c's
+three valve runs from its pre-fit (f_p1 at 2000 Hz, its bound) does not converge (a040
+off by 133 dB), with bounds about the start it is the fit the identification tests were
+measured with; with bounds about the start and the lower-cost start kept, the calibration
+of the study's spool-overlap case changed and its overlap refit then failed (E at 0.34 ×,
+b at its bound), so the calibration keeps the bounds and the order it was measured with.
+Why the hold: fitted over the wide range on a single small valve run
+(``tests/test_diagnosis.py``'s clean campaign, 0.03 of full command) the limit went to
+0.025 m/s (σ 0.067) and the larger held-out run then saturated.
 """
 
 from __future__ import annotations
@@ -68,11 +71,13 @@ def small_runs(points: Sequence[FitPoint]) -> list[str]:
 
 def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
                     max_iter: int = 200, eps_floor: float = 0.005, prefit: bool = True,
-                    model_start: bool = True) -> tuple[FitResult, GreyBoxFit, Dae]:
+                    model_start: bool = True, bounds_about: str = "model"
+                    ) -> tuple[FitResult, GreyBoxFit, Dae]:
     """The fit of the module docstring on the valve-alone ``points``; returns the kept fit's
     result, its NLP and the Dae at its start (whose values the result's ``fitted_dae``
     extends). ``prefit`` / ``model_start``: which starts are tried (the model's values alone
-    if no pre-fit is possible)."""
+    if no pre-fit is possible); ``bounds_about``: ``"model"`` or ``"start"`` (module
+    docstring)."""
     names = [n for n in names if n in dae.parameter_names]
     starts = []
     if prefit and VELOCITY_LIMIT in names:
@@ -85,14 +90,18 @@ def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
                 starts.append(dae.with_parameters(**pre.params))
     if model_start or not starts:
         starts.append(dae)
-    additive: dict[str, tuple[float, float, float]] = {}
-    if VELOCITY_LIMIT in names:
-        v0 = dae.parameter_value(VELOCITY_LIMIT)
-        lo, hi = VELOCITY_LIMIT_RANGE
-        additive[VELOCITY_LIMIT] = (v0, lo * v0, hi * v0)
+    if bounds_about not in ("model", "start"):
+        raise ValueError(f"bounds_about: 'model' or 'start', not {bounds_about!r}")
+    about_model: dict[str, tuple[float, float, float]] = {}
+    for n in names:
+        v = dae.parameter_value(n)
+        lo, hi = VELOCITY_LIMIT_RANGE if n == VELOCITY_LIMIT else (0.25, 4.0)
+        about_model[n] = (abs(v), *sorted((lo * v, hi * v)))
+    # bounds about the start: GreyBoxFit's default 1/4 … 4 ×, the limit's range as above
+    about_start = {k: v for k, v in about_model.items() if k == VELOCITY_LIMIT}
+    additive = about_model if bounds_about == "model" else about_start
     tried: list[tuple[FitResult, GreyBoxFit, Dae]] = []
     for start in starts:
-        # the other parameters bounded 1/4 … 4 × their start values (GreyBoxFit's default)
         fit = GreyBoxFit(start, points, names, eps_floor=eps_floor, additive=additive)
         res = fit.solve(max_iter=max_iter)
         if VELOCITY_LIMIT in names and not res.uncertainty.get(VELOCITY_LIMIT, math.inf) < \
@@ -100,6 +109,7 @@ def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
             # the points do not show the limit (no run reaches it): held at the model's value
             res = fit.solve(max_iter=max_iter,
                             fixed={VELOCITY_LIMIT: dae.parameter_value(VELOCITY_LIMIT)})
+        if res.converged:  # the first start whose fit converges (the pre-fit's, if any)
+            return res, fit, start
         tried.append((res, fit, start))
-    # the converged fit of lowest cost (all fits are of the same points and weights)
-    return min(tried, key=lambda t: (not t[0].converged, t[0].cost))
+    return min(tried, key=lambda t: t[0].cost)

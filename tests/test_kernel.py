@@ -110,10 +110,10 @@ def test_sampled_input_equals_time_function():
 
 
 def test_spline_input_equals_time_function():
-    """The cubic spline through the samples of a 5 Hz sine, taken 200 times per period:
-    its interpolation error is O((ωh)⁴) (≈ 5/384 (ωh)⁴ of the amplitude, 1e-8 here), far
-    below the linear interpolation's (ωh)²/8; the response equals the analytic sine's to the
-    integrator's tolerance, with no restart at the samples."""
+    """The cubic spline through the samples of a 5 Hz sine, taken 80 times per period
+    (ωh = 0.079): its interpolation error is O((ωh)⁴) (≈ 5/384 (ωh)⁴ = 5e-7 of the
+    amplitude), far below the linear interpolation's (ωh)²/8 = 7.7e-4; the response equals
+    the analytic sine's to 1e-6, with no restart at the samples."""
     dae = msd()
     t = np.linspace(0, 0.5, 201)
     a = simulate(dae, t, inputs={"F": sine(5.0, 3.0)}, rtol=1e-9, atol=1e-10)
@@ -123,7 +123,7 @@ def test_spline_input_equals_time_function():
                  rtol=1e-9, atol=1e-10)
     scale = np.max(np.abs(a["x"]))
     assert np.max(np.abs(a["x"] - b["x"])) < 1e-6 * scale
-    # the linear interpolation at the same samples: (ωh)²/8 = 6e-5 of the amplitude
+    # the linear interpolation at the same samples: (ωh)²/8 = 7.7e-4 of the amplitude
     assert np.max(np.abs(a["x"] - c["x"])) > 10 * np.max(np.abs(a["x"] - b["x"]))
     # outside the record the end values hold: a record of a constant over [0, 0.25 s] drives
     # a 0.6 s simulation as the constant does

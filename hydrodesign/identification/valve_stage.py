@@ -48,8 +48,8 @@ from hydrodesign.core.system import Dae
 from .fit import FitPoint, FitResult, GreyBoxFit
 
 VELOCITY_LIMIT = "valve.v_m_max"
-#: range (factors on the start) of the pilot-flow limit (module docstring); the other
-#: parameters keep the default bounds 1/4 … 4
+#: range of the pilot-flow limit, factors on the model's value (module docstring); the
+#: other parameters keep the bounds 1/4 … 4
 VELOCITY_LIMIT_RANGE = (0.02, 4.0)
 #: highest frequency of the linear pre-fit [Hz]
 LINEAR_F_MAX = 100.0

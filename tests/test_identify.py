@@ -279,6 +279,32 @@ def test_valve_stage_finds_a_limit_outside_the_default_bounds_and_holds_an_unsee
         pytest.approx(nom.parameter_value("valve.v_m_max"))
 
 
+
+def test_identify_valve_stage_fits_example_c_valve_runs(nominal):
+    """``identify``'s valve stage (pre-fit's start, bounds about the start) on example_c's
+    three valve-alone runs: converged, the pilot-flow limit found inside the range the
+    example campaigns show (0.14 m/s, 6× below the sizing), and the runs that stay below the
+    limit within 1 dB up to 100 Hz, the 10 % run within 5° as well (issue 4's criterion;
+    measured: a010 0.09 dB / 2.4°; a002 0.06 dB but 5.03° at 94 Hz, just outside it; the
+    40 % run 0.57 dB / 7.9° at 58 Hz, at the onset of the limit). With bounds about the
+    model's values this fit did not converge (a040 off by 133 dB)."""
+    from hydrodesign.commands.identify import VALVE_PARAMETERS
+    from hydrodesign.identification.valve_stage import fit_valve_stage
+
+    c0, _, nom = nominal
+    runs = [r.file for r in c0.runs_of("valve", "stepped-sine")]
+    pts = fit_points(c0, estimate_sidf(c0, runs), runs=runs)
+    res, _, _ = fit_valve_stage(nom, pts, VALVE_PARAMETERS, model_start=False,
+                                bounds_about="start")
+    assert res.converged, res.status
+    assert 0.10 < res.params["valve.v_m_max"] < 0.20
+    db, deg = res.errors()
+    low = [i for i, p in enumerate(res.points) if p.frequency_hz <= 100]
+    assert np.max(np.abs(db[low])) < 1.0
+    a010 = [i for i in low if res.points[i].run == "runs/valve_sine_a010.csv.gz"]
+    assert np.max(np.abs(deg[a010])) < 5.0
+
+
 LANDS = [f"valve.d_m{i}" for i in range(1, 5)]
 
 

@@ -204,7 +204,22 @@ def test_fitted_model_text_adds_missing_entries(nominal):
 
 
 # ---- static non-linearities from the amplitude dependence (issue 4, item 5) -----------------
-def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal):
+@pytest.fixture(scope="module")
+def limited_valve(nominal):
+    """Stepped sines at 2 %, 10 % and 40 % command on the virtual rig of a valve whose
+    pilot-flow limit is 0.15 m/s (default sensor noise): the truth and its SIDF points (up
+    to 30 % distortion)."""
+    _, _, nom = nominal
+    truth = nom.with_parameters(**{"valve.v_m_max": 0.15})
+    f = np.geomspace(5.0, 160.0, 8)
+    runs = [rig.stepped_sine_run(f"runs/v{a}.csv", "valve", f, a, ["x_m"], t_min_settle=0.05,
+                                 t_min_measure=0.1) for a in (0.02, 0.1, 0.4)]
+    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
+    return truth, fit_points(camp, estimate_sidf(camp), distortion_max=0.3)
+
+
+def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal,
+                                                                     limited_valve):
     """A valve whose pilot-flow limit (largest main-spool velocity) is set to 0.15 m/s, 5.5×
     below the datasheet sizing: stepped sines at 2 %, 10 % and 40 % command measured on the
     virtual rig (default sensor noise), fitted with the describing function of the limit at
@@ -220,12 +235,7 @@ def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal):
     −5.5°; the pilot frequencies trade, f_p2 at its bound). An absolute 5° held only at an
     earlier, non-optimal stop of the same fit (cost 3185, above the truth's)."""
     _, _, nom = nominal
-    truth = nom.with_parameters(**{"valve.v_m_max": 0.15})
-    f = np.geomspace(5.0, 160.0, 8)
-    runs = [rig.stepped_sine_run(f"runs/v{a}.csv", "valve", f, a, ["x_m"], t_min_settle=0.05,
-                                 t_min_measure=0.1) for a in (0.02, 0.1, 0.4)]
-    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
-    pts = fit_points(camp, estimate_sidf(camp), distortion_max=0.3)
+    truth, pts = limited_valve
     v0 = nom.parameter_value("valve.v_m_max")
     fitted = ["valve.f_p1", "valve.f_p2", "valve.K_i", "valve.v_m_max"]
     res = GreyBoxFit(nom, pts, fitted,
@@ -246,8 +256,8 @@ def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal):
     assert max(abs(20 * math.log10(abs(res.points[i].gain))) for i in big) > 1.0
 
 
-
-def test_valve_stage_finds_a_limit_outside_the_default_bounds_and_holds_an_unseen_one(nominal):
+def test_valve_stage_finds_a_limit_outside_the_default_bounds_and_holds_an_unseen_one(
+        nominal, limited_valve):
     """``identification.valve_stage`` (the valve stage of ``identify`` and of the diagnosis's
     calibration) on the virtual rig of the test above (pilot-flow limit 0.15 m/s, 5.5× below
     the sizing, so outside the default 1/4 … 4 bounds; fitted: the pilot frequencies, the
@@ -259,12 +269,7 @@ def test_valve_stage_finds_a_limit_outside_the_default_bounds_and_holds_an_unsee
     from hydrodesign.identification.valve_stage import fit_valve_stage, small_runs
 
     _, _, nom = nominal
-    truth = nom.with_parameters(**{"valve.v_m_max": 0.15})
-    f = np.geomspace(5.0, 160.0, 8)
-    runs = [rig.stepped_sine_run(f"runs/v{a}.csv", "valve", f, a, ["x_m"], t_min_settle=0.05,
-                                 t_min_measure=0.1) for a in (0.02, 0.1, 0.4)]
-    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
-    pts = fit_points(camp, estimate_sidf(camp), distortion_max=0.3)
+    _, pts = limited_valve
     assert small_runs(pts) == ["runs/v0.02.csv", "runs/v0.1.csv"]
     fitted = ["valve.f_p1", "valve.f_p2", "valve.K_i", "valve.v_m_max"]
     res, _, _ = fit_valve_stage(nom, pts, fitted)
@@ -277,7 +282,6 @@ def test_valve_stage_finds_a_limit_outside_the_default_bounds_and_holds_an_unsee
     assert "valve.v_m_max" not in alone.params
     assert alone.fitted_dae.parameter_value("valve.v_m_max") == \
         pytest.approx(nom.parameter_value("valve.v_m_max"))
-
 
 
 def test_identify_valve_stage_fits_example_c_valve_runs(nominal):

@@ -78,6 +78,8 @@ def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
     extends). ``prefit`` / ``model_start``: which starts are tried (the model's values alone
     if no pre-fit is possible); ``bounds_about``: ``"model"`` or ``"start"`` (module
     docstring)."""
+    if bounds_about not in ("model", "start"):
+        raise ValueError(f"bounds_about: 'model' or 'start', not {bounds_about!r}")
     names = [n for n in names if n in dae.parameter_names]
     starts = []
     if prefit and VELOCITY_LIMIT in names:
@@ -90,8 +92,6 @@ def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
                 starts.append(dae.with_parameters(**pre.params))
     if model_start or not starts:
         starts.append(dae)
-    if bounds_about not in ("model", "start"):
-        raise ValueError(f"bounds_about: 'model' or 'start', not {bounds_about!r}")
     about_model: dict[str, tuple[float, float, float]] = {}
     for n in names:
         v = dae.parameter_value(n)

@@ -89,6 +89,53 @@ def test_linear_second_order_matches_analytic_frf(tmp_path: Path):
         assert r.distortion < 2 * 4 * eps + 2e-3
 
 
+def test_free_oscillation_of_a_loop_at_its_margin_is_removed():
+    """A stepped sine inside a position loop near its stability margin (plant
+    K_v/(s(s²/ω² + 2ζs/ω + 1)), loop gain 0.9 × the limit 2ζω: the closed-loop mode at
+    10 Hz with ζ_cl = 0.005) rings through each short segment (0.2 s settling, 4 periods),
+    as example_c's actuator runs do. The plain Fourier estimate of y/u is then several dB
+    and tens of degrees off the plant's FRF near the mode; with the free oscillation fitted
+    alongside the harmonics (module ``sidf``, "free response") every point matches the
+    analytic FRF within 0.2 dB and 1° where the noise allows, and within 4σ (plus a small
+    drift bias) everywhere."""
+    fh, zeta, kp = 10.0, 0.05, 1.0
+    w = 2 * np.pi * fh
+    kv = 0.9 * 2 * zeta * w / kp
+    den = np.polymul([1.0, 0.0], [1 / w ** 2, 2 * zeta / w, 1.0])
+    plant = scipy.signal.lti([kv], den)
+    closed = np.polyadd(den, [kp * kv])
+    poles = np.roots(closed)
+    mode = poles[np.argmax(poles.imag)]
+    assert -mode.real / abs(mode) < 0.006  # lightly damped: the loop is near its margin
+    freqs = [2.0, 4.0, 6.0, 8.5, 12.0, 16.0, 25.0, 40.0]
+    t, r, segs = _stepped_sine(freqs, 0.05, settle=0.2, periods=4, rate=10 * FS)
+    _, y, _ = scipy.signal.lsim(scipy.signal.lti([kv], closed), r, t)  # r → y
+    _, u, _ = scipy.signal.lsim(scipy.signal.lti(den, closed), r, t)  # r → u = r − kp y
+    t, u, y = t[::10], u[::10], y[::10]
+    rng = np.random.default_rng(3)
+    y = y + 1e-5 * rng.standard_normal(y.size)
+    u = u + 1e-4 * rng.standard_normal(u.size)
+    camp = _campaign(t, u, {"y": y}, segs)
+
+    def errors(transients: str):
+        rows = estimate_sidf(camp, transients=transients).select(output="y")
+        h = np.array([complex(plant.freqresp([2 * np.pi * p.frequency_hz])[1][0])
+                      for p in rows])
+        g = np.array([p.gain for p in rows])
+        return rows, 20 * np.log10(np.abs(g / h)), np.degrees(np.angle(g / h))
+
+    _, db, deg = errors("none")
+    assert np.max(np.abs(db)) > 3.0 and np.max(np.abs(deg)) > 15.0
+    rows, db, deg = errors("free-mode")
+    for p, e_db, e_deg in zip(rows, db, deg, strict=True):
+        assert p.free_mode_hz == pytest.approx(abs(mode) / (2 * np.pi), rel=0.01)
+        if p.gain_db_std < 0.05:
+            assert abs(e_db) < 0.2 and abs(e_deg) < 1.0, (p.frequency_hz, e_db, e_deg)
+        # (+ 0.05 dB / 0.3°: the loop's slow real pole is fitted as a linear drift)
+        assert abs(e_db) < 4 * p.gain_db_std + 0.05, (p.frequency_hz, e_db, p.gain_db_std)
+        assert abs(e_deg) < 4 * p.phase_deg_std + 0.3, (p.frequency_hz, e_deg, p.phase_deg_std)
+
+
 @pytest.mark.parametrize("kind", ["saturation", "dead_zone"])
 def test_static_nonlinearity_matches_describing_function(kind: str):
     level, slope = 0.3, 2.0

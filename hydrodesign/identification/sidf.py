@@ -17,7 +17,23 @@ stepped-sine segment of a :class:`~hydrodesign.identification.data.Campaign`:
   taken as white; the first-harmonic estimate then has a standard deviation σ√(2/N) in each
   of its components, so the relative standard deviation of N is
   ε = √((σ_y√(2/N)/|Y₁|)² + (σ_u√(2/N)/|U₁|)²), reported as ε·20/ln 10 dB and ε·180/π degrees
-  (small-ε linearisation; coloured noise makes it an estimate, not a bound).
+  (small-ε linearisation; coloured noise makes it an estimate, not a bound);
+- free response (``transients="free-mode"``, the default): a stepped sine run inside a
+  position loop near its stability margin keeps ringing at the loop's lightly damped mode
+  long after a segment starts (example_c: ζ < 0.005 at 11–12 Hz, an amplitude of the order
+  of the forced one, 0.2 s settling), and a Fourier coefficient over a few periods then
+  mixes that free oscillation into Y₁ and U₁ (±3 dB, ±20° at the resonance, varying with the
+  switching phase, not with amplitude). The free response of a linear(ised) system is a sum
+  of decaying modes, so each segment's signals are fitted, by least squares on the same
+  window, to the mean, the K harmonics *and* one damped oscillation e^{−στ}(c cos ω_f τ +
+  d sin ω_f τ) with (σ, ω_f) common to the segment's signals, plus a linear drift (the slow
+  real poles of the loop, over a window of a few periods; variable projection:
+  :func:`_free_mode`). It is kept where it explains at least :data:`FREE_FRACTION` of
+  what the harmonics leave, in the segment and in the run as a whole, and where it does not
+  inflate the first harmonic's variance more than :data:`FREE_VIF_MAX` × (a mode too close to
+  the excitation frequency cannot be told from it); elsewhere the plain estimate stands
+  unchanged. The first harmonic and its noise then come from that regression (covariance
+  σ²(AᵀA)⁻¹), and the point records the mode (``free_mode_hz``, ``free_mode_decay``).
 
 Closed-form describing functions of two static non-linearities (Gelb & Vander Velde 1968,
 Slotine & Li 1991 §5.3), for identifying them from the amplitude dependence:
@@ -98,6 +114,10 @@ class SidfPoint:
     gain_db_std: float
     phase_deg_std: float
     periods: int
+    #: the free oscillation removed from the segment (frequency [Hz], decay rate σ [1/s]),
+    #: NaN when none was (module docstring, "free response")
+    free_mode_hz: float = math.nan
+    free_mode_decay: float = math.nan
 
     @property
     def magnitude(self) -> float:
@@ -234,25 +254,186 @@ def _harmonics(t: np.ndarray, y: np.ndarray, f: float, k_max: int) -> _Harmonics
                       int(round((t[-1] - t[0]) * f)))
 
 
+#: share of the residual (after mean and harmonics, noise-normalised) a free oscillation must
+#: explain, in a segment and in its run, to be removed (module docstring, "free response")
+FREE_FRACTION = 0.2
+#: largest inflation of the first harmonic's variance by the free-mode columns
+FREE_VIF_MAX = 10.0
+#: the free-mode frequency is searched within this factor of the run's residual-spectrum peak
+FREE_BAND = 1.3
+
+
+@dataclass
+class _Segment:
+    """One segment's window and its regression pieces for the free-response search."""
+
+    seg: Segment
+    window: slice
+    tau: np.ndarray  # time from the window's start [s]
+    k_max: int
+    q: np.ndarray  # orthonormal basis of [1, cos kωτ, sin kωτ]
+    r: np.ndarray  # noise-normalised residuals of the signals after projection, N × n_sig
+
+    def explained(self, sigma: float, omega: float) -> float:
+        """Normalised sum of squares removed by the damped oscillation (σ, ω) (variable
+        projection: its two columns orthogonalised against the harmonic basis)."""
+        e = np.exp(-sigma * self.tau)
+        m = np.column_stack([e * np.cos(omega * self.tau), e * np.sin(omega * self.tau),
+                             self.tau])
+        m = m - self.q @ (self.q.T @ m)
+        g = m.T @ m
+        b = m.T @ self.r
+        try:
+            return float(np.sum(b * np.linalg.solve(g, b)))
+        except np.linalg.LinAlgError:
+            return 0.0
+
+    @property
+    def total(self) -> float:
+        return float(np.sum(self.r ** 2))
+
+
+def _basis(tau: np.ndarray, f: float, k_max: int,
+           mode: tuple[float, float] | None = None) -> np.ndarray:
+    cols = [np.ones_like(tau)]
+    for k in range(1, k_max + 1):
+        cols += [np.cos(2 * np.pi * f * k * tau), np.sin(2 * np.pi * f * k * tau)]
+    if mode is not None:
+        e = np.exp(-mode[0] * tau)
+        cols += [e * np.cos(mode[1] * tau), e * np.sin(mode[1] * tau), tau]
+    return np.column_stack(cols)
+
+
+def _free_mode(seg: _Segment, omega0: float, band: float) -> tuple[float, float, float]:
+    """(σ, ω_f, explained) of the best damped oscillation of one segment: a scan of ω_f over
+    [ω₀/band, ω₀·band] (undamped), then σ and ω_f refined together (Nelder–Mead on the
+    explained sum of squares, ω_f kept in the band and σ ≥ −1/s)."""
+    from scipy.optimize import minimize
+
+    lo, hi = omega0 / band, omega0 * band
+    grid = omega0 * np.geomspace(1.0 / band, band, 41)
+    w0 = float(grid[int(np.argmax([seg.explained(0.0, w) for w in grid]))])
+
+    def loss(p: np.ndarray) -> float:
+        sigma, omega = p[0] * omega0, p[1] * omega0
+        if not lo <= omega <= hi or sigma < -1.0:
+            return 0.0
+        return -seg.explained(sigma, omega)
+
+    res = minimize(loss, [0.01, w0 / omega0], method="Nelder-Mead",
+                   options={"initial_simplex": [[0.0, w0 / omega0], [0.02, w0 / omega0],
+                                                [0.0, w0 / omega0 * 1.01]],
+                            "xatol": 1e-5, "fatol": 1e-6 * seg.total, "maxiter": 200})
+    sigma, omega = float(res.x[0] * omega0), float(res.x[1] * omega0)
+    return sigma, omega, -float(res.fun)
+
+
+def _free_modes(run: Run, windows: list[tuple[Segment, slice, int]],
+                signals: Sequence[str]) -> dict[float, tuple[float, float]]:
+    """Per segment frequency: the free oscillation (σ, ω_f) to remove, where it is
+    significant (module docstring, "free response"); empty if the run has none."""
+    t = run.t
+    segs: list[_Segment] = []
+    for seg, window, k_max in windows:
+        tau = t[window] - t[window][0]
+        a0 = _basis(tau, seg.frequency, k_max)
+        if tau.size <= a0.shape[1] + 2:
+            continue
+        q, _ = np.linalg.qr(a0)
+        cols = []
+        for name in signals:
+            y = np.asarray(run.data[name][window], dtype=float)
+            r = y - q @ (q.T @ y)
+            sig = math.sqrt(float(np.sum(r ** 2)) / (y.size - a0.shape[1]))
+            cols.append(r / sig if sig > 0 else np.zeros_like(r))
+        segs.append(_Segment(seg, window, tau, k_max, q, np.column_stack(cols)))
+    if not segs:
+        return {}
+    # the run's dominant residual frequency, each segment's periodogram weighed per sample
+    f_max = 0.25 * min(1.0 / float(np.median(np.diff(t))), 4.0 * max(s.seg.frequency
+                                                                      for s in segs))
+    fgrid = np.geomspace(max(0.5, 0.5 * min(s.seg.frequency for s in segs)), f_max, 200)
+    power = np.zeros_like(fgrid)
+    for s in segs:
+        e = np.exp(-2j * np.pi * np.outer(fgrid, s.tau))
+        power += np.sum(np.abs(e @ s.r) ** 2, axis=1) / s.tau.size ** 2
+    omega0 = 2 * np.pi * float(fgrid[int(np.argmax(power))])
+    found = {s.seg.frequency: _free_mode(s, omega0, FREE_BAND) for s in segs}
+    total = sum(s.total for s in segs)
+    if sum(v[2] for v in found.values()) < FREE_FRACTION * total:
+        return {}
+    out: dict[float, tuple[float, float]] = {}
+    for s in segs:
+        sigma, omega, explained = found[s.seg.frequency]
+        if explained < FREE_FRACTION * s.total:
+            continue
+        a = _basis(s.tau, s.seg.frequency, s.k_max, (sigma, omega))
+        a0 = _basis(s.tau, s.seg.frequency, s.k_max)
+        try:
+            g, g0 = np.linalg.inv(a.T @ a), np.linalg.inv(a0.T @ a0)
+        except np.linalg.LinAlgError:
+            continue
+        if (g[1, 1] + g[2, 2]) > FREE_VIF_MAX * (g0[1, 1] + g0[2, 2]):
+            continue
+        out[s.seg.frequency] = (sigma, omega)
+    return out
+
+
+def _regression(t: np.ndarray, y: np.ndarray, f: float, k_max: int,
+                mode: tuple[float, float]) -> _Harmonics:
+    """Harmonics Y_1..Y_K by least squares with the mean and the free oscillation ``mode``
+    as further columns; ``sigma`` scaled so that σ√(2/N) is the first harmonic's standard
+    deviation per component (as for :func:`_harmonics`)."""
+    tau = t - t[0]
+    a = _basis(tau, f, k_max, mode)
+    g = np.linalg.inv(a.T @ a)
+    c = g @ (a.T @ y)
+    resid = y - a @ c
+    var = float(np.sum(resid ** 2)) / max(y.size - a.shape[1], 1)
+    # Y_k = (a_k − j b_k) e^{−jkωt₀}: the fit's time origin is the window's start
+    coeffs = np.array([(c[2 * k - 1] - 1j * c[2 * k]) * np.exp(-2j * np.pi * f * k * t[0])
+                       for k in range(1, k_max + 1)])
+    sd1 = math.sqrt(var * 0.5 * (g[1, 1] + g[2, 2]))
+    return _Harmonics(coeffs, sd1 / math.sqrt(2.0 / y.size), y.size,
+                      int(round((t[-1] - t[0]) * f)))
+
+
 def sidf_of_run(run: Run, sample_rate: float, outputs: Iterable[str] | None = None,
-                harmonics: int = 5) -> list[SidfPoint]:
+                harmonics: int = 5, transients: str = "free-mode") -> list[SidfPoint]:
     """SIDF points of one stepped-sine run (see the module docstring); ``outputs`` defaults to
-    the run's outputs."""
+    the run's outputs; ``transients``: ``"free-mode"`` removes a lightly damped free
+    oscillation where one is found, ``"none"`` is the plain Fourier estimate."""
     if run.excitation != "stepped-sine" or not run.segments:
         raise InputError(f"{run.file}: SIDF needs a stepped-sine run with segments "
                          f"(excitation is {run.excitation!r})")
+    if transients not in ("free-mode", "none"):
+        raise ValueError(f"transients must be 'free-mode' or 'none', not {transients!r}")
     outs = list(outputs) if outputs is not None else list(run.outputs)
     for o in outs:
         if o not in run.data:
             raise InputError(f"{run.file}: no column {o!r} (columns: {', '.join(run.data)})")
     t = run.t
-    rows: dict[str, list[SidfPoint]] = {o: [] for o in outs}
+    windows = []
     for seg in sorted(run.segments, key=lambda s: s.frequency):
         window, _ = _window(t, seg, sample_rate)
-        tw = t[window]
         k_max = max(1, min(harmonics, int(math.floor(0.5 * sample_rate / seg.frequency
                                                       - 1e-9))))
-        hu = _harmonics(tw, run.data[run.input][window], seg.frequency, k_max)
+        windows.append((seg, window, k_max))
+    signals = list(dict.fromkeys([run.input, *outs]))
+    modes = _free_modes(run, windows, signals) if transients == "free-mode" else {}
+    rows: dict[str, list[SidfPoint]] = {o: [] for o in outs}
+    for seg, window, k_max in windows:
+        tw = t[window]
+        mode = modes.get(seg.frequency)
+
+        def harm(name: str, mode=mode, window=window, tw=tw, seg=seg, k_max=k_max
+                 ) -> _Harmonics:
+            y = np.asarray(run.data[name][window], dtype=float)
+            if mode is None:
+                return _harmonics(tw, y, seg.frequency, k_max)
+            return _regression(tw, y, seg.frequency, k_max, mode)
+
+        hu = harm(run.input)
         u1 = hu.coefficients[0]
         if abs(u1) == 0.0:
             raise InputError(f"{run.file}: segment at {seg.frequency} Hz: the input "
@@ -260,8 +441,10 @@ def sidf_of_run(run: Run, sample_rate: float, outputs: Iterable[str] | None = No
         eps_u = hu.sigma * math.sqrt(2.0 / hu.n) / abs(u1)
         dist_u = (float(np.sqrt(np.sum(np.abs(hu.coefficients[1:]) ** 2)) / abs(u1))
                   if k_max >= 2 else math.nan)
+        f_free, decay = ((mode[1] / (2 * math.pi), mode[0]) if mode is not None
+                         else (math.nan, math.nan))
         for o in outs:
-            hy = _harmonics(tw, run.data[o][window], seg.frequency, k_max)
+            hy = harm(o)
             y1 = hy.coefficients[0]
             gain = complex(y1 / u1)
             eps_y = hy.sigma * math.sqrt(2.0 / hy.n) / abs(y1) if abs(y1) > 0 else math.inf
@@ -273,7 +456,7 @@ def sidf_of_run(run: Run, sample_rate: float, outputs: Iterable[str] | None = No
                 gain=gain, phase_deg=math.degrees(np.angle(gain)), distortion=dist,
                 input_amplitude=abs(u1), input_distortion=dist_u, output_amplitude=abs(y1),
                 gain_db_std=20.0 / math.log(10.0) * eps, phase_deg_std=math.degrees(eps),
-                periods=hy.periods))
+                periods=hy.periods, free_mode_hz=f_free, free_mode_decay=decay))
     out: list[SidfPoint] = []
     for o in outs:
         pts = rows[o]
@@ -289,9 +472,11 @@ def _with_phase(p: SidfPoint, phase: float) -> SidfPoint:
 
 
 def estimate_sidf(campaign: Campaign, runs: Iterable[str] | None = None,
-                  outputs: Iterable[str] | None = None, harmonics: int = 5) -> SidfTable:
+                  outputs: Iterable[str] | None = None, harmonics: int = 5,
+                  transients: str = "free-mode") -> SidfTable:
     """SIDF of every stepped-sine run of ``campaign`` (or of the run files ``runs``), for each
-    run's outputs (or the ``outputs`` given, where a run has them)."""
+    run's outputs (or the ``outputs`` given, where a run has them); ``transients`` as for
+    :func:`sidf_of_run`."""
     chosen = campaign.runs_of(excitation="stepped-sine")
     if runs is not None:
         names = list(runs)
@@ -309,7 +494,7 @@ def estimate_sidf(campaign: Campaign, runs: Iterable[str] | None = None,
     for run in chosen:
         outs = run.outputs if wanted is None else [o for o in wanted if o in run.outputs]
         if outs:
-            rows += sidf_of_run(run, campaign.sample_rate, outs, harmonics)
+            rows += sidf_of_run(run, campaign.sample_rate, outs, harmonics, transients)
     if not rows:
         raise InputError(f"none of the chosen runs has the outputs {wanted}")
     return SidfTable(rows=rows, input=inputs.pop() if len(inputs) == 1 else "input")

@@ -417,18 +417,19 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (identify on every stepped-sine run, trim-"
-                   "centred DF): valve runs within 1 dB / 5° up to 100 Hz except a040 "
-                   "(0.57 dB, 7.9° at 58 Hz, the onset of the pilot-flow limit, "
-                   "v_m_max = 0.142 m/s); actuator runs 0.8–3.7 dB / 5.5–10.1° off, worst at "
-                   "the 9.8 Hz flank of the hydraulic resonance (a015 −1.9 dB, a150 +4.6 dB "
-                   "although the two commands are proportional: x_p/x_m there is amplitude-"
-                   "dependent in the data, 5 dB, not at 3.9/6.2/15.4 Hz); the fit then trades "
-                   "b = 4.9 kN s/m against the force balance of the data (A·Δp = M a + b v + "
-                   "F_g: M = 1040 kg, b = 2300 N s/m) and misses the rest values (u 0.00026 "
-                   "against 0.00247). Step runs: limit cycles on the rig itself (10.93 Hz, "
-                   "kp = 5 1/m beyond the loop's stability limit; model 10.89 Hz), the model's "
-                   "cycle drifts in phase: NRMSE x_p 101 % / 21 %, dp 129 % / 123 %")
+@pytest.mark.xfail(strict=True, reason="measured (session 8: identify on every stepped-sine "
+                   "run, trim-centred DF, the SIDF with the loop's free oscillation removed): "
+                   "actuator runs within 0.98 dB everywhere up to 100 Hz, the 9.75 Hz "
+                   "resonance points within 0.7 dB / 1.9 deg (before the free-oscillation "
+                   "removal up to 3.7 dB / 10.1 deg; E 1.29e9, M 1036 kg as the force balance "
+                   "of the data, b 3520 N s/m), phase 5.0-5.8 deg off at 95 Hz (the valve's own "
+                   "misfit there, x_m as well) and x_p -6.1 deg at 2.8 Hz in the large run; "
+                   "valve runs within 1 dB / 5 deg except a040 (0.57 dB, 7.9 deg at 58 Hz, the "
+                   "onset of the pilot-flow limit, v_m_max = 0.142 m/s) and a002 (-5.0 deg at "
+                   "94 Hz). Step runs: the rig limit-cycles (10.93 Hz, kp = 5 1/m beyond the "
+                   "loop's margin: at kp = 2 the actuator runs already ring undamped at 11-12 "
+                   "Hz, decay < 1/s), the model's cycle drifts in phase: NRMSE x_p 85 % / 19 %, "
+                   "dp 112 % / 111 %")
 def test_example_c_fits_every_run_and_validates_the_steps():
     from hydrodesign.commands.identify import identify
 

@@ -186,6 +186,35 @@ def test_cli_sidf_on_example_c(tmp_path: Path, capsys):
     # ... and lags 90° near the datasheet's -90° frequency (125 Hz, rig within a few %)
     f90 = np.exp(np.interp(-90.0, ph[::-1], np.log(f[::-1])))
     assert f90 == pytest.approx(125.0, rel=0.15)
+    # the actuator runs ring at the position loop's mode (11–12 Hz), the valve runs do not
+    said = capsys.readouterr().out
+    assert "act_sine_x057_a050.csv.gz: free oscillation at 11" in said
+    assert "valve_sine" not in said.split("runs)", 1)[1]
+
+
+@needs_data
+def test_example_c_resonance_points_agree_across_levels_once_the_ringing_is_removed():
+    """example_c's mid-stroke actuator runs a015/a050/a150 have proportional commands, so a
+    (near-)linear rig gives one N = ΔP/u per frequency. At 9.75 Hz, next to the hydraulic
+    resonance, the plain estimate spreads over 6 dB (the loop's 11 Hz ringing, left from the
+    segment switch, is mixed into the 4 measured periods); with the free oscillation removed
+    the three levels agree within 1 dB and 5°, as they do at 6.2 Hz, where the ringing is
+    well apart from the excitation."""
+    camp = read_campaign(DATA / "example_c")
+    runs = [f"runs/act_sine_x057_{a}.csv.gz" for a in ("a015", "a050", "a150")]
+
+    def spread(transients: str, f: float) -> tuple[float, float]:
+        table = estimate_sidf(camp, runs=runs, outputs=["dp"], transients=transients)
+        g = np.array([next(r.gain for r in table.select(run, "dp")
+                           if abs(r.frequency_hz - f) < 0.01) for run in runs])
+        db, deg = 20 * np.log10(np.abs(g)), np.degrees(np.angle(g / g[0]))
+        return float(np.ptp(db)), float(np.ptp((deg + 180) % 360 - 180))
+
+    assert spread("none", 9.75287)[0] > 4.0
+    db, deg = spread("free-mode", 9.75287)
+    assert db < 1.0 and deg < 5.0
+    db, deg = spread("free-mode", 6.18452)
+    assert db < 1.0 and deg < 5.0
 
 
 @needs_data

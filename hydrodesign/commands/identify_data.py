@@ -1,8 +1,11 @@
 """``hydrodesign sidf`` and ``hydrodesign model from-campaign``: measurement campaigns.
 
-- ``sidf CAMPAIGN --csv FILE [--png FILE] [--harmonics K]`` — the SIDF of every stepped-sine
-  run (:func:`hydrodesign.identification.sidf.estimate_sidf`); CSV columns
-  ``run,output,frequency_hz,amplitude,gain,phase_deg,distortion``;
+- ``sidf CAMPAIGN --csv FILE [--png FILE] [--harmonics K] [--transients free-mode|none]`` —
+  the SIDF of every stepped-sine run (:func:`hydrodesign.identification.sidf.estimate_sidf`;
+  by default a lightly damped free oscillation found in a run is removed, ``none`` gives the
+  plain Fourier estimate); CSV columns
+  ``run,output,frequency_hz,amplitude,gain,phase_deg,distortion``; the runs with a free
+  oscillation removed are listed with its frequency;
 - ``model from-campaign CAMPAIGN --out MODEL.toml`` — the nominal model of the rig from its
   ``[rig]`` facts (:func:`hydrodesign.identification.rig_model.model_from_campaign`).
 
@@ -25,6 +28,9 @@ def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
     p.add_argument("--png", metavar="FILE", help="amplitude × frequency maps")
     p.add_argument("--harmonics", type=int, default=5, metavar="K",
                    help="harmonics for the distortion (default 5)")
+    p.add_argument("--transients", choices=("free-mode", "none"), default="free-mode",
+                   help="remove a lightly damped free oscillation of the loop where one is "
+                        "found (default), or none: the plain Fourier estimate")
     p.set_defaults(func=cmd_sidf)
 
     p = subparsers.add_parser("model", parents=[parents["common"]],
@@ -45,9 +51,18 @@ def cmd_sidf(args: argparse.Namespace) -> int:
 
     if args.harmonics < 1:
         raise InputError(f"--harmonics {args.harmonics}: must be at least 1")
-    table = estimate_sidf(read_campaign(args.campaign), harmonics=args.harmonics)
+    table = estimate_sidf(read_campaign(args.campaign), harmonics=args.harmonics,
+                          transients=args.transients)
     table.to_csv(args.csv)
     print(f"wrote {args.csv} ({len(table)} points, {len(table.runs)} runs)")
+    for run in table.runs:
+        free = sorted({(r.frequency_hz, r.free_mode_hz) for r in table.select(run)
+                       if r.free_mode_hz == r.free_mode_hz})
+        if free:
+            lo, hi = min(f for _, f in free), max(f for _, f in free)
+            print(f"  {run}: free oscillation at {lo:.3g}–{hi:.3g} Hz removed from "
+                  f"{len(free)} of {len({r.frequency_hz for r in table.select(run)})} "
+                  f"segments")
     if args.png:
         import matplotlib
 

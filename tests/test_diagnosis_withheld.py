@@ -280,30 +280,41 @@ DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: ``identification.valve_stage``; a multi-parameter candidate refined in the time domain as
 #: a whole; ``studies/diagnosis_withheld.py``'s cases, one at a time on two workers; where a
 #: full run was made with an intermediate engine of the session, the final engine's
-#: calibration and round 1 were checked to give the same numbers), each selected with
-#: exactly its injected effect (shrink; identified / withheld): supply-sag 0.950 (Q_max
-#: 20.7 / 20 L/min, V_0 10.2 / 10 L, p_0 122 / 120 bar); spool-underlap 0.948 (d 18.4 / 20
-#: um; session 6 also selected a false supply-sag, its underlap fit stopping in a local
-#: optimum at 11.1 um); spool-overlap 0.963 (d -30.3 / -30 um); leakage 0.927 (5.45e-12 /
-#: 6e-12, remainder reported unexplained); coulomb-friction 0.908 (433 / 400 N);
-#: valve-saturation 0.995 (x_open 29.2 / 20 um, explained; session 6: 10.9 um and a
-#: remainder of 152). The clean campaign's nominal gap is 0.52, below the noise level, so
-#: nothing can be selected. Measured with the session-6 engine, not re-measured:
-#: sensor-dynamics 0.921 (40.5 / 40 Hz); base-compliance 0.978 (3.99e6 / 4e6 N/m);
-#: line-dynamics 0.975 (6.04 / 6 m); flow-forces 0.992 (K_ff 1.24e-3). The pair passes on
-#: TEST_CAMPAIGN (default run), not on STUDY_CAMPAIGN (:data:`KNOWN_STUDY_PAIR`).
+#: calibration and round 1 were checked to give the same numbers; the diagnosis's SIDF is the
+#: plain estimate, ``core.TRANSIENTS``), each selected with exactly its injected effect
+#: (shrink; identified / withheld): supply-sag 0.950 (Q_max 20.7 / 20 L/min, V_0 10.2 / 10 L,
+#: p_0 122 / 120 bar); spool-underlap 0.948 (d 18.4 / 20 um; session 6 also selected a false
+#: supply-sag, its underlap fit stopping in a local optimum at 11.1 um); spool-overlap 0.963
+#: (d -30.3 / -30 um); leakage 0.927 (5.45e-12 / 6e-12, remainder reported unexplained);
+#: coulomb-friction 0.908 (433 / 400 N); valve-saturation 0.995 (x_open 29.2 / 20 um,
+#: explained; session 6: 10.9 um and a remainder of 152); and, re-measured in session 8 with
+#: the same engine, sensor-dynamics 0.946 (40.5 / 40 Hz); base-compliance 0.984 (4.00e6 /
+#: 4e6 N/m); flow-forces 0.988 (K_ff 1.24e-3). The clean campaign's nominal gap is 0.52, below
+#: the noise level, so nothing can be selected. line-dynamics, entrained-air and the pair on
+#: STUDY_CAMPAIGN fail (below); the pair passes on TEST_CAMPAIGN (default run).
 KNOWN: dict[tuple[str, ...], str] = {
-    ("entrained-air",): "measured (session-5 and -6 engines, whole library): nothing "
+    ("entrained-air",): "measured (session-5 to -8 engines, whole library): nothing "
         "selected. "
-        "Nominal gap 1.52 (SIDF 1.84, time 1.10), at the noise level: the calibration of E "
+        "Nominal gap 1.36 (session 6: 1.52), at the noise level: the calibration of E "
         "absorbs 1.2 % free air at the operating pressures; the entrained-air refit raises "
-        "the gap to 4.86 (alpha at its lower bound 0.1 %)",
+        "the gap (alpha at its lower bound 0.1 %)",
+    ("line-dynamics",): "measured (session-8 re-measurement of the session-7 engine, whole "
+        "library, two workers): line-dynamics is found (6.04 / 6 m, gap 98.1 -> 2.39, "
+        "shrink 0.976) and then supply-sag as well: round 2 cuts the gap to 0.74, its "
+        "time-domain part 3.27 -> 0.56, with Q_max 237 L/min (the rig: a constant supply), "
+        "V_0 9.8 L, p_0 121 bar. The same refitted parameters without the supply effect "
+        "score 3.09, so the reduction is the supply model's own. Not resolved; a likely cause, "
+        "not checked: at the large run's peak flows through 6 m lines the pressure at the "
+        "valve falls with the flow more than the lumped lines give, which a sagging supply "
+        "imitates. Session 6 (SIDF-only "
+        "refit of the supply in round 2) selected line-dynamics alone (0.975)",
 }
 
 
 #: the pair on STUDY_CAMPAIGN (the default run has it on TEST_CAMPAIGN, where it passes)
 KNOWN_STUDY_PAIR = (
-    "measured (session-6 engine, whole library, 232 s on two workers; session 5 the same): "
+    "measured (session-6 engine, whole library, 232 s on two workers; sessions 5 and 8 the "
+    "same): "
     "nothing selected, "
     "nominal gap 37.3 reported unexplained. Leakage alone refits to C_li 3.45e-12 (for "
     "6e-12 withheld) and cuts the gap to 18.1 (shrink 0.51), not significant: the penalised "

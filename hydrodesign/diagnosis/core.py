@@ -111,6 +111,14 @@ EXCLUSIVE = ({"spool-overlap", "spool-underlap"},)
 TIME_CALIBRATED = ("actuator.b",)
 #: defect-correction passes of every training fit (:func:`defect_corrected`): one
 DEFECT_ITERATIONS = 1
+#: the SIDF estimator of the diagnosis (measured and simulated runs alike): the plain Fourier
+#: estimate, ``sidf_of_run(..., transients="none")``. The free-oscillation removal that
+#: ``identify`` uses (module ``identification.sidf``) compares like with like here too, but
+#: it moved example_a's calibration far off (measured, session 8: nominal gap 8.67 -> 50.8,
+#: the time-domain part 10.7 -> 65.4; example_c 8.63 -> 7.42): the overlap's dead band in the
+#: position loop is not a linear free response, and the calibration then fits the wrong
+#: points. Kept plain until the library is re-measured with it.
+TRANSIENTS = "none"
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)
 GAP_NOISE = 1.5
@@ -404,7 +412,7 @@ def simulated_sidf(dae, held: Sequence[FitPoint], runs: dict[str, Run],
         outs = sorted({p.output for p in held if p.run == file})
         try:
             sim = validate_run(dae, run, sample_rate, outs).simulated
-            for row in sidf_of_run(sim, sample_rate, outs):
+            for row in sidf_of_run(sim, sample_rate, outs, transients=TRANSIENTS):
                 gains[(file, row.output, row.frequency_hz)] = complex(row.gain)
         except Exception:  # noqa: BLE001 - a model that cannot be simulated scores inf
             pass
@@ -711,7 +719,7 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     wins = td.windows(campaign, held_horizon) if time_domain else []
     say(f"SIDF of {len(train) + len(held)} runs; time-domain windows: "
         f"{', '.join(w.name + ' (' + w.role + ')' for w in wins) or 'none'}")
-    table = estimate_sidf(campaign, list(train) + list(held))
+    table = estimate_sidf(campaign, list(train) + list(held), transients=TRANSIENTS)
     pts_train = fit_points(campaign, table, train, f_max=f_max)
     pts_held = fit_points(campaign, table, held, f_max=f_max)
     if not pts_train or not pts_held:

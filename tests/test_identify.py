@@ -530,3 +530,46 @@ def test_one_nlp_refits_other_targets_and_holds_parameters():
     assert held.fitted_dae.parameter_value("actuator.M") == pytest.approx(0.95 * M0)
     with pytest.raises(ValueError, match="fit's own"):
         fit.solve(points=second[1:])
+
+
+# ---- limit cycles of the step runs (issue 4, item 6) ----------------------------------------
+def test_sustained_oscillation_is_told_from_a_ring_out():
+    """A limit cycle (constant amplitude) is found with its frequency and amplitude through
+    noise, a slow drift and a decaying ring-out at another frequency; a ring-out alone (ζ =
+    0.05, a stable loop after a step) and noise alone are not sustained oscillations."""
+    from hydrodesign.identification.validate import sustained_oscillation
+
+    t = np.arange(0.0, 1.5, 1 / 2000)
+    rng = np.random.default_rng(5)
+    noise = 0.05 * rng.standard_normal(t.size)
+    w_ring = 2 * np.pi * 7.0
+    ring = 2.0 * np.exp(-0.05 * w_ring * t) * np.sin(w_ring * t)
+    cycle = 1.3 * np.sin(2 * np.pi * 10.93 * t + 0.4)
+    found = sustained_oscillation(t, cycle + ring + noise + 0.2 * t, 0.0)
+    assert found is not None
+    assert found.frequency_hz == pytest.approx(10.93, rel=3e-3)  # the ring-out biases it
+    assert found.amplitude == pytest.approx(1.3, rel=0.02)
+    assert sustained_oscillation(t, ring + noise, 0.0) is None
+    assert sustained_oscillation(t, noise, 0.0) is None
+
+
+@pytest.mark.slow
+def test_example_c_identified_model_limit_cycles_as_the_rig():
+    """example_c's step runs (kp = 5 1/m) limit-cycle on the rig itself (±155 bar at 10.93 Hz
+    to the end of the record, where NRMSE cannot judge a model: the cycle's phase drifts):
+    the identified model (default fit runs) cycles too, at the rig's frequency within 2 % and
+    its ΔP and x_p amplitude within 15 % (measured, session 8: 11.09 Hz against 10.93,
+    amplitudes 5 % and 8 % low)."""
+    from hydrodesign.commands.identify import identify
+
+    camp = read_campaign(f"{DATA}/example_c")
+    out = identify(camp, model_from_campaign(camp), "nominal", None, validation=True)
+    steps = [r.file for r in camp.runs_of(excitation="step")]
+    assert set(out["cycles"]) == set(steps)
+    for run in steps:
+        for sig in ("dp", "x_p"):
+            (f_rig, f_model), (a_rig, a_model) = (out["cycles"][run][sig]["frequency_hz"],
+                                                  out["cycles"][run][sig]["amplitude"])
+            assert f_rig == pytest.approx(10.93, rel=0.005)
+            assert f_model == pytest.approx(f_rig, rel=0.02)
+            assert a_model == pytest.approx(a_rig, rel=0.15)

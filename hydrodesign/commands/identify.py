@@ -24,7 +24,9 @@ overrides (file names as in ``campaign.toml``).
 
 JSON: ``params`` (qualified name → SI value), ``uncertainty`` (standard deviations, SI),
 ``fit`` (per run: weighted RMS residual, largest dB / degree error, points; per stage:
-converged, status), ``validation`` (per held-out run and signal: NRMSE), ``reconstruction``.
+converged, status), ``validation`` (per held-out run and signal: NRMSE), ``cycles`` (per
+step run that limit-cycles and signal: ``frequency_hz`` and ``amplitude``, [rig, model],
+:func:`~hydrodesign.identification.validate.sustained_oscillation`), ``reconstruction``.
 ``--out`` writes the model file with the fitted values (sources say "identified from ...").
 A stage that does not converge is reported (``converged = false``, exit status 1).
 """
@@ -149,6 +151,7 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         held = [r.file for r in campaign.runs if r.file not in runs]
         vals = cross_validate(current, campaign, held)
         out["validation"] = {k: v.nrmse for k, v in vals.items()}
+        out["cycles"] = {k: v.cycles_dict() for k, v in vals.items() if v.cycles}
     act = campaign.runs_of("actuator")
     if act and "actuator.E" in current.parameter_names:
         pos = float(act[0].piston_position or 0.5 * current.parameter_value("actuator.stroke"))
@@ -216,6 +219,12 @@ def cmd_identify(args: argparse.Namespace) -> int:
     for run, row in result.get("validation", {}).items():
         print(f"  validation {run}: " + ", ".join(f"{s} {100 * v:.1f} %"
                                                  for s, v in row.items()))
+        for sig, c in result.get("cycles", {}).get(run, {}).items():
+            if sig not in ("x_p", "dp"):
+                continue
+            (f_r, f_m), (a_r, a_m) = c["frequency_hz"], c["amplitude"]
+            model = ("none" if f_m is None else f"{f_m:.3g} Hz, amplitude {a_m:.3g}")
+            print(f"    limit cycle {sig}: rig {f_r:.3g} Hz, amplitude {a_r:.3g}; model {model}")
     if args.json:
         write_text(args.json, json.dumps(result, indent=2, default=float) + "\n")
         print(f"wrote {args.json}")

@@ -11,6 +11,14 @@ i.e. the RMS error relative to the signal's own variation (0: perfect; 1: no bet
 measured mean; the complement of MATLAB's ``compare`` fit). For stepped-sine runs the same
 simulation also gives the model's SIDF, compared point by point with the measured one
 (:func:`model_sidf`), which keeps the run's transients, amplitudes and non-linearity in both.
+
+A loop beyond its stability margin does not settle after a step: it limit-cycles (example_c's
+step runs, kp = 5 1/m: ±150 bar at 10.9 Hz to the end of the record). The phase of such a
+cycle is not reproducible sample by sample (a 1 % frequency error drifts half a cycle in 3 s,
+and NRMSE then exceeds 100 % whatever the amplitude), so a step run also reports its
+sustained oscillation, measured and simulated (:func:`sustained_oscillation`): frequency and
+amplitude of the dominant sinusoid over the record's tail, which is what a describing-
+function analysis of the loop predicts and what the model is to be judged on there.
 """
 
 from __future__ import annotations
@@ -35,14 +43,102 @@ def nrmse(y_sim: np.ndarray, y_meas: np.ndarray) -> float:
     return num / den if den > 0 else float("inf")
 
 
+#: the tail of a step run searched for a sustained oscillation: from this long after the last
+#: step to the end of the record [s]
+CYCLE_SETTLE = 0.5
+#: an oscillation is sustained when its amplitude in the second half of the tail is at least
+#: this fraction of the first half's (a decaying ring-out is not a limit cycle)
+CYCLE_SUSTAINED = 0.8
+#: and when its amplitude is at least this many times the RMS of what else the tail holds
+#: (noise, ring-outs, drift): the line carries more power than the rest together
+CYCLE_SNR = 1.5
+
+
+@dataclasses.dataclass(frozen=True)
+class Oscillation:
+    """A sustained oscillation of one signal: frequency [Hz] and amplitude (signal units)."""
+
+    frequency_hz: float
+    amplitude: float
+
+
+def _dominant(t: np.ndarray, y: np.ndarray, f_lo: float, f_hi: float) -> tuple[float, float,
+                                                                                  float]:
+    """(frequency, amplitude, residual RMS) of the dominant sinusoid of y (mean and trend
+    removed): periodogram peak on a grid of 1/(20 T), refined by a parabola through the peak
+    and its neighbours, amplitude by least squares."""
+    tau = t - t[0]
+    basis0 = np.column_stack([np.ones_like(tau), tau])
+    y = y - basis0 @ np.linalg.lstsq(basis0, y, rcond=None)[0]
+    span = float(tau[-1]) if tau.size > 1 else 0.0
+    grid = np.arange(f_lo, f_hi, 1.0 / (20.0 * span))
+    power = np.abs(np.exp(-2j * np.pi * np.outer(grid, tau)) @ y)
+    k = int(np.argmax(power))
+    f = float(grid[k])
+    if 0 < k < grid.size - 1:
+        a, b, c = power[k - 1], power[k], power[k + 1]
+        den = a - 2 * b + c
+        if den < 0:
+            f += 0.5 * (a - c) / den * float(grid[1] - grid[0])
+    w = 2 * np.pi * f * tau
+    basis = np.column_stack([np.cos(w), np.sin(w), np.ones_like(tau), tau])
+    coef = np.linalg.lstsq(basis, y, rcond=None)[0]
+    resid = y - basis @ coef
+    return f, float(np.hypot(coef[0], coef[1])), float(np.sqrt(np.mean(resid ** 2)))
+
+
+def sustained_oscillation(t: np.ndarray, y: np.ndarray, t0: float, t1: float | None = None,
+                          f_lo: float | None = None, f_hi: float | None = None
+                          ) -> Oscillation | None:
+    """The sustained oscillation of ``y`` over [t0, t1) (default to the end), or None: the
+    dominant sinusoid between ``f_lo`` (default: four periods in the window) and ``f_hi``
+    (default a quarter of the sampling rate) is kept when it stands :data:`CYCLE_SNR` ×
+    above the residual and holds its amplitude over the window (second half ≥
+    :data:`CYCLE_SUSTAINED` × first half)."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    keep = (t >= t0) & (t < (t1 if t1 is not None else np.inf))
+    t, y = t[keep], y[keep]
+    if t.size < 8:
+        return None
+    span = float(t[-1] - t[0])
+    f_lo = f_lo if f_lo is not None else 4.0 / span
+    f_hi = f_hi if f_hi is not None else 0.25 / float(np.median(np.diff(t)))
+    if f_hi <= f_lo or span * f_lo < 2.0:
+        return None
+    f, amp, rms = _dominant(t, y, f_lo, f_hi)
+    if not amp > CYCLE_SNR * rms:
+        return None
+    half = t.size // 2
+    parts = []
+    for sl in (slice(0, half), slice(half, t.size)):
+        tau = t[sl] - t[sl][0]
+        w = 2 * np.pi * f * tau
+        basis = np.column_stack([np.cos(w), np.sin(w), np.ones_like(tau), tau])
+        c = np.linalg.lstsq(basis, y[sl], rcond=None)[0]
+        parts.append(float(np.hypot(c[0], c[1])))
+    if parts[1] < CYCLE_SUSTAINED * parts[0]:
+        return None
+    return Oscillation(float(f), float(amp))
+
+
 @dataclasses.dataclass
 class RunValidation:
-    """One run simulated on the model: NRMSE per signal, and the simulated run."""
+    """One run simulated on the model: NRMSE per signal, the simulated run and, for a step
+    run, the sustained oscillations per signal (measured, model; module docstring)."""
 
     run: str
     nrmse: dict[str, float]
     simulated: Run
     measured: Run
+    cycles: dict[str, tuple[Oscillation, Oscillation | None]] = dataclasses.field(
+        default_factory=dict)
+
+    def cycles_dict(self) -> dict[str, dict[str, list[float | None]]]:
+        """JSON form: signal → {"frequency_hz": [rig, model], "amplitude": [rig, model]}."""
+        return {s: {"frequency_hz": [m.frequency_hz, None if x is None else x.frequency_hz],
+                    "amplitude": [m.amplitude, None if x is None else x.amplitude]}
+                for s, (m, x) in self.cycles.items()}
 
     def plot(self, path: str | None = None, signals: Sequence[str] | None = None):
         """Overlay of measured and simulated signals (one axis per signal)."""
@@ -79,8 +175,15 @@ def validate_run(dae: Dae, run: Run, sample_rate: float,
     ``signals`` (default the run's outputs that the run has)."""
     sim = simulate_run(dae, run, sample_rate, sensors=None, use_recorded_r=True)
     names = [s for s in (signals or run.outputs) if s in run.data and s in sim.data]
+    cycles: dict[str, tuple[Oscillation, Oscillation | None]] = {}
+    if run.excitation == "step" and run.steps:
+        t0 = max(s.t for s in run.steps) + CYCLE_SETTLE
+        for s in names:
+            meas = sustained_oscillation(run.t, run.data[s], t0)
+            if meas is not None:
+                cycles[s] = (meas, sustained_oscillation(sim.t, sim.data[s], t0))
     return RunValidation(run.file, {s: nrmse(sim.data[s], run.data[s]) for s in names},
-                         sim, run)
+                         sim, run, cycles)
 
 
 def cross_validate(dae: Dae, campaign: Campaign, runs: Iterable[str] | None = None,

@@ -97,12 +97,16 @@ def _check_schema(out: dict) -> None:
             assert isinstance(g[k], t), (k, g)
     for c in out["candidates"]:
         assert set(c) == set(CANDIDATE)
+        if c["gap_after"] is None:  # its refitted model could not be simulated
+            assert c["shrink"] is None and c["significant"] is False, c
+            c = {**c, "gap_after": math.inf, "shrink": -math.inf}
         for k, t in CANDIDATE.items():
             assert isinstance(c[k], t), (k, c)
         assert all(isinstance(k, str) and isinstance(v, float) for k, v in c["params"].items())
         assert c["name"] in LIBRARY
-        assert math.isclose(c["shrink"], 1 - c["gap_after"] / out["nominal_gap"],
-                            rel_tol=1e-9, abs_tol=1e-12)
+        if math.isfinite(c["gap_after"]):
+            assert math.isclose(c["shrink"], 1 - c["gap_after"] / out["nominal_gap"],
+                                rel_tol=1e-9, abs_tol=1e-12)
     assert all(s in LIBRARY for s in out["selected"])
     json.dumps(out, allow_nan=False)
 
@@ -337,7 +341,10 @@ def _example(name: str):
         "engine of the session (overlap alone, all frequencies): from a start of 2 % "
         "(range 0.5-8 %) it refits to 2.6 % and cuts the time-domain part 6.77 -> 0.74, "
         "but the SIDF part (13.6 -> 13.4, the actuator-run misfit of issue 4) keeps it "
-        "below significance. Whole library not re-measured"))),
+        "below significance. Whole library with this engine not measured. Session 8, "
+        "whole library, with the SIDF's free-oscillation removal in the diagnosis (not "
+        "kept, see core.TRANSIENTS): spool-overlap selected alone, gap 51.0 -> 16.6, "
+        "d = -13.2 um"))),
     ("example_b", "supply-sag"),
     ("example_c", None)])
 def test_example_campaigns_select_as_their_readme_states(name, effect):

@@ -111,13 +111,19 @@ EXCLUSIVE = ({"spool-overlap", "spool-underlap"},)
 TIME_CALIBRATED = ("actuator.b",)
 #: defect-correction passes of every training fit (:func:`defect_corrected`): one
 DEFECT_ITERATIONS = 1
-#: the SIDF estimator of the diagnosis (measured and simulated runs alike): the plain Fourier
-#: estimate, ``sidf_of_run(..., transients="none")``. The free-oscillation removal that
-#: ``identify`` uses (module ``identification.sidf``) compares like with like here too, but
-#: it moved example_a's calibration far off (measured, session 8: nominal gap 8.67 -> 50.8,
-#: the time-domain part 10.7 -> 65.4; example_c 8.63 -> 7.42): the overlap's dead band in the
-#: position loop is not a linear free response, and the calibration then fits the wrong
-#: points. Kept plain until the library is re-measured with it.
+#: the SIDF estimator of the diagnosis, measured and simulated runs alike: the plain
+#: Fourier estimate (``transients="none"``), not the free-oscillation removal ``identify``
+#: uses (module ``identification.sidf``, "free response"). Measured with the removal
+#: (session 8, whole library, two workers): example_a then selects spool-overlap, alone
+#: (the calibrated model's gap 51.0 -> 16.6, shrink 0.675, d = -13.2 um for 2.5 % of the
+#: stroke, about 25 um), and example_c still selects nothing (7.42); but the study's
+#: spool-overlap case (``studies/diagnosis_withheld.py``, plain: selected, 0.963) selects
+#: nothing: its nominal gap becomes 51.1 with an SIDF part of 0.37, i.e. the removal takes
+#: the overlap's signature out of the describing functions (a dead band in a position loop
+#: is not a linear free response; the fitted "oscillation" absorbs its hunting) and the
+#: overlap refit runs to its bound. Without the damping limit FREE_ZETA_MAX example_a
+#: selected nothing either (overlap 3.4 um). So the removal is not yet safe for a diagnosis
+#: whose candidates are non-linear; kept plain until that is resolved.
 TRANSIENTS = "none"
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)
@@ -615,8 +621,15 @@ class CandidateScore:
     threshold: float = float("nan")
 
     def as_json(self) -> dict:
-        return {"name": self.name, "params": dict(self.params), "gap_after": self.gap_after,
-                "shrink": self.shrink, "significant": self.significant}
+        """The schema's candidate entry; ``gap_after`` and ``shrink`` are null when the
+        refitted model could not be simulated on the held-out runs (its gap is infinite,
+        which JSON cannot hold; such a candidate is never significant)."""
+        def finite(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+
+        return {"name": self.name, "params": dict(self.params),
+                "gap_after": finite(self.gap_after), "shrink": finite(self.shrink),
+                "significant": self.significant}
 
 
 @dataclasses.dataclass

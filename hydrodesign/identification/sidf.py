@@ -29,11 +29,13 @@ stepped-sine segment of a :class:`~hydrodesign.identification.data.Campaign`:
   d sin ω_f τ) with (σ, ω_f) common to the segment's signals, plus a linear drift (the slow
   real poles of the loop, over a window of a few periods; variable projection:
   :func:`_free_mode`). It is kept where it explains at least :data:`FREE_FRACTION` of
-  what the harmonics leave, in the segment and in the run as a whole, and where it does not
-  inflate the first harmonic's variance more than :data:`FREE_VIF_MAX` × (a mode too close to
-  the excitation frequency cannot be told from it); elsewhere the plain estimate stands
-  unchanged. The first harmonic and its noise then come from that regression (covariance
-  σ²(AᵀA)⁻¹), and the point records the mode (``free_mode_hz``, ``free_mode_decay``).
+  what the harmonics leave, in the segment and in the run as a whole, where it is lightly
+  damped (ζ ≤ :data:`FREE_ZETA_MAX`, not pinned to an end of its search band), and where
+  it does not inflate the first harmonic's variance more than :data:`FREE_VIF_MAX` × (a
+  mode too close to the excitation frequency cannot be told from it); elsewhere the plain
+  estimate stands unchanged. The first harmonic and its noise then come from that
+  regression (covariance σ²(AᵀA)⁻¹), and the point records the mode (``free_mode_hz``,
+  ``free_mode_decay``).
 
 Closed-form describing functions of two static non-linearities (Gelb & Vander Velde 1968,
 Slotine & Li 1991 §5.3), for identifying them from the amplitude dependence:
@@ -261,6 +263,10 @@ FREE_FRACTION = 0.2
 FREE_VIF_MAX = 10.0
 #: the free-mode frequency is searched within this factor of the run's residual-spectrum peak
 FREE_BAND = 1.3
+#: only a lightly damped mode is a free oscillation to remove: a fit with a larger damping
+#: ratio, or one pinned to an end of the band, is a curve fit of something else (a dead
+#: band's hunting, a non-linear transient) and is left in the plain estimate
+FREE_ZETA_MAX = 0.3
 
 
 @dataclass
@@ -367,6 +373,9 @@ def _free_modes(run: Run, windows: list[tuple[Segment, slice, int]],
         sigma, omega, explained = found[s.seg.frequency]
         if explained < FREE_FRACTION * s.total:
             continue
+        edge = min(omega / (omega0 / FREE_BAND), omega0 * FREE_BAND / omega)
+        if sigma > FREE_ZETA_MAX * math.hypot(sigma, omega) or edge < 1.01:
+            continue
         a = _basis(s.tau, s.seg.frequency, s.k_max, (sigma, omega))
         a0 = _basis(s.tau, s.seg.frequency, s.k_max)
         try:
@@ -420,7 +429,13 @@ def sidf_of_run(run: Run, sample_rate: float, outputs: Iterable[str] | None = No
                                                       - 1e-9))))
         windows.append((seg, window, k_max))
     signals = list(dict.fromkeys([run.input, *outs]))
-    modes = _free_modes(run, windows, signals) if transients == "free-mode" else {}
+    modes: dict[float, tuple[float, float]] = {}
+    finite = all(np.all(np.isfinite(run.data[n])) for n in signals)
+    if transients == "free-mode" and finite:
+        try:
+            modes = _free_modes(run, windows, signals)
+        except (np.linalg.LinAlgError, ValueError):
+            modes = {}  # no free oscillation can be fitted: the plain estimate stands
     rows: dict[str, list[SidfPoint]] = {o: [] for o in outs}
     for seg, window, k_max in windows:
         tw = t[window]

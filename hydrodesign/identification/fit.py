@@ -306,8 +306,11 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
             continue
         if f_max is not None and row.frequency_hz > f_max:
             continue
-        eps = max(row.gain_db_std / NEPER_DB, drift.get((row.run, row.output,
-                                                             row.frequency_hz), 0.0))
+        # the drift between the window's halves is the ringing of a free oscillation; where
+        # the SIDF removed one (module sidf, "free response"), its regression noise stands
+        ringing = 0.0 if math.isfinite(row.free_mode_hz) else drift.get(
+            (row.run, row.output, row.frequency_hz), 0.0)
+        eps = max(row.gain_db_std / NEPER_DB, ringing)
         if not np.isfinite(eps) or eps > eps_max or row.gain == 0:
             continue
         dist = row.distortion if np.isfinite(row.distortion) else 0.0
@@ -344,7 +347,8 @@ def _nonstationarity(campaign: Campaign, table: SidfTable) -> dict[tuple, float]
     first and the second half of the measured window (whole periods each). A transient left
     from the previous segment (the lightly damped hydraulic resonance rings for a few tenths
     of a second) is not in the SIDF's white-noise estimate but shows up here; the fit takes
-    the larger of the two as the point's uncertainty."""
+    the larger of the two as the point's uncertainty, except at points whose free
+    oscillation the SIDF removed (:func:`fit_points`)."""
     from hydrodesign.core.frequency import fourier_coefficient
 
     by_file = {r.file: r for r in campaign.runs}

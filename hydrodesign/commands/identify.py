@@ -223,8 +223,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
             if sig not in ("x_p", "dp"):
                 continue
             (f_r, f_m), (a_r, a_m) = c["frequency_hz"], c["amplitude"]
-            model = ("none" if f_m is None else f"{f_m:.3g} Hz, amplitude {a_m:.3g}")
-            print(f"    limit cycle {sig}: rig {f_r:.3g} Hz, amplitude {a_r:.3g}; model {model}")
+            model = ("none" if f_m is None else f"{f_m:.4g} Hz, amplitude {a_m:.3g}")
+            print(f"    limit cycle {sig}: rig {f_r:.4g} Hz, amplitude {a_r:.3g}; model {model}")
     if args.json:
         write_text(args.json, json.dumps(result, indent=2, default=float) + "\n")
         print(f"wrote {args.json}")

@@ -47,8 +47,9 @@ HELD_HORIZON = 8.0
 #: for the calibration's small-signal compromise; they are reported, not scored.
 SIGNALS = ("x_m", "x_p")
 #: signals of the step runs in the score: none by default. The steps of a proportional loop
-#: with kp = 5 1/m excite a lightly damped oscillation (±200 bar at ≈ 1 Hz in the example
-#: campaigns) whose phase is not reproducible sample by sample: the calibrated clean model
+#: with kp = 5 1/m end in a limit cycle (example_c: ±155 bar at 10.93 Hz, the loop is beyond
+#: its margin; ``validate.sustained_oscillation``) whose phase is not reproducible sample by
+#: sample: the calibrated clean model
 #: scores x_p NRMSE 1.02 on the 5 mm step. They are simulated and reported.
 STEP_SIGNALS: tuple[str, ...] = ()
 EPS_FLOOR = 0.005

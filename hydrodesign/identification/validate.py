@@ -80,11 +80,17 @@ def _dominant(t: np.ndarray, y: np.ndarray, f_lo: float, f_hi: float) -> tuple[f
         den = a - 2 * b + c
         if den < 0:
             f += 0.5 * (a - c) / den * float(grid[1] - grid[0])
+    amp, resid = _line(tau, y, f)
+    return f, amp, float(np.sqrt(np.mean(resid ** 2)))
+
+
+def _line(tau: np.ndarray, y: np.ndarray, f: float) -> tuple[float, np.ndarray]:
+    """Amplitude of the sinusoid at ``f`` in y (with a mean and a linear trend, by least
+    squares) and the residual."""
     w = 2 * np.pi * f * tau
     basis = np.column_stack([np.cos(w), np.sin(w), np.ones_like(tau), tau])
     coef = np.linalg.lstsq(basis, y, rcond=None)[0]
-    resid = y - basis @ coef
-    return f, float(np.hypot(coef[0], coef[1])), float(np.sqrt(np.mean(resid ** 2)))
+    return float(np.hypot(coef[0], coef[1])), y - basis @ coef
 
 
 def sustained_oscillation(t: np.ndarray, y: np.ndarray, t0: float, t1: float | None = None,
@@ -110,13 +116,8 @@ def sustained_oscillation(t: np.ndarray, y: np.ndarray, t0: float, t1: float | N
     if not amp > CYCLE_SNR * rms:
         return None
     half = t.size // 2
-    parts = []
-    for sl in (slice(0, half), slice(half, t.size)):
-        tau = t[sl] - t[sl][0]
-        w = 2 * np.pi * f * tau
-        basis = np.column_stack([np.cos(w), np.sin(w), np.ones_like(tau), tau])
-        c = np.linalg.lstsq(basis, y[sl], rcond=None)[0]
-        parts.append(float(np.hypot(c[0], c[1])))
+    parts = [_line(t[sl] - t[sl][0], y[sl], f)[0]
+             for sl in (slice(0, half), slice(half, t.size))]
     if parts[1] < CYCLE_SUSTAINED * parts[0]:
         return None
     return Oscillation(float(f), float(amp))

@@ -102,8 +102,10 @@ def test_parameter_the_data_do_not_see_stays_at_its_start(nominal, virtual):
 
 
 def test_virtual_rig_small_sine_has_the_linear_frf(nominal):
-    """A 1 % sine through the (linear below its pilot-flow limit) valve: SIDF = FRF."""
+    """A 1 % sine through the valve, linear below its pilot-flow limit when its pilot flow
+    gain does not fade (share r_pg = 0): SIDF = FRF."""
     _, _, nom = nominal
+    nom = nom.with_parameters(**{"valve.r_pg": 0.0})
     run = rig.stepped_sine_run("runs/v.csv", "valve", [10.0, 60.0, 150.0], 0.01, ["x_m"],
                                t_min_settle=0.05)
     camp = rig.virtual_campaign(nom, [run], {}, sensors=rig.Sensors(noise={}))
@@ -284,15 +286,47 @@ def test_valve_stage_finds_a_limit_outside_the_default_bounds_and_holds_an_unsee
         pytest.approx(nom.parameter_value("valve.v_m_max"))
 
 
-def test_identify_valve_stage_fits_example_c_valve_runs(nominal):
-    """``identify``'s valve stage (pre-fit's start, bounds about the start) on example_c's
-    three valve-alone runs: converged, the pilot-flow limit found inside the range the
-    example campaigns show (0.14 m/s, 6× below the sizing), and the runs that stay below the
-    limit within 1 dB up to 100 Hz, the 10 % run within 5° as well (issue 4's criterion;
-    measured: a010 0.09 dB / 2.4°; a002 0.06 dB but 5.03° at 94 Hz, just outside it; the
-    40 % run 0.57 dB / 7.9° at 58 Hz, at the onset of the limit). With bounds about the
-    model's values this fit did not converge (a040 off by 133 dB)."""
+def test_pilot_flow_gain_identified_from_the_amplitude_dependence(nominal):
+    """A valve whose pilot flow gain fades with the opening (share r_pg 0.6 over y_pg 0.15;
+    the nominal model starts at the seed's 0.31 over 0.1) and whose pilot-flow limit is
+    0.3 m/s: stepped sines at 2 %, 10 % and 40 % command on the virtual rig (default sensor
+    noise), ``identify``'s valve stage. The share and the width come back within 3 % and
+    within 3σ of their reported uncertainty (measured 0.596 ± 0.004, 0.1488 ± 0.0012), and
+    the fit's cost is no higher than the truth's. (The limit itself trades with the fading
+    gain near its corner: measured 0.264 m/s, not asserted.)"""
     from hydrodesign.commands.identify import VALVE_PARAMETERS
+    from hydrodesign.identification.valve_stage import fit_valve_stage
+
+    _, _, nom = nominal
+    true = {"valve.r_pg": 0.6, "valve.y_pg": 0.15}
+    truth = nom.with_parameters(**true, **{"valve.v_m_max": 0.3})
+    f = np.geomspace(5.0, 250.0, 9)
+    runs = [rig.stepped_sine_run(f"runs/v{a}.csv", "valve", f, a, ["x_m"], t_min_settle=0.05,
+                                 t_min_measure=0.1) for a in (0.02, 0.1, 0.4)]
+    camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
+    pts = fit_points(camp, estimate_sidf(camp), distortion_max=0.3)
+    res, _, _ = fit_valve_stage(nom, pts, VALVE_PARAMETERS, model_start=False,
+                                bounds_about="start")
+    assert res.converged, res.status
+    for name, value in true.items():
+        assert res.params[name] == pytest.approx(value, rel=0.03), name
+        assert abs(res.params[name] - value) < 3 * res.uncertainty[name], name
+    at_truth = GreyBoxFit(truth, pts, list(res.params)).solve(max_iter=0)
+    assert res.cost <= at_truth.cost
+
+
+def test_identify_valve_stage_fits_example_c_valve_runs(nominal):
+    """``identify``'s valve stage (pre-fit's start, bounds about the start, the nominal's
+    pilot flow gain that fades with the opening) on example_c's three valve-alone runs:
+    converged, and every run within 1 dB and 5° up to 100 Hz (issue 4's criterion). The two
+    runs below the pilot-flow limit meet it in the fit's own describing function (measured:
+    a002 0.23 dB / 2.0°, a010 0.09 dB / 1.4°; with a constant pilot gain a002 was 5.0° off at
+    94 Hz); the 40 % run, whose pilot flow saturates at 58 Hz (fit's DF −5.7° there, the
+    single-sinusoid DF inside the spool loop is approximate), meets it in the SIDF of the
+    fitted model's simulation of the measured run (measured −0.25 dB / −4.2°). The fading
+    share comes out well inside its range (measured 0.77 over 0.16 of the pilot flow)."""
+    from hydrodesign.commands.identify import VALVE_PARAMETERS
+    from hydrodesign.identification.validate import model_sidf, sidf_errors, validate_run
     from hydrodesign.identification.valve_stage import fit_valve_stage
 
     c0, _, nom = nominal
@@ -301,12 +335,18 @@ def test_identify_valve_stage_fits_example_c_valve_runs(nominal):
     res, _, _ = fit_valve_stage(nom, pts, VALVE_PARAMETERS, model_start=False,
                                 bounds_about="start")
     assert res.converged, res.status
-    assert 0.10 < res.params["valve.v_m_max"] < 0.20
+    assert 0.1 < res.params["valve.r_pg"] < 0.9
     db, deg = res.errors()
     low = [i for i, p in enumerate(res.points) if p.frequency_hz <= 100]
     assert np.max(np.abs(db[low])) < 1.0
-    a010 = [i for i in low if res.points[i].run == "runs/valve_sine_a010.csv.gz"]
-    assert np.max(np.abs(deg[a010])) < 5.0
+    below = [i for i in low if res.points[i].run != "runs/valve_sine_a040.csv.gz"]
+    assert np.max(np.abs(deg[below])) < 5.0
+    big = next(r for r in c0.runs if r.file == "runs/valve_sine_a040.csv.gz")
+    meas, sim = model_sidf(validate_run(res.fitted_dae, big, c0.sample_rate), c0.sample_rate)
+    errs = sidf_errors(meas, sim, f_max=100.0)
+    assert len(errs) == 9
+    assert max(abs(e[2]) for e in errs) < 1.0
+    assert max(abs(e[3]) for e in errs) < 5.0
 
 
 LANDS = [f"valve.d_m{i}" for i in range(1, 5)]
@@ -417,20 +457,19 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (session 8: identify on every stepped-sine "
-                   "run, trim-centred DF, the SIDF with the loop's free oscillation removed): "
-                   "actuator runs within 0.98 dB everywhere up to 100 Hz, the 9.75 Hz "
-                   "resonance points within 0.7 dB / 1.9 deg (before the free-oscillation "
-                   "removal up to 3.7 dB / 10.1 deg; E 1.30e9, M 1040 kg as the force balance "
-                   "of the data, b 3540 N s/m), phase 5.1-5.8 deg off at 95 Hz (the valve's own "
-                   "misfit there, x_m as well), x_p -5.7 deg at 38 Hz (x085) and -6.2 deg "
-                   "at 2.8 Hz (large run); "
-                   "valve runs within 1 dB / 5 deg except a040 (0.57 dB, 7.9 deg at 58 Hz, the "
-                   "onset of the pilot-flow limit, v_m_max = 0.142 m/s) and a002 (-5.0 deg at "
-                   "94 Hz). Step runs: the rig limit-cycles (10.93 Hz, kp = 5 1/m beyond the "
-                   "loop's margin: at kp = 2 the actuator runs already ring undamped at 11-12 "
-                   "Hz, decay < 1/s), the model's cycle drifts in phase: NRMSE x_p 85 % / 19 %, "
-                   "dp 112 % / 111 %")
+@pytest.mark.xfail(strict=True, reason="measured (session 10: identify on every stepped-sine "
+                   "run, the nominal's pilot flow gain fading with the opening, trim-centred "
+                   "DF, the SIDF with the loop's free oscillation removed): valve runs within "
+                   "1 dB / 5 deg up to 100 Hz except a040 at 58 Hz in the fit's DF (-0.32 dB, "
+                   "-5.7 deg, pilot flow saturating; its simulated SIDF -4.2 deg, within); "
+                   "actuator runs within 1 dB / 5 deg except the large run's x_p (fit's DF "
+                   "-6.2 deg at 2.8 Hz, 1.02 dB at 4 Hz; simulated +1.2 deg / -0.45 dB, within) "
+                   "and a150's x_m at 95 Hz (-5.0 deg); E 1.30e9, M 1045 kg, b 3590 N s/m. "
+                   "Simulated, every actuator run's dp is -9.3 deg off at 1 Hz (points outside "
+                   "the fit, distortion > 0.1: b too high; with b = 2000 they are within 2.5 deg "
+                   "but the 9.75 Hz resonance is then 4.9 deg off). Step runs: the rig "
+                   "limit-cycles (10.93 Hz, kp = 5 1/m beyond the loop's margin), the model's "
+                   "cycle drifts in phase: NRMSE x_p 91 % / 19 %, dp 121 % / 114 %")
 def test_example_c_fits_every_run_and_validates_the_steps():
     from hydrodesign.commands.identify import identify
 

@@ -204,6 +204,36 @@ def test_reduced_from_datasheet_hits_phase_frequency():
     assert fr.crossing(-90.0, relative_to_dc=True) == pytest.approx(120.0, rel=0.01)
 
 
+def test_pilot_flow_gain_keeps_the_small_signal_loop_and_fades_at_large_openings():
+    """Effect ``pilot_flow_gain`` (share r of the pilot's null flow gain fading over y_c):
+    the small-signal valve is the same (−90° at the datasheet's frequency, as without it),
+    the main-spool velocity per unit pilot flow is K_i at null and (1 − r)·K_i at openings
+    far beyond y_c, and it grows monotonically in between (r < 1)."""
+    kw = {"effects": {"pilot_flow_gain": True, "pilot_flow_limit": False},
+          "r_pg": 0.6, "y_pg": 0.05}
+    r = ReducedThreeStageValve.from_datasheet("v", 200 * L_MIN, 70e5, 120.0, 1e-3, **kw)
+    dae = rig(r)
+    ss = linearise(dae, trim(dae, at={"v.u": 0.0}), inputs=["v.u"], outputs=["v.x_m"])
+    fr = bode(ss, "v.u", "v.x_m", f_hz=np.logspace(0, 3, 2000))
+    assert fr.crossing(-90.0, relative_to_dc=True) == pytest.approx(120.0, rel=0.01)
+    iy, im = dae.state_names.index("v.y_2"), dae.state_names.index("v.x_m")
+    slope = ca.Function("s", [dae.x, dae.z, dae.u, dae.p],
+                        [ca.jacobian(dae.f[im], dae.x[iy])])
+    k_i = r.values["K_i"]
+
+    def at(y: float) -> float:
+        x = np.zeros(dae.x.numel())
+        x[iy] = y
+        return float(slope(x, np.zeros(dae.z.numel()), dae.u_default(), dae.p_values))
+
+    assert at(0.0) == pytest.approx(k_i, rel=1e-9)
+    assert at(0.5) == pytest.approx(0.4 * k_i, rel=1e-6)
+    assert at(-0.5) == pytest.approx(0.4 * k_i, rel=1e-6)
+    ys = np.linspace(0.0, 0.5, 51)
+    assert all(0.4 * k_i - 1e-9 <= at(y) <= k_i + 1e-9 for y in ys)
+    assert np.all(np.diff([at(y) for y in ys]) <= 1e-12)
+
+
 @pytest.mark.parametrize("effects", [{}, {"spool_lag": True}, {"spool_lag_second_order": True}])
 def test_flow_source_valve_rated_flow(effects):
     """Q = Q_N √(Δp/Δp_N) at full command (A short-circuited to B), with or without lag."""

@@ -8,13 +8,14 @@ the actuator runs, the valve fixed. Then cross-validation
 used for fitting, and the physical reconstruction
 (:mod:`hydrodesign.identification.reconstruct`).
 
-Stage one fits the pilot sections, the main-loop gain and the pilot-flow limit
-(``valve.v_m_max``, through its describing function at the measured spool amplitude) to every
-valve-alone run (:mod:`hydrodesign.identification.valve_stage`: the linear valve on the small
-runs first); stage two the flow gain, bulk modulus, mass, friction, bearing leakage and the
-spool's radial clearance (``valve.c_rm``) to the actuator runs and to the rest values of the
-step runs (chamber pressures and holding command, :func:`~hydrodesign.identification.fit.
-static_points`).
+Stage one fits the pilot sections, the main-loop gain, the pilot flow gain that fades with the
+opening (``valve.r_pg``, ``valve.y_pg``, effect ``pilot_flow_gain`` of the nominal model) and
+the pilot-flow limit (``valve.v_m_max``), both through their describing function at the measured
+spool amplitude, to every valve-alone run (:mod:`hydrodesign.identification.valve_stage`: the
+valve on the small runs first); stage two the flow gain, bulk modulus, mass, friction,
+bearing leakage and the spool's radial clearance (``valve.c_rm``) to the actuator runs and to
+the rest values of the step runs (chamber pressures and holding command,
+:func:`~hydrodesign.identification.fit.static_points`).
 
 Runs used for fitting (default): every valve-alone stepped-sine run, and the actuator
 stepped-sine runs at the most frequent piston position except the one with the largest
@@ -42,7 +43,7 @@ from ..errors import InputError
 from ..io import write_text
 
 VALVE_PARAMETERS = ("valve.f_p1", "valve.zeta_p1", "valve.f_p2", "valve.zeta_p2", "valve.K_i",
-                    "valve.v_m_max")
+                    "valve.v_m_max", "valve.r_pg", "valve.y_pg")
 ACTUATOR_PARAMETERS = ("valve.h_m", "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",
                        "valve.c_rm")
 
@@ -111,7 +112,7 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
     for label, setup, names in (("valve", "valve", VALVE_PARAMETERS),
                                 ("actuator", "actuator", ACTUATOR_PARAMETERS)):
         chosen = [r for r in runs if by_file[r].setup == setup]
-        names = [n for n in names if n in current.parameter_names]
+        names = [n for n in names if n in current.parameter_names and current.uses(n)]
         if not chosen or not names:
             continue
         pts = fit_points(campaign, table, runs=chosen)
@@ -121,7 +122,7 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         # valve's null leakage and the bearing leakage (module fit, StaticPoint)
         statics = static_points(campaign) if setup == "actuator" else []
         if setup == "valve":
-            # the linear valve first on the small runs, then with the pilot-flow limit over
+            # the valve first on the small runs, then with the pilot-flow limit over
             # its wide range (identification.valve_stage; from the pre-fit's start only, as
             # this command's example-campaign fits were measured)
             res, _, current = fit_valve_stage(current, pts, names, model_start=False,

@@ -142,6 +142,14 @@ class Dae:
             raise ModelError(f"'{name}' is not a parameter")
         return float(self.p_values[i])
 
+    def uses(self, name: str) -> bool:
+        """Whether the equations (f, g) or outputs depend on parameter ``name``: a parameter
+        of a switched-off effect does not, and a fit must not take it."""
+        kind, i = self.kind_of(name)
+        if kind != "parameter":
+            raise ModelError(f"'{name}' is not a parameter")
+        return bool(ca.depends_on(ca.vertcat(self.f, self.g, self.h), self.p[i]))
+
     def with_parameters(self, **values: float) -> Dae:
         """A copy with some numeric parameter values changed (qualified names, SI)."""
         new = np.array(self.p_values, dtype=float)

@@ -87,7 +87,8 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
     out: dict[str, float] = {}
     stages: list[tuple[str, FitResult]] = []
     for setup in ("valve", "actuator"):
-        names = [n for n in params if stage_of(n) == setup and n in current.parameter_names]
+        names = [n for n in params if stage_of(n) == setup and n in current.parameter_names
+                 and current.uses(n)]
         pts = [p for p in points if p.setup == setup]
         if not names or not pts:
             continue

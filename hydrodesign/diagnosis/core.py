@@ -542,7 +542,8 @@ def refit(point: dict) -> dict:
     dae = dae.with_parameters(**{**_known(dae, point["fixed"]), **hold})
     own = [k for n in names for k in LIBRARY[n].params]
     fitted = list(dict.fromkeys([*point["nominal_params"], *own]))
-    fitted = [k for k in fitted if k in set(dae.parameter_names) and k not in hold]
+    fitted = [k for k in fitted if k in set(dae.parameter_names) and k not in hold
+              and dae.uses(k)]
     newest = names[-1] if names else None
     res, fit = _fit_multistart(dae, point["train"], fitted, newest, starts)
     params = {**dict(res.params), **hold}
@@ -685,7 +686,7 @@ def nominal_model_text(campaign: Campaign) -> str:
     instead; a clearance is a port-geometry effect the diagnosis must not assume.)"""
     from hydrodesign.identification.rig_model import model_from_campaign
 
-    return model_from_campaign(campaign, clearance=0.0)
+    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False)
 
 
 def _sweep(fn, grid, scheduler, workers, desc):
@@ -740,7 +741,7 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
                          f"training or held-out runs")
     _, info = loads_model(model_text, where)
     dae0 = info.dae
-    nominal_params = [n for n in nominal_params if n in dae0.parameter_names]
+    nominal_params = [n for n in nominal_params if n in dae0.parameter_names and dae0.uses(n)]
     sim_runs = {r.file: r for r in campaign.runs if r.file in set(held) | set(train)}
     say("calibrating the nominal model: valve stage, then actuator stage")
     train_w = [w for w in wins if w.role == "train"]

@@ -27,11 +27,12 @@ dynamics of the reduced, physically structured model in the frequency domain. He
   DF): a spool that rests at the edge of an overlapped land to hold the load moves its mean
   under excitation, which the trim does not see (virtual rig: overlap 25 µm recovered
   within 1 % this way, +63 % centred on the trim);
-- the pilot-flow limit (main-spool velocity saturation ``v_m_max``) enters through its own
-  describing function: the amplitude A of the pilot flow that feeds the limit is an NLP
-  variable per point, fixed by the measured spool amplitude a (the first harmonic of
-  ẋ_m = sat(K_i y) equals ω·a, quadrature over ``PILOT_NODES``), and the pilot-flow column
-  of A and C is replaced by its 2cos²θ-weighted average over y = A sin θ;
+- the pilot-flow limit (main-spool velocity saturation ``v_m_max``) and a pilot flow gain
+  that fades with the opening (effect ``pilot_flow_gain``, any static ẋ_m = F(y)) enter
+  through their describing function: the amplitude A of the pilot flow that feeds them is
+  an NLP variable per point, fixed by the measured spool amplitude a (the first harmonic of
+  ẋ_m = F(y) equals ω·a, quadrature over ``PILOT_NODES``), and the pilot-flow column of A
+  and C is replaced by its 2cos²θ-weighted average over y = A sin θ;
 - rest values (:class:`StaticPoint`: the chamber pressures and the holding command before
   the first step of a step run) are residuals of the trim at their position: they carry the
   valve's null leakage (radial clearance, under/overlap) and the bearing leakage;

@@ -1,6 +1,19 @@
 """The valve stage of a two-stage identification (PHYSICS.md §5): the pilot sections, the
-main-loop gain and the pilot-flow limit fitted to the valve-alone stepped-sine runs. Used by
-``hydrodesign identify`` and by the diagnosis's calibration.
+main-loop gain, the pilot flow gain that fades with the opening (if the model has the effect
+``pilot_flow_gain``) and the pilot-flow limit fitted to the valve-alone stepped-sine runs.
+Used by ``hydrodesign identify`` and by the diagnosis's calibration.
+
+The fading share ``valve.r_pg`` is fitted additively over :data:`FADING_SHARE_RANGE` (a share
+may be zero; below 1 the flow keeps growing with the opening). Why the effect, measured on
+example_c's valve runs (``identify``'s settings): with a constant pilot gain the three
+amplitudes fit with cost 8585, a002 5.0° off at 94 Hz and the 10 % run lagging the data by
+1–2.4° from 36 Hz on, while the 2 % run alone fits to its noise (cost 2.7) with a 4 % higher
+K_i than the 10 % run: the loop gain falls as the pilot opens. With the effect: cost 1355,
+r_pg 0.77 over y_pg 0.16, and every run within 1 dB / 5° up to 100 Hz (the 40 % run in its
+simulated SIDF; the fit's DF is 5.7° off at 58 Hz, where the pilot flow saturates). The
+hard limit is then not determined and held (the fading curve is the saturation the data
+show; fitted, it runs to its upper bound). The numbers below, for the diagnosis's
+calibration, are of a nominal model without the effect.
 
 One fit of all parameters on every given valve point, the pilot-flow limit ``valve.v_m_max``
 over the wide range :data:`VELOCITY_LIMIT_RANGE` about the model's value (fitted through its
@@ -51,6 +64,10 @@ VELOCITY_LIMIT = "valve.v_m_max"
 #: range of the pilot-flow limit, factors on the model's value (module docstring); the
 #: other parameters keep the bounds 1/4 … 4
 VELOCITY_LIMIT_RANGE = (0.02, 4.0)
+FADING_SHARE = "valve.r_pg"
+#: range of the fading share of the pilot flow gain (effect pilot_flow_gain; a share, below 1
+#: so that the flow keeps growing with the opening)
+FADING_SHARE_RANGE = (0.0, 0.9)
 #: highest frequency of the linear pre-fit [Hz]
 LINEAR_F_MAX = 100.0
 #: the limit is not seen by the points when its standard deviation exceeds this fraction of
@@ -67,6 +84,14 @@ def small_runs(points: Sequence[FitPoint]) -> list[str]:
         size[p.run] = max(size.get(p.run, 0.0), abs(p.spool_amplitude))
     ranked = sorted(size, key=lambda r: size[r])
     return ranked[:max(1, min(2, len(ranked) - 1))]
+
+
+def _share_bounds(dae: Dae, names: Sequence[str]) -> dict[str, tuple[float, float, float]]:
+    """Additive bounds (scale, lower, upper) of the fading share, if fitted."""
+    if FADING_SHARE not in names:
+        return {}
+    return {FADING_SHARE: (max(dae.parameter_value(FADING_SHARE), 0.05),
+                           *FADING_SHARE_RANGE)}
 
 
 def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
@@ -87,7 +112,8 @@ def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
         chosen = set(small_runs(points))
         pts_lin = [p for p in points if p.run in chosen and p.frequency_hz <= LINEAR_F_MAX]
         if pts_lin and lin:
-            pre = GreyBoxFit(dae, pts_lin, lin, eps_floor=eps_floor).solve(max_iter=max_iter)
+            pre = GreyBoxFit(dae, pts_lin, lin, eps_floor=eps_floor,
+                             additive=_share_bounds(dae, lin)).solve(max_iter=max_iter)
             if pre.converged:
                 starts.append(dae.with_parameters(**pre.params))
     if model_start or not starts:
@@ -97,8 +123,10 @@ def fit_valve_stage(dae: Dae, points: Sequence[FitPoint], names: Sequence[str],
         v = dae.parameter_value(n)
         lo, hi = VELOCITY_LIMIT_RANGE if n == VELOCITY_LIMIT else (0.25, 4.0)
         about_model[n] = (abs(v), *sorted((lo * v, hi * v)))
+    about_model.update(_share_bounds(dae, names))
     # bounds about the start: GreyBoxFit's default 1/4 … 4 ×, the limit's range as above
-    about_start = {k: v for k, v in about_model.items() if k == VELOCITY_LIMIT}
+    about_start = {k: v for k, v in about_model.items()
+                   if k in (VELOCITY_LIMIT, FADING_SHARE)}
     additive = about_model if bounds_about == "model" else about_start
     tried: list[tuple[FitResult, GreyBoxFit, Dae]] = []
     for start in starts:

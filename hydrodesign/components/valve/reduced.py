@@ -37,6 +37,24 @@ _FLUID: tuple[Parameter, ...] = (
 )
 
 
+def pilot_flow_gain(y: ca.SX, r: ca.SX, y_c: ca.SX) -> ca.SX:
+    """Normalised pilot flow of a pilot whose flow gain falls with its opening (effect
+    ``pilot_flow_gain``): ``q = (1 − r)·y + r·y_c·tanh(y/y_c)``. Slope 1 at null (the
+    small-signal gain, so ``K_i`` keeps its meaning), ``1 − r`` beyond a few ``y_c``.
+
+    Why: the flow of an open pilot land grows with the opening, but near null the radial
+    clearance adds a flow of its own that the opening land takes over and the closing land
+    loses (seed (2.17)–(2.18), Fig. 2.15: with 1 µm clearance the null flow gain is 44 % above
+    the rated, r = 0.44/1.44). The pilot stage (flapper-nozzle, torque motor) saturates softly
+    as well; one smooth, odd, monotonic curve (r < 1) carries both, and its describing
+    function enters the fits through ``identification.fit``'s pilot column. Measured on
+    ``example_c``'s valve runs: with it the three amplitudes fit at once (cost 8585 → 1355,
+    r ≈ 0.77, y_c ≈ 0.16); without it the 2 % run alone fits to its noise (cost 2.7) with a
+    4 % higher small-signal K_i than the 10 % run, whose own linear fit (cost 103) lags the
+    data by 1.8° at 94 Hz: the gain the loop sees falls as the pilot opens."""
+    return (1 - r) * y + r * y_c * ca.tanh(y / y_c)
+
+
 def _lands(prefix: str, source: str) -> tuple[Parameter, ...]:
     names = ("P→A", "A→T", "B→T", "P→B")
     return tuple(Parameter(f"d_{prefix}{i}", "m", 0.0,
@@ -123,6 +141,12 @@ class ReducedThreeStageValve(Component):
                  "chosen: 0.05 % of x_m_max"),
         positive("x_m_open", "m", 1.0e-3, "spool opening at which the port windows are fully "
                  "open (effect opening_limit)", "assumed: = x_m_max"),
+        nonnegative("r_pg", "1", 0.31, "share of the pilot's small-signal flow gain that fades "
+                    "with the opening (effect pilot_flow_gain)",
+                    "seed Fig. 2.15: the 1 µm pilot clearance raises the null flow gain 44 % "
+                    "above the rated, 0.44/1.44"),
+        positive("y_pg", "1", 0.1, "normalised pilot flow over which that share fades "
+                 "(effect pilot_flow_gain)", "assumed: 10 % of the pilot flow"),
         nonnegative("K_ff", "m/(s*N)", 1.0e-4, "main-spool velocity lost per newton of axial "
                     "flow force (effect flow_forces): pilot pressure-flow slope / A_m²",
                     "assumed"),
@@ -131,6 +155,9 @@ class ReducedThreeStageValve(Component):
     EFFECTS = (
         Effect("port_leakage", True, "clearance leakage of overlapped main lands (2.25)"),
         Effect("pilot_flow_limit", True, "pilot flow limited to ±1 (pilot spool stroke)"),
+        Effect("pilot_flow_gain", False, "pilot flow gain falls with the pilot opening: the "
+               "share r_pg of the small-signal gain fades over y_pg (clearance flow near "
+               "null, the pilot's soft saturation)"),
         Effect("opening_limit", False, "port opening saturates at ±x_m_open (port windows "
                "fully open): the flow saturates at large spool strokes"),
         Effect("flow_forces", False, "axial flow force (2.19) on the main spool loads the "
@@ -151,7 +178,8 @@ class ReducedThreeStageValve(Component):
         self.ode(w1, om1 ** 2 * (u_pilot - y1) - 2 * p("zeta_p1") * om1 * w1)
         self.ode(y2, w2)
         self.ode(w2, om2 ** 2 * (y1 - y2) - 2 * p("zeta_p2") * om2 * w2)
-        v_m = p("K_i") * y2
+        v_m = p("K_i") * (pilot_flow_gain(y2, p("r_pg"), p("y_pg"))
+                          if self.on("pilot_flow_gain") else y2)
         if self.on("pilot_flow_limit"):
             v_m = p("v_m_max") * saturate(v_m / p("v_m_max"))
         x_open = (p("x_m_open") * saturate(x_m / p("x_m_open"))

@@ -136,6 +136,52 @@ def test_free_oscillation_of_a_loop_at_its_margin_is_removed():
         assert abs(e_deg) < 4 * p.phase_deg_std + 0.3, (p.frequency_hz, e_deg, p.phase_deg_std)
 
 
+def test_an_oscillation_away_from_the_campaigns_loop_mode_is_not_removed():
+    """Three stepped-sine runs of one setup: two of the loop at its margin (test above,
+    amplitudes 0.05 and 0.1: closed-loop mode at 10 Hz), and a third whose output carries,
+    besides the same loop, a sustained oscillation at 2.6 Hz of constant amplitude (as a
+    dead band's hunting in a small run: an oscillation set by the non-linearity, not a free
+    response of the loop). Searched about its own dominant residual frequency, the third
+    run's 2.6 Hz oscillation would be removed; with the campaign's consensus (the median of
+    the runs' free-response frequencies, ``reference_frequencies``) every run is searched
+    about the loop's mode, and the third run's points record no oscillation near 2.6 Hz."""
+    from hydrodesign.identification.sidf import reference_frequencies, sidf_of_run
+
+    fh, zeta, kp = 10.0, 0.05, 1.0
+    w = 2 * np.pi * fh
+    kv = 0.9 * 2 * zeta * w / kp
+    den = np.polymul([1.0, 0.0], [1 / w ** 2, 2 * zeta / w, 1.0])
+    closed = np.polyadd(den, [kp * kv])
+    poles = np.roots(closed)
+    f_mode = abs(poles[np.argmax(poles.imag)]) / (2 * np.pi)
+    freqs = [2.0, 4.0, 6.0, 8.5, 12.0, 16.0, 25.0, 40.0]
+    rng = np.random.default_rng(5)
+    runs = []
+    for k, (amp, hunt) in enumerate(((0.05, 0.0), (0.1, 0.0), (0.02, 0.05))):
+        t, r, segs = _stepped_sine(freqs, amp, settle=0.2, periods=4, rate=10 * FS)
+        _, y, _ = scipy.signal.lsim(scipy.signal.lti([kv], closed), r, t)
+        _, u, _ = scipy.signal.lsim(scipy.signal.lti(den, closed), r, t)
+        t, u, y = t[::10], u[::10], y[::10]
+        y = y + hunt * np.sin(2 * np.pi * 2.6 * t) + 1e-5 * rng.standard_normal(y.size)
+        u = u + 1e-4 * rng.standard_normal(u.size)
+        runs.append(Run(file=f"runs/a{k}.csv", setup="actuator", excitation="stepped-sine",
+                        input="u", outputs=["y"], data={"t": t, "u": u, "y": y},
+                        amplitude=amp, segments=segs))
+    hunting = runs[2]
+    alone = sidf_of_run(hunting, FS, ["y"])
+    assert any(abs(p.free_mode_hz - 2.6) < 0.3 for p in alone)  # what the rule prevents
+    refs = reference_frequencies(runs, FS)
+    assert refs[hunting.file] == pytest.approx(f_mode, rel=0.05)
+    sig = {"t": SignalInfo("s", "time"), "u": SignalInfo("1", "command"),
+           "y": SignalInfo("1", "test output")}
+    camp = Campaign(name="synthetic", sample_rate=FS, rig={}, signals=sig, runs=runs)
+    table = estimate_sidf(camp)
+    assert not any(abs(p.free_mode_hz - 2.6) < 0.3 for p in table.select(hunting.file))
+    for run in runs[:2]:  # the loop's ringing is still removed where it is
+        assert all(p.free_mode_hz == pytest.approx(f_mode, rel=0.01)
+                   for p in table.select(run.file))
+
+
 @pytest.mark.parametrize("kind", ["saturation", "dead_zone"])
 def test_static_nonlinearity_matches_describing_function(kind: str):
     level, slope = 0.3, 2.0

@@ -409,16 +409,28 @@ def simulated_sidf(dae, held: Sequence[FitPoint], runs: dict[str, Run],
     SIDF is 1–7 dB off the measured one at the resonance and off-centre positions, where their
     simulated SIDF is within the noise.) A run whose simulation fails gives infinite errors
     at its points (scored, never hidden)."""
-    from hydrodesign.identification.sidf import sidf_of_run
+    from hydrodesign.identification.sidf import reference_frequencies, sidf_of_run
     from hydrodesign.identification.validate import validate_run
 
     gains: dict[tuple[str, str, float], complex] = {}
+    sims: dict[str, tuple[Run, list[str]]] = {}
     for file in dict.fromkeys(p.run for p in held):
-        run = runs[file]
         outs = sorted({p.output for p in held if p.run == file})
         try:
-            sim = validate_run(dae, run, sample_rate, outs).simulated
-            for row in sidf_of_run(sim, sample_rate, outs, transients=TRANSIENTS):
+            sims[file] = (validate_run(dae, runs[file], sample_rate, outs).simulated, outs)
+        except Exception:  # noqa: BLE001 - a model that cannot be simulated scores inf
+            pass
+    refs: dict[str, float] = {}
+    if TRANSIENTS == "free-mode":  # the campaign's estimator: one consensus per setup
+        try:
+            refs = reference_frequencies([s for s, _ in sims.values()], sample_rate,
+                                         outputs={f: o for f, (_, o) in sims.items()})
+        except Exception:  # noqa: BLE001 - then each run about its own peak
+            refs = {}
+    for file, (sim, outs) in sims.items():
+        try:
+            for row in sidf_of_run(sim, sample_rate, outs, transients=TRANSIENTS,
+                                   f_ref=refs.get(file)):
                 gains[(file, row.output, row.frequency_hz)] = complex(row.gain)
         except Exception:  # noqa: BLE001 - a model that cannot be simulated scores inf
             pass

@@ -35,7 +35,11 @@ stepped-sine segment of a :class:`~hydrodesign.identification.data.Campaign`:
   mode too close to the excitation frequency cannot be told from it); elsewhere the plain
   estimate stands unchanged. The first harmonic and its noise then come from that
   regression (covariance σ²(AᵀA)⁻¹), and the point records the mode (``free_mode_hz``,
-  ``free_mode_decay``).
+  ``free_mode_decay``). Where the search looks: about the run's dominant residual
+  frequency if it agrees with the setup's consensus over the campaign (the runs of one
+  setup share one loop; :func:`reference_frequencies`), else about the consensus, so that
+  an oscillation that only one run shows (a dead band's hunting, set by the non-linearity)
+  is left to the describing function.
 
 Closed-form describing functions of two static non-linearities (Gelb & Vander Velde 1968,
 Slotine & Li 1991 §5.3), for identifying them from the amplitude dependence:
@@ -46,7 +50,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -334,10 +338,10 @@ def _free_mode(seg: _Segment, omega0: float, band: float) -> tuple[float, float,
     return sigma, omega, -float(res.fun)
 
 
-def _free_modes(run: Run, windows: list[tuple[Segment, slice, int]],
-                signals: Sequence[str]) -> dict[float, tuple[float, float]]:
-    """Per segment frequency: the free oscillation (σ, ω_f) to remove, where it is
-    significant (module docstring, "free response"); empty if the run has none."""
+def _segments(run: Run, windows: list[tuple[Segment, slice, int]],
+              signals: Sequence[str]) -> list[_Segment]:
+    """The segments' regression pieces: the signals' residuals after the mean and the
+    harmonics, each signal normalised by its own residual standard deviation."""
     t = run.t
     segs: list[_Segment] = []
     for seg, window, k_max in windows:
@@ -353,17 +357,42 @@ def _free_modes(run: Run, windows: list[tuple[Segment, slice, int]],
             sig = math.sqrt(float(np.sum(r ** 2)) / (y.size - a0.shape[1]))
             cols.append(r / sig if sig > 0 else np.zeros_like(r))
         segs.append(_Segment(seg, window, tau, k_max, q, np.column_stack(cols)))
-    if not segs:
-        return {}
-    # the run's dominant residual frequency, each segment's periodogram weighed per sample
-    f_max = 0.25 * min(1.0 / float(np.median(np.diff(t))), 4.0 * max(s.seg.frequency
-                                                                      for s in segs))
-    fgrid = np.geomspace(max(0.5, 0.5 * min(s.seg.frequency for s in segs)), f_max, 200)
+    return segs
+
+
+def _frequency_grid(run: Run, segs: Sequence[_Segment]) -> np.ndarray:
+    """Frequencies [Hz] of the residual periodogram: from half the lowest excitation
+    frequency (at least 0.5 Hz) to a quarter of the lower of the sample rate and four times
+    the highest excitation frequency."""
+    f_max = 0.25 * min(1.0 / float(np.median(np.diff(run.t))), 4.0 * max(s.seg.frequency
+                                                                          for s in segs))
+    return np.geomspace(max(0.5, 0.5 * min(s.seg.frequency for s in segs)), f_max, 200)
+
+
+def _periodogram(segs: Sequence[_Segment], fgrid: np.ndarray) -> np.ndarray:
+    """Residual power at ``fgrid``, each segment's periodogram weighed per sample."""
     power = np.zeros_like(fgrid)
     for s in segs:
         e = np.exp(-2j * np.pi * np.outer(fgrid, s.tau))
         power += np.sum(np.abs(e @ s.r) ** 2, axis=1) / s.tau.size ** 2
-    omega0 = 2 * np.pi * float(fgrid[int(np.argmax(power))])
+    return power
+
+
+def _free_modes(run: Run, windows: list[tuple[Segment, slice, int]],
+                signals: Sequence[str], f_ref: float | None = None
+                ) -> dict[float, tuple[float, float]]:
+    """Per segment frequency: the free oscillation (σ, ω_f) to remove, where it is
+    significant (module docstring, "free response"); empty if the run has none. The search
+    band is centred on ``f_ref`` [Hz] (the loop's free-response frequency of the run's
+    group, :func:`reference_frequencies`), else on the run's own dominant residual
+    frequency."""
+    segs = _segments(run, windows, signals)
+    if not segs:
+        return {}
+    if f_ref is None:
+        fgrid = _frequency_grid(run, segs)
+        f_ref = float(fgrid[int(np.argmax(_periodogram(segs, fgrid)))])
+    omega0 = 2 * np.pi * f_ref
     found = {s.seg.frequency: _free_mode(s, omega0, FREE_BAND) for s in segs}
     total = sum(s.total for s in segs)
     if sum(v[2] for v in found.values()) < FREE_FRACTION * total:
@@ -388,6 +417,59 @@ def _free_modes(run: Run, windows: list[tuple[Segment, slice, int]],
     return out
 
 
+def reference_frequencies(runs: Sequence[Run], sample_rate: float, harmonics: int = 5,
+                          outputs: Mapping[str, Sequence[str]] | None = None
+                          ) -> dict[str, float]:
+    """Run file → the frequency [Hz] about which its free response is searched (module
+    docstring, "free response"). The stepped-sine runs of one setup share one loop, whose
+    lightly damped mode moves little with the piston position (example_c: 11.1 Hz at mid
+    stroke, 11.9 Hz at 0.3 and 0.85 m), so their free responses agree in frequency. Each
+    run's own dominant residual frequency is kept if it lies within the search band
+    (×/÷ :data:`FREE_BAND`) of the setup's consensus, the median over the runs whose own
+    search removes an oscillation; a run outside it is searched about the consensus. A
+    dead band's hunting in one small run (study campaign, overlap 25 µm: a 2.4–2.8 Hz
+    "mode" growing at the decay bound, where the loop rings at 11–12 Hz) is then not
+    removed as a free response: it is the describing function's business."""
+    own: dict[str, float] = {}
+    votes: dict[str, list[float]] = {}
+    for run in runs:
+        if run.excitation != "stepped-sine" or not run.segments:
+            continue
+        outs = list(outputs[run.file]) if outputs is not None else list(run.outputs)
+        signals = list(dict.fromkeys([run.input, *outs]))
+        if not all(n in run.data and np.all(np.isfinite(run.data[n])) for n in signals):
+            continue
+        windows = _windows(run, sample_rate, harmonics)
+        segs = _segments(run, windows, signals)
+        if not segs:
+            continue
+        fgrid = _frequency_grid(run, segs)
+        own[run.file] = float(fgrid[int(np.argmax(_periodogram(segs, fgrid)))])
+        if _free_modes(run, windows, signals, own[run.file]):
+            votes.setdefault(run.setup, []).append(own[run.file])
+    setup_of = {r.file: r.setup for r in runs}
+    out: dict[str, float] = {}
+    for file, f in own.items():
+        v = votes.get(setup_of[file])
+        if not v:
+            out[file] = f
+            continue
+        f_c = float(np.median(v))
+        out[file] = f if f_c / FREE_BAND <= f <= f_c * FREE_BAND else f_c
+    return out
+
+
+def _windows(run: Run, sample_rate: float, harmonics: int) -> list[tuple[Segment, slice, int]]:
+    """(segment, measured window, number of harmonics) in frequency order."""
+    windows = []
+    for seg in sorted(run.segments, key=lambda s: s.frequency):
+        window, _ = _window(run.t, seg, sample_rate)
+        k_max = max(1, min(harmonics, int(math.floor(0.5 * sample_rate / seg.frequency
+                                                      - 1e-9))))
+        windows.append((seg, window, k_max))
+    return windows
+
+
 def _regression(t: np.ndarray, y: np.ndarray, f: float, k_max: int,
                 mode: tuple[float, float]) -> _Harmonics:
     """Harmonics Y_1..Y_K by least squares with the mean and the free oscillation ``mode``
@@ -408,10 +490,13 @@ def _regression(t: np.ndarray, y: np.ndarray, f: float, k_max: int,
 
 
 def sidf_of_run(run: Run, sample_rate: float, outputs: Iterable[str] | None = None,
-                harmonics: int = 5, transients: str = "free-mode") -> list[SidfPoint]:
+                harmonics: int = 5, transients: str = "free-mode",
+                f_ref: float | None = None) -> list[SidfPoint]:
     """SIDF points of one stepped-sine run (see the module docstring); ``outputs`` defaults to
     the run's outputs; ``transients``: ``"free-mode"`` removes a lightly damped free
-    oscillation where one is found, ``"none"`` is the plain Fourier estimate."""
+    oscillation where one is found, ``"none"`` is the plain Fourier estimate; ``f_ref``:
+    the free-response frequency [Hz] to search about (:func:`reference_frequencies`;
+    default the run's own dominant residual frequency)."""
     if run.excitation != "stepped-sine" or not run.segments:
         raise InputError(f"{run.file}: SIDF needs a stepped-sine run with segments "
                          f"(excitation is {run.excitation!r})")
@@ -422,18 +507,13 @@ def sidf_of_run(run: Run, sample_rate: float, outputs: Iterable[str] | None = No
         if o not in run.data:
             raise InputError(f"{run.file}: no column {o!r} (columns: {', '.join(run.data)})")
     t = run.t
-    windows = []
-    for seg in sorted(run.segments, key=lambda s: s.frequency):
-        window, _ = _window(t, seg, sample_rate)
-        k_max = max(1, min(harmonics, int(math.floor(0.5 * sample_rate / seg.frequency
-                                                      - 1e-9))))
-        windows.append((seg, window, k_max))
+    windows = _windows(run, sample_rate, harmonics)
     signals = list(dict.fromkeys([run.input, *outs]))
     modes: dict[float, tuple[float, float]] = {}
     finite = all(np.all(np.isfinite(run.data[n])) for n in signals)
     if transients == "free-mode" and finite:
         try:
-            modes = _free_modes(run, windows, signals)
+            modes = _free_modes(run, windows, signals, f_ref)
         except (np.linalg.LinAlgError, ValueError):
             modes = {}  # no free oscillation can be fitted: the plain estimate stands
     rows: dict[str, list[SidfPoint]] = {o: [] for o in outs}
@@ -505,11 +585,21 @@ def estimate_sidf(campaign: Campaign, runs: Iterable[str] | None = None,
                          f"an SIDF from")
     inputs = {r.input for r in chosen}
     wanted = list(outputs) if outputs is not None else None
+    outs_of = {r.file: (r.outputs if wanted is None else [o for o in wanted if o in r.outputs])
+               for r in chosen}
+    refs: dict[str, float] = {}
+    if transients == "free-mode":
+        try:
+            refs = reference_frequencies([r for r in chosen if outs_of[r.file]],
+                                         campaign.sample_rate, harmonics, outs_of)
+        except (np.linalg.LinAlgError, ValueError):
+            refs = {}  # each run then searches about its own peak
     rows: list[SidfPoint] = []
     for run in chosen:
-        outs = run.outputs if wanted is None else [o for o in wanted if o in run.outputs]
+        outs = outs_of[run.file]
         if outs:
-            rows += sidf_of_run(run, campaign.sample_rate, outs, harmonics, transients)
+            rows += sidf_of_run(run, campaign.sample_rate, outs, harmonics, transients,
+                                refs.get(run.file))
     if not rows:
         raise InputError(f"none of the chosen runs has the outputs {wanted}")
     return SidfTable(rows=rows, input=inputs.pop() if len(inputs) == 1 else "input")

@@ -68,6 +68,30 @@ def test_virtual_rig_fit_recovers_withheld_parameters(nominal, virtual):
     assert abs(res.params["actuator.E"] / nom.parameter_value("actuator.E") - 1) > 0.07
 
 
+def test_simulated_sidf_check_tells_the_true_model_from_the_nominal(nominal, virtual):
+    """``validate.frf_check`` (``identify``'s ``frf_check``): the SIDF of a model's
+    simulation of each measured actuator run against the measured SIDF. For the virtual rig's
+    own truth the errors are the measurement noise (measured: at most 0.25 dB / 0.8°); for
+    the nominal model (E 11 % high, M 5 % low, pilot 8.7 % fast) the shifted hydraulic
+    resonance shows as several dB and tens of degrees (measured 6.7 dB / 68° at mid stroke)."""
+    from hydrodesign.identification.validate import frf_check, model_sidf, validate_run
+
+    _, _, nom = nominal
+    truth, camp = virtual
+    act = camp.runs_of("actuator", "stepped-sine")
+    assert act
+    for run in act:
+        rows = frf_check(*model_sidf(validate_run(truth, run, camp.sample_rate),
+                                     camp.sample_rate))
+        off = frf_check(*model_sidf(validate_run(nom, run, camp.sample_rate),
+                                    camp.sample_rate))
+        assert {"dp", "a_p"} <= set(rows)
+        for sig, r in rows.items():
+            assert r["points"] >= 5, (run.file, sig)
+            assert r["max_db"] < 0.5 and r["max_deg"] < 3.0, (run.file, sig, r)
+        assert off["dp"]["max_db"] > 3.0 and off["dp"]["max_deg"] > 20.0
+
+
 def test_fit_that_stops_early_is_reported(nominal, virtual):
     _, _, nom = nominal
     _, camp = virtual
@@ -458,28 +482,33 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured (session 10: identify on every stepped-sine "
-                   "run, the nominal's pilot flow gain fading with the opening, trim-centred "
-                   "DF, the SIDF with the loop's free oscillation removed): valve runs within "
-                   "1 dB / 5 deg up to 100 Hz except a040 at 58 Hz in the fit's DF (-0.32 dB, "
-                   "-5.7 deg, pilot flow saturating; its simulated SIDF -4.2 deg, within); "
-                   "actuator runs within 1 dB / 5 deg except the large run's x_p (fit's DF "
-                   "-6.2 deg at 2.8 Hz, 1.02 dB at 4 Hz; simulated +1.2 deg / -0.45 dB, within) "
-                   "and a150's x_m at 95 Hz (-5.0 deg); E 1.30e9, M 1045 kg, b 3590 N s/m. "
-                   "Simulated, every actuator run's dp is -9.3 deg off at 1 Hz (points outside "
-                   "the fit, distortion > 0.1: b too high; with b = 2000 they are within 2.5 deg "
-                   "but the 9.75 Hz resonance is then 4.9 deg off). Step runs: the rig "
-                   "limit-cycles (10.93 Hz, kp = 5 1/m beyond the loop's margin), the model's "
-                   "cycle drifts in phase: NRMSE x_p 91 % / 19 %, dp 121 % / 114 %")
+                   "run, the nominal's pilot flow gain fading with the opening, the SIDF with "
+                   "the loop's free oscillation removed; E 1.30e9, M 1045 kg, b 3590 N s/m). "
+                   "Simulated SIDF of every run (frf_check, up to 100 Hz): x_m, x_p and a_p "
+                   "within 1 dB / 5 deg in every run (valve a040 4.2 deg at 58 Hz, large x_p "
+                   "4.5 deg at 4 Hz); the chamber pressures are not at low frequency: dp "
+                   "-9.3 deg at 1 Hz in every actuator run, p_1/p_2 up to 28 deg (a015) and "
+                   "the large run's dp 1.4 dB / 12 deg at 0.5 Hz. Those points are outside the "
+                   "SIDF fit (distortion > 0.1); b is too high for them (with b = 2000-2300 "
+                   "they are within 2.5 deg, but the 9.75 Hz resonance is then 5-6 deg off "
+                   "and the smallest run's simulated loop rings): the rig damps its "
+                   "resonance by something the model lacks. Step runs: the rig limit-cycles "
+                   "(10.93 Hz, kp = 5 1/m beyond the loop's margin), the model's cycle drifts "
+                   "in phase: NRMSE x_p 91 % / 19 %, dp 121 % / 114 %")
 def test_example_c_fits_every_run_and_validates_the_steps():
+    """Issue 4 on example_c: the fitted model's FRFs (its simulated SIDF, which is its
+    describing function however non-linear the run) within 1 dB and 5° of the measured SIDF
+    up to 100 Hz for every stepped-sine run and output, and the step runs' NRMSE of x_p and
+    ΔP below 10 %."""
     from hydrodesign.commands.identify import identify
 
     camp = read_campaign(f"{DATA}/example_c")
     runs = [r.file for r in camp.runs if r.excitation == "stepped-sine"]
     out = identify(camp, model_from_campaign(camp), "nominal", runs, validation=True)
-    for _, res in out["_objects"]["stages"]:
-        db, deg = res.errors()
-        low = np.array([p.frequency_hz <= 100.0 for p in res.points])
-        assert np.max(np.abs(db[low])) < 1.0 and np.max(np.abs(deg[low])) < 5.0
+    assert set(out["frf_check"]) == set(runs)
+    for run, rows in out["frf_check"].items():
+        for sig, r in rows.items():
+            assert r["max_db"] < 1.0 and r["max_deg"] < 5.0, (run, sig, r)
     for r in camp.runs_of(excitation="step"):
         assert out["validation"][r.file]["x_p"] < 0.10
         assert out["validation"][r.file]["dp"] < 0.10

@@ -27,7 +27,10 @@ JSON: ``params`` (qualified name → SI value), ``uncertainty`` (standard deviat
 ``fit`` (per run: weighted RMS residual, largest dB / degree error, points; per stage:
 converged, status), ``validation`` (per held-out run and signal: NRMSE), ``cycles`` (per
 step run that limit-cycles and signal: ``frequency_hz`` and ``amplitude``, [rig, model],
-:func:`~hydrodesign.identification.validate.sustained_oscillation`), ``reconstruction``.
+:func:`~hydrodesign.identification.validate.sustained_oscillation`), ``frf_check`` (per
+stepped-sine run, fitted or held out, and output: the largest dB and degree errors up to
+100 Hz of the fitted model's simulated SIDF against the measured one,
+:func:`~hydrodesign.identification.validate.frf_check`), ``reconstruction``.
 ``--out`` writes the model file with the fitted values (sources say "identified from ...").
 A stage that does not converge is reported (``converged = false``, exit status 1).
 """
@@ -89,7 +92,7 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
     from ..identification.fit import GreyBoxFit, fit_points, static_points
     from ..identification.reconstruct import reconstruct
     from ..identification.sidf import estimate_sidf
-    from ..identification.validate import cross_validate
+    from ..identification.validate import cross_validate, frf_check, model_sidf
     from ..identification.valve_stage import fit_valve_stage
     from ..modelfile import loads_model
 
@@ -153,6 +156,12 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         vals = cross_validate(current, campaign, held)
         out["validation"] = {k: v.nrmse for k, v in vals.items()}
         out["cycles"] = {k: v.cycles_dict() for k, v in vals.items() if v.cycles}
+        # every stepped-sine run, fitted or held out: the simulated model's SIDF
+        sims = {**vals, **cross_validate(current, campaign,
+                                         [r for r in runs if by_file[r].excitation ==
+                                          "stepped-sine"])}
+        out["frf_check"] = {k: frf_check(*model_sidf(v, campaign.sample_rate))
+                            for k, v in sims.items() if by_file[k].excitation == "stepped-sine"}
     act = campaign.runs_of("actuator")
     if act and "actuator.E" in current.parameter_names:
         pos = float(act[0].piston_position or 0.5 * current.parameter_value("actuator.stroke"))
@@ -226,6 +235,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
             (f_r, f_m), (a_r, a_m) = c["frequency_hz"], c["amplitude"]
             model = ("none" if f_m is None else f"{f_m:.4g} Hz, amplitude {a_m:.3g}")
             print(f"    limit cycle {sig}: rig {f_r:.4g} Hz, amplitude {a_r:.3g}; model {model}")
+    for run, rows in result.get("frf_check", {}).items():
+        worst = ", ".join(f"{s} {r['max_db']:.2f} dB / {r['max_deg']:.1f}°"
+                          for s, r in rows.items() if r["points"])
+        print(f"  simulated SIDF {run} (up to 100 Hz, largest errors): {worst}")
     if args.json:
         write_text(args.json, json.dumps(result, indent=2, default=float) + "\n")
         print(f"wrote {args.json}")

@@ -122,8 +122,18 @@ DEFECT_ITERATIONS = 1
 #: the overlap's signature out of the describing functions (a dead band in a position loop
 #: is not a linear free response; the fitted "oscillation" absorbs its hunting) and the
 #: overlap refit runs to its bound. Without the damping limit FREE_ZETA_MAX example_a
-#: selected nothing either (overlap 3.4 um). So the removal is not yet safe for a diagnosis
-#: whose candidates are non-linear; kept plain until that is resolved.
+#: selected nothing either (overlap 3.4 um). Session 10, with the removal searched about the
+#: setup's consensus frequency (``sidf.reference_frequencies``: the small run's 2.4-2.8 Hz
+#: hunting is no longer taken for a free response): example_a selects spool-overlap alone
+#: (50.0 -> 24.1, shrink 0.518, d = -9.6 um, 630 s with other jobs), but the study's
+#: spool-overlap case still selects nothing (nominal 38.6, SIDF part 0.39; the overlap refit
+#: runs to its bound, -40 um). There the SIDF carries almost only x_m: the held-out x_p and
+#: dp points fail the distortion gate either way, and the removal lets two training x_p
+#: points of the largest mid-stroke run pass it (11.7 and 26.5 Hz: distortion 0.12 / 0.37
+#: plain, 0.09 / 0.04 with the ringing removed); that they pull the overlap's refit is the
+#: likely cause, not checked.
+#: So the removal is not yet safe for a diagnosis whose candidates are non-linear; kept
+#: plain until that is resolved.
 TRANSIENTS = "none"
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)
@@ -695,7 +705,14 @@ def nominal_model_text(campaign: Campaign) -> str:
     ports* (no radial clearance, no port leakage: ``clearance=0``), its pilot dynamics, the
     actuator with the listed viscous friction and bearing leakage, lines as volume, constant
     supply, ideal sensors. (``hydrodesign identify`` starts from the seed's 2 µm clearance
-    instead; a clearance is a port-geometry effect the diagnosis must not assume.)"""
+    instead; a clearance is a port-geometry effect the diagnosis must not assume.) The pilot
+    flow gain is constant up to the pilot-flow limit (``pilot_gain=False``; ``identify``'s
+    nominal lets it fade with the opening). Measured with the fading gain (session 10,
+    example_c): the calibrated valve fits better (held-out valve run 10.6 noise units,
+    before 22), but the nominal gap rises to 10.8 (SIDF 14.8, time 3.6; before 8.63), one
+    held-out actuator unit (a050 x_p) at 43, and the base-compliance and leakage refits,
+    at their bounds, halve it (shrink 0.57, not significant): kept constant until the whole
+    study is re-measured with it."""
     from hydrodesign.identification.rig_model import model_from_campaign
 
     return model_from_campaign(campaign, clearance=0.0, pilot_gain=False)

@@ -8,15 +8,15 @@ build from the datasheets before any measurement (seed Chapter 3 starts from it)
   :meth:`~hydrodesign.components.valve.reduced.ReducedThreeStageValve.from_datasheet` does,
   from ``valve.rated_flow``, ``valve.rated_pressure_drop``, ``valve.phase_90_frequency`` and
   ``valve.spool_stroke``, with a pilot flow gain that falls with the pilot opening (effect
-  ``pilot_flow_gain``: the seed's clearance share of the null gain, r = 0.31, fading over 10
-  % of the pilot flow; the fit identifies both) and with critical-centre main-stage lands
-  (no under- or overlap) and the radial clearance of a real spool, ``c_rm`` = 2 µm (seed p.
-  45: "order 2 µm"; the ``[rig]`` facts do not state it). The clearance is what a real valve
-  leaks at null: it sets the chamber pressures at rest (the measured p_1/p_2 = 121/56 bar of
-  example_c, where ideal ports with c_rm = 0 trim at 68/2.7 bar: chamber 2 drains to the
-  return pressure) and the valve's pressure-flow coefficient K_c at null, hence the damping
-  of the hydraulic resonance. The grey-box fit identifies it (``hydrodesign identify``:
-  chamber pressures at rest and the SIDF);
+  ``pilot_flow_gain``: started at the seed's clearance share of the null gain, r = 0.31,
+  fading over 10 % of the pilot flow; the fit identifies both) and with critical-centre
+  main-stage lands (no under- or overlap) and the radial clearance of a real spool, ``c_rm``
+  = 2 µm (seed p. 45: "order 2 µm"; the ``[rig]`` facts do not state it). The clearance is
+  what a real valve leaks at null: it sets the chamber pressures at rest (the measured
+  p_1/p_2 = 121/56 bar of example_c, where ideal ports with c_rm = 0 trim at 68/2.7 bar:
+  chamber 2 drains to the return pressure) and the valve's pressure-flow coefficient K_c at
+  null, hence the damping of the hydraulic resonance. The grey-box fit identifies it
+  (``hydrodesign identify``: chamber pressures at rest and the SIDF);
 - the actuator with the listed areas, stroke, viscous friction and bearing leakage (to the
   tank); the lines as volume only: π d²/4 · L of each line added to the chamber's dead volume
   (PHYSICS.md §3: "dead volumes incl. lines if lines are not modelled");
@@ -80,14 +80,13 @@ CLEARANCE = 2.0e-6
 
 def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE,
                         pilot_gain: bool = True) -> str:
-    """TOML text (``hydrodesign.modelfile`` format) of the rig's nominal model (module
-    docstring). ``clearance``: the main spool's radial clearance c_rm [m]; 0 gives ideal
-    critical-centre ports without port leakage (the nominal model before the clearance was
-    added). ``pilot_gain``: the pilot flow gain that falls with the opening (effect
-    ``pilot_flow_gain``, seed's clearance share r = 0.31); False: a constant pilot flow gain
-    up to the pilot-flow limit. Raises :class:`~hydrodesign.errors.InputError` if a needed
-    fact is missing or the valve is not a three-stage valve (the only nominal valve structure
-    here)."""
+    """TOML text (``hydrodesign.modelfile`` format) of the rig's nominal model (module docstring).
+    ``clearance``: the main spool's radial clearance c_rm [m]; 0 gives ideal critical-centre
+    ports without port leakage (the nominal model before the clearance was added).
+    ``pilot_gain``: the pilot flow gain that falls with the opening (effect ``pilot_flow_gain``,
+    started at the seed's clearance share r = 0.31); False: a constant pilot flow gain up to the
+    pilot-flow limit. Raises :class:`~hydrodesign.errors.InputError` if a needed fact is missing
+    or the valve is not a three-stage valve (the only nominal valve structure here)."""
     if not clearance >= 0.0:
         raise ValueError(f"clearance must be >= 0, not {clearance!r}")
     where = campaign.path or campaign.name

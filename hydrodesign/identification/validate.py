@@ -203,6 +203,40 @@ def model_sidf(validation: RunValidation, sample_rate: float,
     return meas, sim
 
 
+#: the relative noise (std of log N) above which a measured SIDF point cannot check a model to
+#: 1 dB / 5° (its own 1σ is then 0.43 dB / 2.9°): :func:`frf_check` counts it apart
+FRF_CHECK_NOISE = 0.05
+
+
+def frf_check(meas: SidfTable, sim: SidfTable, f_max: float = 100.0,
+              noise_max: float = FRF_CHECK_NOISE) -> dict[str, dict]:
+    """The fitted model's SIDF, by simulation of the measured run (:func:`model_sidf`),
+    against the measured one, per output up to ``f_max`` [Hz]: ``max_db`` / ``max_deg`` (the
+    largest absolute errors) and the frequencies where they occur, over the points whose
+    measured relative noise is at most ``noise_max``; ``points`` checked and ``noisy`` left
+    out. The describing function of a non-linear run is what its simulation gives, so this
+    judges the model where the quasi-linear fit's own describing function is approximate
+    (a saturating pilot, a large motion)."""
+    out: dict[str, dict] = {}
+    for a, b in zip(meas.rows, sim.rows, strict=True):
+        if a.frequency_hz > f_max:
+            continue
+        row = out.setdefault(a.output, {"max_db": 0.0, "at_db_hz": None, "max_deg": 0.0,
+                                        "at_deg_hz": None, "points": 0, "noisy": 0})
+        eps = a.gain_db_std / (20.0 / np.log(10.0))
+        if not eps <= noise_max or b.gain == 0:
+            row["noisy"] += 1
+            continue
+        ratio = b.gain / a.gain
+        e_db, e_deg = abs(20 * np.log10(abs(ratio))), abs(np.degrees(np.angle(ratio)))
+        row["points"] += 1
+        if e_db >= row["max_db"]:
+            row["max_db"], row["at_db_hz"] = float(e_db), float(a.frequency_hz)
+        if e_deg >= row["max_deg"]:
+            row["max_deg"], row["at_deg_hz"] = float(e_deg), float(a.frequency_hz)
+    return out
+
+
 def sidf_errors(meas: SidfTable, sim: SidfTable, f_max: float | None = None
                 ) -> list[tuple[str, float, float, float]]:
     """(output, frequency, dB error, degree error) of the model SIDF against the measured."""

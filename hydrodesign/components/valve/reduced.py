@@ -42,16 +42,18 @@ def pilot_flow_gain(y: ca.SX, r: ca.SX, y_c: ca.SX) -> ca.SX:
     ``pilot_flow_gain``): ``q = (1 − r)·y + r·y_c·tanh(y/y_c)``. Slope 1 at null (the
     small-signal gain, so ``K_i`` keeps its meaning), ``1 − r`` beyond a few ``y_c``.
 
-    Why: the flow of an open pilot land grows with the opening, but near null the radial
-    clearance adds a flow of its own that the opening land takes over and the closing land
-    loses (seed (2.17)–(2.18), Fig. 2.15: with 1 µm clearance the null flow gain is 44 % above
-    the rated, r = 0.44/1.44). The pilot stage (flapper-nozzle, torque motor) saturates softly
-    as well; one smooth, odd, monotonic curve (r < 1) carries both, and its describing
-    function enters the fits through ``identification.fit``'s pilot column. Measured on
-    ``example_c``'s valve runs: with it the three amplitudes fit at once (cost 8585 → 1355,
-    r ≈ 0.77, y_c ≈ 0.16); without it the 2 % run alone fits to its noise (cost 2.7) with a
-    4 % higher small-signal K_i than the 10 % run, whose own linear fit (cost 103) lags the
-    data by 1.8° at 94 Hz: the gain the loop sees falls as the pilot opens."""
+    Why: near null the pilot's radial clearance adds a flow of its own, which the opening
+    land takes over and the closing land loses (seed (2.17)–(2.18), Fig. 2.15: with 1 µm
+    clearance the null flow gain is 44 % above the rated, r = 0.44/1.44). That share fades
+    quickly: hydrodesign's two-stage pilot with 1 µm clearance has a secant flow gain of
+    1.44 × rated at 0.01 % command, 1.27 at 0.1 %, 1.006 at 1 %. A pilot stage also
+    saturates softly (flapper-nozzle, torque motor) over a wider range. One smooth, odd,
+    monotonic curve (r < 1) carries either; its describing function enters the fits through
+    ``identification.fit``'s pilot column. Measured on ``example_c``'s valve runs: with it
+    the three amplitudes fit at once (cost 8585 → 1355, r ≈ 0.77 over y_c ≈ 0.16: the soft
+    saturation, not the clearance); without it the 2 % run alone fits to its noise (cost
+    2.7) with a 4 % higher small-signal K_i than the 10 % run, whose own linear fit (cost
+    103) lags the data by 1.8° at 94 Hz: the gain the loop sees falls as the pilot opens."""
     return (1 - r) * y + r * y_c * ca.tanh(y / y_c)
 
 
@@ -143,10 +145,11 @@ class ReducedThreeStageValve(Component):
                  "open (effect opening_limit)", "assumed: = x_m_max"),
         nonnegative("r_pg", "1", 0.31, "share of the pilot's small-signal flow gain that fades "
                     "with the opening (effect pilot_flow_gain)",
-                    "seed Fig. 2.15: the 1 µm pilot clearance raises the null flow gain 44 % "
-                    "above the rated, 0.44/1.44"),
+                    "start value: the seed's clearance share, Fig. 2.15 (the 1 µm pilot "
+                    "clearance raises the null flow gain 44 % above the rated, 0.44/1.44)"),
         positive("y_pg", "1", 0.1, "normalised pilot flow over which that share fades "
-                 "(effect pilot_flow_gain)", "assumed: 10 % of the pilot flow"),
+                 "(effect pilot_flow_gain)", "assumed: 10 % of the pilot flow, a start for "
+                 "the fit (the clearance alone fades within about 1 %)"),
         nonnegative("K_ff", "m/(s*N)", 1.0e-4, "main-spool velocity lost per newton of axial "
                     "flow force (effect flow_forces): pilot pressure-flow slope / A_m²",
                     "assumed"),

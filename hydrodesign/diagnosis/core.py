@@ -111,29 +111,33 @@ EXCLUSIVE = ({"spool-overlap", "spool-underlap"},)
 TIME_CALIBRATED = ("actuator.b",)
 #: defect-correction passes of every training fit (:func:`defect_corrected`): one
 DEFECT_ITERATIONS = 1
-#: the SIDF estimator of the diagnosis, measured and simulated runs alike: the plain
-#: Fourier estimate (``transients="none"``), not the free-oscillation removal ``identify``
-#: uses (module ``identification.sidf``, "free response"). Measured with the removal
-#: (session 8, whole library, two workers): example_a then selects spool-overlap, alone
-#: (the calibrated model's gap 51.0 -> 16.6, shrink 0.675, d = -13.2 um for 2.5 % of the
-#: stroke, about 25 um), and example_c still selects nothing (7.42); but the study's
-#: spool-overlap case (``studies/diagnosis_withheld.py``, plain: selected, 0.963) selects
-#: nothing: its nominal gap becomes 51.1 with an SIDF part of 0.37, i.e. the removal takes
-#: the overlap's signature out of the describing functions (a dead band in a position loop
-#: is not a linear free response; the fitted "oscillation" absorbs its hunting) and the
-#: overlap refit runs to its bound. Without the damping limit FREE_ZETA_MAX example_a
-#: selected nothing either (overlap 3.4 um). Session 10, with the removal searched about the
-#: setup's consensus frequency (``sidf.reference_frequencies``: the small run's 2.4-2.8 Hz
-#: hunting is no longer taken for a free response): example_a selects spool-overlap alone
-#: (50.0 -> 24.1, shrink 0.518, d = -9.6 um, 630 s with other jobs), but the study's
-#: spool-overlap case still selects nothing (nominal 38.6, SIDF part 0.39; the overlap refit
-#: runs to its bound, -40 um). There the SIDF carries almost only x_m: the held-out x_p and
-#: dp points fail the distortion gate either way, and the removal lets two training x_p
-#: points of the largest mid-stroke run pass it (11.7 and 26.5 Hz: distortion 0.12 / 0.37
-#: plain, 0.09 / 0.04 with the ringing removed); that they pull the overlap's refit is the
-#: likely cause, not checked.
-#: So the removal is not yet safe for a diagnosis whose candidates are non-linear; kept
-#: plain until that is resolved.
+#: the SIDF estimator of the diagnosis, measured and simulated runs alike: the plain Fourier
+#: estimate (``transients="none"``), not the free-oscillation removal ``identify`` uses (module
+#: ``identification.sidf``, "free response"). Measured with the removal (session 8, whole
+#: library, two workers): example_a then selects spool-overlap, alone (the calibrated model's gap
+#: 51.0 -> 16.6, shrink 0.675, d = -13.2 um for 2.5 % of the stroke, about 25 um), and example_c
+#: still selects nothing (7.42); but the study's spool-overlap case
+#: (``studies/diagnosis_withheld.py``, plain: selected, 0.963) selects nothing: its nominal gap
+#: becomes 51.1 with an SIDF part of 0.37, i.e. the removal takes the overlap's signature out of
+#: the describing functions (a dead band in a position loop is not a linear free response; the
+#: fitted "oscillation" absorbs its hunting) and the overlap refit runs to its bound. Without the
+#: damping limit FREE_ZETA_MAX example_a selected nothing either (overlap 3.4 um). Session 10,
+#: with the removal searched about the setup's consensus frequency
+#: (``sidf.reference_frequencies``: the small run's 2.4-2.8 Hz hunting is no longer taken for a
+#: free response): example_a selects spool-overlap alone (50.0 -> 24.1, shrink 0.518, d = -9.6
+#: um, 630 s with other jobs), but the study's spool-overlap case still selects nothing (nominal
+#: 38.6, SIDF part 0.39; the overlap refit runs to its bound, -40 um). There the SIDF carries
+#: almost only x_m: the held-out x_p and dp points fail the distortion gate either way, and the
+#: removal lets two training x_p points of the largest mid-stroke run pass it (11.7 and 26.5 Hz:
+#: distortion 0.12 / 0.37 plain, 0.09 / 0.04 with the ringing removed), and they pull the
+#: overlap's refit: with only the points the plain estimate admits (``diagnose`` does so whenever
+#: the removal is on) the overlap case selects spool-overlap alone (shrink 0.962, d = -30.2 um
+#: for -30). But then the clean study campaign selects entrained-air (alpha 0.11 %, near its
+#: lower bound; shrink 0.734): its nominal gap rises from 0.52 to 2.15 (SIDF 1.9, time 2.37; the
+#: held-out actuator runs' dp, x_p, a_p 2.5-3.1 noise units), so the calibration on the cleaned
+#: training SIDF (or the comparison of the measured runs' consensus with that of the simulated
+#: held-out runs alone) costs accuracy. So the removal is not yet safe for the diagnosis; kept
+#: plain until that is resolved (the admission code is inert then).
 TRANSIENTS = "none"
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)
@@ -765,6 +769,15 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     table = estimate_sidf(campaign, list(train) + list(held), transients=TRANSIENTS)
     pts_train = fit_points(campaign, table, train, f_max=f_max)
     pts_held = fit_points(campaign, table, held, f_max=f_max)
+    if TRANSIENTS != "none":
+        # the removal changes the values of the points the plain estimate admits, never
+        # which points: the set the engine's gates were measured with (TRANSIENTS)
+        plain = estimate_sidf(campaign, list(train) + list(held), transients="none")
+        admitted = {(p.run, p.output, p.frequency_hz)
+                    for p in fit_points(campaign, plain, list(train) + list(held),
+                                        f_max=f_max)}
+        pts_train = [p for p in pts_train if (p.run, p.output, p.frequency_hz) in admitted]
+        pts_held = [p for p in pts_held if (p.run, p.output, p.frequency_hz) in admitted]
     if not pts_train or not pts_held:
         raise InputError(f"{campaign.path or campaign.name}: no usable SIDF points in the "
                          f"training or held-out runs")

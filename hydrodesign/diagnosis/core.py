@@ -134,10 +134,10 @@ DEFECT_ITERATIONS = 1
 #: the removal is on) the overlap case selects spool-overlap alone (shrink 0.962, d = -30.2 um
 #: for -30). But then the clean study campaign selects entrained-air (alpha 0.11 %, near its
 #: lower bound; shrink 0.734): its nominal gap rises from 0.52 to 2.15 (SIDF 1.9, time 2.37; the
-#: held-out actuator runs' dp, x_p, a_p 2.5-3.1 noise units), so the calibration on the cleaned
-#: training SIDF (or the comparison of the measured runs' consensus with that of the simulated
-#: held-out runs alone) costs accuracy. So the removal is not yet safe for the diagnosis; kept
-#: plain until that is resolved (the admission code is inert then).
+#: held-out actuator runs' dp, x_p, a_p 2.5-3.1 noise units), and the same (2.16, entrained-air)
+#: when each simulated run is searched about its measured run's frequency: so the calibration on
+#: the cleaned training SIDF costs accuracy, not the comparison. So the removal is not yet safe
+#: for the diagnosis; kept plain until that is resolved (the admission code is inert then).
 TRANSIENTS = "none"
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)

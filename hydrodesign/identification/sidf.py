@@ -427,7 +427,7 @@ def reference_frequencies(runs: Sequence[Run], sample_rate: float, harmonics: in
     run's own dominant residual frequency is kept if it lies within the search band
     (×/÷ :data:`FREE_BAND`) of the setup's consensus, the median over the runs whose own
     search removes an oscillation; a run outside it is searched about the consensus. A
-    dead band's hunting in one small run (study campaign, overlap 25 µm: a 2.4–2.8 Hz
+    dead band's hunting in one small run (study campaign, overlap 30 µm: a 2.4–2.8 Hz
     "mode" growing at the decay bound, where the loop rings at 11–12 Hz) is then not
     removed as a free response: it is the describing function's business."""
     own: dict[str, float] = {}

@@ -64,6 +64,7 @@ VELOCITY_LIMIT = "valve.v_m_max"
 #: range of the pilot-flow limit, factors on the model's value (module docstring); the
 #: other parameters keep the bounds 1/4 … 4
 VELOCITY_LIMIT_RANGE = (0.02, 4.0)
+#: the fading share of the pilot flow gain (effect pilot_flow_gain), fitted additively
 FADING_SHARE = "valve.r_pg"
 #: range of the fading share of the pilot flow gain (effect pilot_flow_gain; a share, below 1
 #: so that the flow keeps growing with the opening)

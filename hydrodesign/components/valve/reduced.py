@@ -104,6 +104,10 @@ class ReducedThreeStageValve(Component):
     the main-spool velocity ``K_i y`` is limited smoothly (corner 5 %) to ±``v_m_max``: the
     pilot spool stroke limits the pilot flow.
 
+    Effect ``pilot_flow_gain``: the pilot flow gain falls with the pilot opening, the share
+    ``r_pg`` of the small-signal gain fading over ``y_pg`` of the pilot flow
+    (:func:`pilot_flow_gain`); the small-signal loop is unchanged.
+
     Effect ``opening_limit``: the port flows see the opening ``x_m_open·sat(x_m/x_m_open)``
     (smooth saturation :func:`saturate`, corner 5 %): beyond ±``x_m_open`` the port windows
     are fully open and the flow no longer grows with the stroke (valve flow saturation).

@@ -135,9 +135,13 @@ DEFECT_ITERATIONS = 1
 #: for -30). But then the clean study campaign selects entrained-air (alpha 0.11 %, near its
 #: lower bound; shrink 0.734): its nominal gap rises from 0.52 to 2.15 (SIDF 1.9, time 2.37; the
 #: held-out actuator runs' dp, x_p, a_p 2.5-3.1 noise units), and the same (2.16, entrained-air)
-#: when each simulated run is searched about its measured run's frequency: so the calibration on
-#: the cleaned training SIDF costs accuracy, not the comparison. So the removal is not yet safe
-#: for the diagnosis; kept plain until that is resolved (the admission code is inert then).
+#: when each simulated run is searched about its measured run's frequency. Two causes, measured:
+#: with the removal the held-out points' noise falls 5-100x (the ringing no longer counts as
+#: noise), mostly to the floor EPS_FLOOR, so an ordinary model error of 0.1 dB reads two noise
+#: units; with the floor at 0.02 the SIDF part returns to 0.51, but the time-domain part stays
+#: 2.37 (plain: below 0.6): the parameters calibrated on the cleaned SIDF predict the large run's
+#: held-out window worse, and entrained-air is selected again (0.747). So the removal is not yet
+#: safe for the diagnosis; kept plain until that is resolved (the admission code is inert then).
 TRANSIENTS = "none"
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)

@@ -389,9 +389,17 @@ def _free_modes(run: Run, windows: list[tuple[Segment, slice, int]],
     segs = _segments(run, windows, signals)
     if not segs:
         return {}
-    if f_ref is None:
-        fgrid = _frequency_grid(run, segs)
-        f_ref = float(fgrid[int(np.argmax(_periodogram(segs, fgrid)))])
+    return _search(segs, _peak(run, segs) if f_ref is None else f_ref)
+
+
+def _peak(run: Run, segs: Sequence[_Segment]) -> float:
+    """The run's dominant residual frequency [Hz]."""
+    fgrid = _frequency_grid(run, segs)
+    return float(fgrid[int(np.argmax(_periodogram(segs, fgrid)))])
+
+
+def _search(segs: Sequence[_Segment], f_ref: float) -> dict[float, tuple[float, float]]:
+    """:func:`_free_modes` of the segments ``segs``, searched about ``f_ref`` [Hz]."""
     omega0 = 2 * np.pi * f_ref
     found = {s.seg.frequency: _free_mode(s, omega0, FREE_BAND) for s in segs}
     total = sum(s.total for s in segs)
@@ -430,7 +438,17 @@ def reference_frequencies(runs: Sequence[Run], sample_rate: float, harmonics: in
     dead band's hunting in one small run (study campaign, overlap 30 µm: a 2.4–2.8 Hz
     "mode" growing at the decay bound, where the loop rings at 11–12 Hz) is then not
     removed as a free response: it is the describing function's business."""
-    own: dict[str, float] = {}
+    return {file: f for file, (f, _) in
+            _references(runs, sample_rate, harmonics, outputs).items()}
+
+
+def _references(runs: Sequence[Run], sample_rate: float, harmonics: int,
+                outputs: Mapping[str, Sequence[str]] | None
+                ) -> dict[str, tuple[float, dict[float, tuple[float, float]] | None]]:
+    """Run file → (:func:`reference_frequencies`' frequency, the free modes found about it
+    when that is the run's own peak, else None: the search about the consensus is still to
+    be made)."""
+    own: dict[str, tuple[float, dict[float, tuple[float, float]]]] = {}
     votes: dict[str, list[float]] = {}
     for run in runs:
         if run.excitation != "stepped-sine" or not run.segments:
@@ -439,23 +457,19 @@ def reference_frequencies(runs: Sequence[Run], sample_rate: float, harmonics: in
         signals = list(dict.fromkeys([run.input, *outs]))
         if not all(n in run.data and np.all(np.isfinite(run.data[n])) for n in signals):
             continue
-        windows = _windows(run, sample_rate, harmonics)
-        segs = _segments(run, windows, signals)
+        segs = _segments(run, _windows(run, sample_rate, harmonics), signals)
         if not segs:
             continue
-        fgrid = _frequency_grid(run, segs)
-        own[run.file] = float(fgrid[int(np.argmax(_periodogram(segs, fgrid)))])
-        if _free_modes(run, windows, signals, own[run.file]):
-            votes.setdefault(run.setup, []).append(own[run.file])
+        f = _peak(run, segs)
+        own[run.file] = (f, _search(segs, f))
+        if own[run.file][1]:
+            votes.setdefault(run.setup, []).append(f)
     setup_of = {r.file: r.setup for r in runs}
-    out: dict[str, float] = {}
-    for file, f in own.items():
+    out: dict[str, tuple[float, dict[float, tuple[float, float]] | None]] = {}
+    for file, (f, modes) in own.items():
         v = votes.get(setup_of[file])
-        if not v:
-            out[file] = f
-            continue
-        f_c = float(np.median(v))
-        out[file] = f if f_c / FREE_BAND <= f <= f_c * FREE_BAND else f_c
+        f_c = float(np.median(v)) if v else f
+        out[file] = (f, modes) if f_c / FREE_BAND <= f <= f_c * FREE_BAND else (f_c, None)
     return out
 
 
@@ -506,16 +520,28 @@ def sidf_of_run(run: Run, sample_rate: float, outputs: Iterable[str] | None = No
     for o in outs:
         if o not in run.data:
             raise InputError(f"{run.file}: no column {o!r} (columns: {', '.join(run.data)})")
-    t = run.t
     windows = _windows(run, sample_rate, harmonics)
+    modes = (_modes_of(run, windows, outs, f_ref) if transients == "free-mode" else {})
+    return _points(run, windows, outs, modes)
+
+
+def _modes_of(run: Run, windows: list[tuple[Segment, slice, int]], outs: Sequence[str],
+              f_ref: float | None) -> dict[float, tuple[float, float]]:
+    """The free modes :func:`sidf_of_run` removes: none if a signal is not finite or none can
+    be fitted (the plain estimate stands)."""
     signals = list(dict.fromkeys([run.input, *outs]))
-    modes: dict[float, tuple[float, float]] = {}
-    finite = all(np.all(np.isfinite(run.data[n])) for n in signals)
-    if transients == "free-mode" and finite:
-        try:
-            modes = _free_modes(run, windows, signals, f_ref)
-        except (np.linalg.LinAlgError, ValueError):
-            modes = {}  # no free oscillation can be fitted: the plain estimate stands
+    if not all(np.all(np.isfinite(run.data[n])) for n in signals):
+        return {}
+    try:
+        return _free_modes(run, windows, signals, f_ref)
+    except (np.linalg.LinAlgError, ValueError):
+        return {}
+
+
+def _points(run: Run, windows: list[tuple[Segment, slice, int]], outs: Sequence[str],
+            modes: Mapping[float, tuple[float, float]]) -> list[SidfPoint]:
+    """:func:`sidf_of_run`'s points, with the free modes ``modes`` removed per segment."""
+    t = run.t
     rows: dict[str, list[SidfPoint]] = {o: [] for o in outs}
     for seg, window, k_max in windows:
         tw = t[window]
@@ -587,19 +613,23 @@ def estimate_sidf(campaign: Campaign, runs: Iterable[str] | None = None,
     wanted = list(outputs) if outputs is not None else None
     outs_of = {r.file: (r.outputs if wanted is None else [o for o in wanted if o in r.outputs])
                for r in chosen}
-    refs: dict[str, float] = {}
+    refs: dict[str, tuple[float, dict[float, tuple[float, float]] | None]] = {}
     if transients == "free-mode":
         try:
-            refs = reference_frequencies([r for r in chosen if outs_of[r.file]],
-                                         campaign.sample_rate, harmonics, outs_of)
+            refs = _references([r for r in chosen if outs_of[r.file]], campaign.sample_rate,
+                               harmonics, outs_of)
         except (np.linalg.LinAlgError, ValueError):
             refs = {}  # each run then searches about its own peak
     rows: list[SidfPoint] = []
     for run in chosen:
         outs = outs_of[run.file]
-        if outs:
-            rows += sidf_of_run(run, campaign.sample_rate, outs, harmonics, transients,
-                                refs.get(run.file))
+        if not outs:
+            continue
+        f_ref, modes = refs.get(run.file, (None, None))
+        if modes is None:
+            rows += sidf_of_run(run, campaign.sample_rate, outs, harmonics, transients, f_ref)
+        else:  # searched already about its own peak (_references)
+            rows += _points(run, _windows(run, campaign.sample_rate, harmonics), outs, modes)
     if not rows:
         raise InputError(f"none of the chosen runs has the outputs {wanted}")
     return SidfTable(rows=rows, input=inputs.pop() if len(inputs) == 1 else "input")

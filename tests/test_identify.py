@@ -45,6 +45,15 @@ def nominal():
 
 
 @pytest.fixture(scope="module")
+def nominal_plain():
+    """The nominal model without the leakage across the piston (internal_leakage=False), the
+    model the port-geometry tests below were measured with."""
+    c0 = read_campaign(f"{DATA}/example_c")
+    _, info = loads_model(model_from_campaign(c0, internal_leakage=False), "nominal")
+    return c0, info.dae
+
+
+@pytest.fixture(scope="module")
 def virtual(nominal):
     _, _, nom = nominal
     truth = nom.with_parameters(**{k: f * nom.parameter_value(k) for k, f in TRUTH.items()})
@@ -379,25 +388,32 @@ LANDS = [f"valve.d_m{i}" for i in range(1, 5)]
 def _land_fit(nom, d: float, amplitudes):
     """Virtual rig with the width ``d`` on every land (negative = overlap): actuator stepped
     sines at 2–6 Hz, default sensor noise; the common land width fitted (four lands tied)
-    with the two-input describing function centred on the measured means."""
+    with the two-input describing function centred on the measured means. Points admitted by
+    their own distortion, as the diagnosis (whose overlap and underlap candidates these fits
+    are) admits them: judged by the piston velocity's distortion instead (identify's rule),
+    the same fits come out −51 % (overlap) and −19 % (underlap), measured: at a limit of 1.0
+    it lets in ΔP points whose motion is as distorted as the dead band makes it, where the
+    two-input DF is approximate, and they outweigh the x_p points. Rig and model without the
+    leakage across the piston (``nominal_plain``): with C_li = 5·10⁻¹³ in both, the overlap
+    comes out +1.9 % but one point 3.7 dB off (measured)."""
     truth = nom.with_parameters(**{k: d for k in LANDS})
     runs = [rig.stepped_sine_run(f"runs/a{a}.csv", "actuator", [2.0, 3.5, 6.0], a,
                                  ["x_m", "dp", "x_p", "p_1", "p_2"], 0.575, t_min_settle=0.5,
                                  t_min_measure=0.3) for a in amplitudes]
     camp = rig.virtual_campaign(truth, runs, {}, sample_rate=2000.0)
-    pts = fit_points(camp, estimate_sidf(camp), distortion_max=1.0)
+    pts = fit_points(camp, estimate_sidf(camp), distortion_max=1.0, motion_distortion=False)
     return GreyBoxFit(nom, pts, ["valve.d_m1"], additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
                       tied={k: "valve.d_m1" for k in LANDS[1:]}, df_centre="measured").solve()
 
 
-def test_overlap_identified_from_the_amplitude_dependence(nominal):
+def test_overlap_identified_from_the_amplitude_dependence(nominal_plain):
     """An overlap of 25 µm (2.5 % of the stroke, example_a's) on every land, commands of
     2 %, 4 % and 8 %: the spool rests at the edge of land P→A to hold the load, and under
     excitation its mean and the chamber pressures move (measured: x_m from 0.020 at rest to
     0.002–0.008), so the describing function is centred on the measured means and the
     measured pressure swing is averaged with the spool's (two-input DF). Within 10 %
     (measured −0.9 %, σ from the noise 0.3 %); centred on the trim instead, +63 %."""
-    _, _, nom = nominal
+    _, nom = nominal_plain
     d = -0.025 * nom.parameter_value("valve.x_m_max")
     res = _land_fit(nom, d, (0.02, 0.04, 0.08))
     assert res.converged, res.status
@@ -408,13 +424,13 @@ def test_overlap_identified_from_the_amplitude_dependence(nominal):
     assert 0.0 < res.uncertainty["valve.d_m1"] < 0.1 * abs(d)
 
 
-def test_underlap_identified_from_the_amplitude_dependence(nominal):
+def test_underlap_identified_from_the_amplitude_dependence(nominal_plain):
     """An underlap of 20 µm (2 % of the stroke) on every land, commands of 1 %, 3 % and 8 %
     (spool amplitudes below and above the underlap, where the flow gain halves): within 10 %
     (measured −0.4 %, σ from the noise 2 %). Measured limits of the method: without an
     amplitude below the underlap (2/4/8 %) it comes out −20 %; with a 1 % run added to the
     overlap case (amplitude inside the dead band, only clearance leakage) the fit fails."""
-    _, _, nom = nominal
+    _, nom = nominal_plain
     d = 0.02 * nom.parameter_value("valve.x_m_max")
     res = _land_fit(nom, d, (0.01, 0.03, 0.08))
     assert res.converged, res.status
@@ -448,15 +464,16 @@ def test_example_a_overlap_from_the_amplitude_dependence():
 
 
 # ---- example_c: every stepped-sine run and the step runs (issue 4, must show) ----------------
-def test_example_c_rest_values_need_the_radial_clearance(nominal):
+def test_example_c_rest_values_need_the_radial_clearance(nominal_plain):
     """The chamber pressures at rest of example_c's step runs (121.6 / 56.1 bar, command
     0.00247 holding the 9.81 kN load) are what a critical-centre valve with a radial clearance
     of ~4 µm leaks at null (seed (2.24): open area h√(s² + c_r²)); ideal ports (c_r = 0) trim
-    at 68 / 2.7 bar: chamber 2 drains to the return line."""
+    at 68 / 2.7 bar: chamber 2 drains to the return line. (The nominal model without the
+    leakage across the piston, which the fit identifies beside the clearance.)"""
     from hydrodesign.core.trim import trim
     from hydrodesign.identification.fit import static_points
 
-    c0, _, nom = nominal
+    c0, nom = nominal_plain
     st = static_points(c0)
     assert len(st) == 2
     meas = st[0].values
@@ -470,7 +487,8 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal):
     p1, p2, _ = rest(0.0)
     assert p2 < 5e5 and abs(p1 - meas["p_1"]) > 40e5
     # the same with the ideal-port nominal model (clearance=0: no port leakage at all)
-    _, info0 = loads_model(model_from_campaign(c0, clearance=0.0), "ideal ports")
+    _, info0 = loads_model(model_from_campaign(c0, clearance=0.0, internal_leakage=False),
+                           "ideal ports")
     op0 = trim(info0.dae, at={"x": st[0].position, "F": 0.0})
     assert op0.value("actuator.p_1") == pytest.approx(68.1e5, rel=0.01)
     assert op0.value("actuator.p_2") == pytest.approx(2.7e5, rel=0.05)
@@ -480,21 +498,53 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal):
     assert u == pytest.approx(meas["u"], rel=0.15)
 
 
+def test_example_c_fit_keeps_the_rigs_force_balance():
+    """The rig's mechanics from its measured first harmonics alone: A·ΔP₁ = (−Mω² + jωb)·X₁
+    (M ẍ = A ΔP − b ẋ − F, linear) over example_c's actuator runs at 1–4 Hz gives M and b by
+    linear least squares (measured: 1040 kg, 2300 N s/m, at every amplitude and position).
+    identify's fit on the default runs keeps both within 1 % and 4 %. The points that carry
+    the force balance have ΔP and a_p distortions of 0.11–0.47 (their k² weighting of the
+    motion's harmonics); judged by their own distortion they were left out, and the fit put
+    the resonance's hydraulic damping into b (3600 N s/m). That damping is the leakage across
+    the piston, C_li: of the order of 10⁻¹² m³/(s·Pa) per the chambers' continuity, above the
+    listed bearing leakage."""
+    from hydrodesign.commands.identify import identify
+
+    camp = read_campaign(f"{DATA}/example_c")
+    area = 1.5e-3
+    table = estimate_sidf(camp, transients="none")
+    rows, rhs = [], []
+    for run in camp.runs_of("actuator", "stepped-sine"):
+        g = {(r.output, r.frequency_hz): r.gain for r in table.select(run.file)}
+        for f in sorted({f for _, f in g}):
+            if 1.0 <= f <= 4.0:
+                om = 2 * math.pi * f
+                x1, h = g[("x_p", f)], area * g[("dp", f)]
+                rows += [[(-om ** 2 * x1).real, (1j * om * x1).real],
+                         [(-om ** 2 * x1).imag, (1j * om * x1).imag]]
+                rhs += [h.real, h.imag]
+    m_fb, b_fb = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)[0]
+    assert m_fb == pytest.approx(1040.0, rel=0.01) and b_fb == pytest.approx(2300.0, rel=0.03)
+    out = identify(camp, model_from_campaign(camp), "nominal", None, validation=False)
+    assert out["converged"]
+    assert out["params"]["actuator.M"] == pytest.approx(m_fb, rel=0.01)
+    assert out["params"]["actuator.b"] == pytest.approx(b_fb, rel=0.04)
+    assert out["params"]["actuator.C_li"] > camp.rig["actuator.bearing_leakage"]
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (session 10: identify on every stepped-sine "
-                   "run, the nominal's pilot flow gain fading with the opening, the SIDF with "
-                   "the loop's free oscillation removed; E 1.30e9, M 1045 kg, b 3590 N s/m). "
-                   "Simulated SIDF of every run (frf_check, up to 100 Hz): x_m, x_p and a_p "
-                   "within 1 dB / 5 deg in every run (valve a040 4.2 deg at 58 Hz, large x_p "
-                   "4.5 deg at 4 Hz); the chamber pressures are not at low frequency: dp "
-                   "-9.3 deg at 1 Hz in every actuator run, p_1/p_2 up to 28 deg (a015) and "
-                   "the large run's dp 1.4 dB / 12 deg at 0.5 Hz. Those points are outside the "
-                   "SIDF fit (distortion > 0.1); b is too high for them (with b = 2000-2300 "
-                   "they are within 2.5 deg, but the 9.75 Hz resonance is then 5-6 deg off "
-                   "and the smallest run's simulated loop rings): the rig damps its "
-                   "resonance by something the model lacks. Step runs: the rig limit-cycles "
-                   "(10.93 Hz, kp = 5 1/m beyond the loop's margin), the model's cycle drifts "
-                   "in phase: NRMSE x_p 91 % / 19 %, dp 121 % / 114 %")
+@pytest.mark.xfail(strict=True, reason="measured (session 11: identify on every stepped-sine "
+                   "run; ΔP/a_p points admitted by the piston velocity's distortion; the leakage "
+                   "across the piston fitted: E 1.29e9, M 1042 kg, b 2256 N s/m, C_li 4.7e-13). "
+                   "Simulated SIDF (frf_check, up to 100 Hz): x_m, x_p, ΔP and a_p within 1 dB "
+                   "/ 5 deg in every run but x085 (x_p 1.72 dB, ΔP 1.05, a_p 1.07 at 15.4 Hz, "
+                   "its resonance) and a015 (x_p 1.19 dB at 24 Hz); the chamber pressures "
+                   "one by one are not at low frequency (their common mode): a015 p_1 "
+                   "35.7 deg / p_2 11.7 deg at 1 Hz, x085 p_1 8.2 deg, the large run's p_2 "
+                   "9.2 deg at 4 Hz. "
+                   "Step runs: the rig limit-cycles (10.93 Hz, kp = 5 1/m beyond the loop's "
+                   "margin), the model at 11.10 Hz, its cycle drifts in phase: NRMSE x_p "
+                   "73 % / 17 %, ΔP 97 % / 101 %")
 def test_example_c_fits_every_run_and_validates_the_steps():
     """Issue 4 on example_c: the fitted model's FRFs (its simulated SIDF, which is its
     describing function however non-linear the run) within 1 dB and 5° of the measured SIDF
@@ -628,7 +678,8 @@ def test_example_c_identified_model_limit_cycles_as_the_rig():
     to the end of the record, where NRMSE cannot judge a model: the cycle's phase drifts):
     the identified model (default fit runs) cycles too, at the rig's frequency within 2 % and
     its ΔP and x_p amplitude within 15 % (measured, session 8: 11.09 Hz against 10.93,
-    amplitudes 5 % and 8 % low)."""
+    amplitudes 5 % and 8 % low; session 11, with the leakage across the piston and b from
+    the force balance: 11.10 Hz, 5 % and 8 % low)."""
     from hydrodesign.commands.identify import identify
 
     camp = read_campaign(f"{DATA}/example_c")

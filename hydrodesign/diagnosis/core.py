@@ -143,6 +143,11 @@ DEFECT_ITERATIONS = 1
 #: held-out window worse, and entrained-air is selected again (0.747). So the removal is not yet
 #: safe for the diagnosis; kept plain until that is resolved (the admission code is inert then).
 TRANSIENTS = "none"
+#: which distortion admits a point of x_p, a_p and ΔP (``fit_points``): False, the point's own,
+#: the rule every gate and finding of the diagnosis was measured with. ``identify`` judges them
+#: by the piston velocity's distortion (``fit._admission_distortion``), which admits the
+#: low-frequency force balance; the diagnosis is not re-measured with it yet
+MOTION_DISTORTION = False
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)
 GAP_NOISE = 1.5
@@ -720,10 +725,12 @@ def nominal_model_text(campaign: Campaign) -> str:
     before 22), but the nominal gap rises to 10.8 (SIDF 14.8, time 3.6; before 8.63), one
     held-out actuator unit (a050 x_p) at 43, and the base-compliance and leakage refits,
     at their bounds, halve it (shrink 0.57, not significant): kept constant until the whole
-    study is re-measured with it."""
+    study is re-measured with it. No leakage across the piston (``internal_leakage=False``):
+    it is the diagnosis's ``leakage`` candidate, which ``identify``'s nominal carries."""
     from hydrodesign.identification.rig_model import model_from_campaign
 
-    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False)
+    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False,
+                               internal_leakage=False)
 
 
 def _sweep(fn, grid, scheduler, workers, desc):
@@ -771,15 +778,17 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     say(f"SIDF of {len(train) + len(held)} runs; time-domain windows: "
         f"{', '.join(w.name + ' (' + w.role + ')' for w in wins) or 'none'}")
     table = estimate_sidf(campaign, list(train) + list(held), transients=TRANSIENTS)
-    pts_train = fit_points(campaign, table, train, f_max=f_max)
-    pts_held = fit_points(campaign, table, held, f_max=f_max)
+    pts_train = fit_points(campaign, table, train, f_max=f_max,
+                           motion_distortion=MOTION_DISTORTION)
+    pts_held = fit_points(campaign, table, held, f_max=f_max,
+                          motion_distortion=MOTION_DISTORTION)
     if TRANSIENTS != "none":
         # the removal changes the values of the points the plain estimate admits, never
         # which points: the set the engine's gates were measured with (TRANSIENTS)
         plain = estimate_sidf(campaign, list(train) + list(held), transients="none")
         admitted = {(p.run, p.output, p.frequency_hz)
                     for p in fit_points(campaign, plain, list(train) + list(held),
-                                        f_max=f_max)}
+                                        f_max=f_max, motion_distortion=MOTION_DISTORTION)}
         pts_train = [p for p in pts_train if (p.run, p.output, p.frequency_hz) in admitted]
         pts_held = [p for p in pts_held if (p.run, p.output, p.frequency_hz) in admitted]
     if not pts_train or not pts_held:

@@ -278,18 +278,51 @@ class FitResult:
 
 
 # ---- data selection ---------------------------------------------------------------------------
+#: the outputs that are linear images of the piston motion (the mechanics
+#: M ẍ = A ΔP − b ẋ − F is linear): a point of theirs is judged by the distortion of the
+#: piston velocity (:func:`_admission_distortion`), with the harmonics weighted by k^power
+#: relative to the output itself (x_p → ẋ: k; a_p → ẋ: 1/k)
+MOTION_OUTPUTS: dict[str, int] = {"x_p": 1, "a_p": -1}
+
+
+def _admission_distortion(row, rows: Mapping) -> float:
+    """The distortion that admits ``row`` to a fit (:func:`fit_points`): its own HOSIDF
+    distortion, except for the piston's motion and force outputs (x_p, a_p, ΔP), judged by
+    the distortion of the segment's piston *velocity*.
+
+    Why: the non-linearity of an actuator run is the valve's flow, which sets the velocity;
+    the rest of the chain to x_p, a_p and ΔP is linear (the mechanics A ΔP = M ẍ + b ẋ + F,
+    an integrator), and a linear filter passes the first harmonic exactly, however it weighs
+    the higher ones. ΔP and a_p weigh the k-th harmonic of the motion k² times more than x_p
+    does, so their own distortion is large wherever the motion carries a few per cent of
+    harmonics (example_c, 1–4 Hz: x_p 0.03–0.07, ΔP and a_p 0.11–0.47): judging them by it
+    left the fit without the low-frequency force balance, which alone separates the viscous
+    friction b from the hydraulic damping of the resonance (valve K_c, leakage)."""
+    own = row.distortion if np.isfinite(row.distortion) else 0.0
+    if row.output not in (*MOTION_OUTPUTS, "dp"):
+        return own
+    for out, power in MOTION_OUTPUTS.items():
+        ref = rows.get((row.run, out, row.frequency_hz))
+        if ref is not None and ref.harmonic_ratios:
+            return ref.weighted_distortion(power)
+    return own
+
+
 def fit_points(campaign: Campaign, table: SidfTable | None = None,
                runs: Iterable[str] | None = None,
                outputs: Mapping[str, Sequence[str]] | None = None,
                f_max: float | None = None, eps_max: float = 0.2,
-               distortion_max: float = 0.1) -> list[FitPoint]:
+               distortion_max: float = 0.1, motion_distortion: bool = True
+               ) -> list[FitPoint]:
     """The SIDF points a fit uses: stepped-sine runs ``runs`` (default all), the outputs per
     setup (default ``valve``: x_m; ``actuator``: x_p, dp, a_p, x_m), frequencies up to
     ``f_max``, points whose relative noise is below ``eps_max`` (a noise-dominated point
     biases a log error) and whose harmonic distortion (HOSIDF, module ``sidf``) is below
     ``distortion_max`` (a strongly non-linear point, e.g. a saturated pilot, is not described
-    by the quasi-linear model). Each point carries the measured spool amplitude of its
-    segment (the x_m row of the same run and frequency) for the equivalent linearisation."""
+    by the quasi-linear model; with ``motion_distortion`` x_p, a_p and ΔP by the piston
+    velocity's distortion, :func:`_admission_distortion`, else by their own). Each point
+    carries the measured spool amplitude of its segment (the x_m row of the same run and
+    frequency) for the equivalent linearisation."""
     outputs = dict(outputs or {"valve": ("x_m",), "actuator": ("x_p", "dp", "a_p", "x_m")})
     table = table if table is not None else estimate_sidf(campaign, runs)
     chosen = set(runs) if runs is not None else None
@@ -298,6 +331,7 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
     first = {(r.run, r.output, r.frequency_hz): r.gain for r in table.rows}
     amplitude = {(r.run, r.output, r.frequency_hz): r.output_amplitude for r in table.rows}
     drift = _nonstationarity(campaign, table)
+    rows = {(r.run, r.output, r.frequency_hz): r for r in table.rows}
     pts: list[FitPoint] = []
     for row in table.rows:
         run = by_file.get(row.run)
@@ -314,7 +348,8 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
         eps = max(row.gain_db_std / NEPER_DB, ringing)
         if not np.isfinite(eps) or eps > eps_max or row.gain == 0:
             continue
-        dist = row.distortion if np.isfinite(row.distortion) else 0.0
+        dist = (_admission_distortion(row, rows) if motion_distortion
+                else row.distortion if np.isfinite(row.distortion) else 0.0)
         if dist > distortion_max:
             continue
         pos = None

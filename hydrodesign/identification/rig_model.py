@@ -18,7 +18,19 @@ build from the datasheets before any measurement (seed Chapter 3 starts from it)
   null, hence the damping of the hydraulic resonance. The grey-box fit identifies it
   (``hydrodesign identify``: chamber pressures at rest and the SIDF);
 - the actuator with the listed areas, stroke, viscous friction and bearing leakage (to the
-  tank); the lines as volume only: π d²/4 · L of each line added to the chamber's dead volume
+  tank), and a laminar leakage across the piston, C_li (effect ``internal_leakage``, started
+  at the component's assumed 5·10⁻¹³ m³/(s·Pa); the facts list none, the fit identifies it).
+  Why: a real rig's resonance is damped by a pressure–flow slope beyond the listed leakage,
+  which the fit would otherwise put into the viscous friction b. Measured on example_c, from
+  its measured first harmonics alone: the force balance A ΔP₁ = (−Mω² + jωb) X₁ gives
+  M = 1040 kg and b = 2300 N s/m at every amplitude and position (1–4 Hz), while the chambers'
+  continuity (Q = K_q x_m − K_c p − (V/E) ṗ, least squares over 1–40 Hz) gives a
+  pressure–flow slope K_c of 0.7–5.6·10⁻¹² m³/(s·Pa) per chamber (scattered) in the runs
+  below the large one, several times the listed bearing leakage of 3·10⁻¹³; a radial
+  clearance that large (5 µm) would remove the flow gain at the few-µm spool amplitudes of
+  the resonance, 3.4 dB there, which the rig keeps. Without C_li the fit took b = 3600
+  (example_c), 9° off ΔP at 1 Hz; with it C_li = 4.7·10⁻¹³ and b = 2260;
+- the lines as volume only: π d²/4 · L of each line added to the chamber's dead volume
   (PHYSICS.md §3: "dead volumes incl. lines if lines are not modelled");
 - the load mass, and the constant load force. Sign: the campaign's ``load.gravity_force`` is
   "+ pushes towards +x", the actuator's ``gravity_force`` parameter acts towards x = 0, so the
@@ -38,6 +50,7 @@ from __future__ import annotations
 import json
 import math
 
+from ..components.actuator import Actuator
 from ..components.valve.reduced import ReducedThreeStageValve
 from ..errors import InputError
 from ..units import format_quantity
@@ -50,6 +63,7 @@ _VALVE_KEYS = ("valve.rated_flow", "valve.rated_pressure_drop", "valve.phase_90_
                "valve.spool_stroke")
 _UNITS = {p.name: p.unit for p in ReducedThreeStageValve.PARAMETERS}
 _PILOT = {p.name: p for p in ReducedThreeStageValve.PARAMETERS if p.name in ("r_pg", "y_pg")}
+_ACT = {p.name: p for p in Actuator.PARAMETERS if p.name == "C_li"}
 
 
 def _fact(campaign: Campaign, key: str) -> float:
@@ -79,14 +93,16 @@ CLEARANCE = 2.0e-6
 
 
 def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE,
-                        pilot_gain: bool = True) -> str:
+                        pilot_gain: bool = True, internal_leakage: bool = True) -> str:
     """TOML text (``hydrodesign.modelfile`` format) of the rig's nominal model (module docstring).
     ``clearance``: the main spool's radial clearance c_rm [m]; 0 gives ideal critical-centre
     ports without port leakage (the nominal model before the clearance was added).
     ``pilot_gain``: the pilot flow gain that falls with the opening (effect ``pilot_flow_gain``,
     started at the seed's clearance share r = 0.31); False: a constant pilot flow gain up to the
-    pilot-flow limit. Raises :class:`~hydrodesign.errors.InputError` if a needed fact is missing
-    or the valve is not a three-stage valve (the only nominal valve structure here)."""
+    pilot-flow limit. ``internal_leakage``: the leakage across the piston C_li (module
+    docstring); False: only the listed bearing leakage. Raises
+    :class:`~hydrodesign.errors.InputError` if a needed fact is missing or the valve is not a
+    three-stage valve (the only nominal valve structure here)."""
     if not clearance >= 0.0:
         raise ValueError(f"clearance must be >= 0, not {clearance!r}")
     where = campaign.path or campaign.name
@@ -170,6 +186,7 @@ def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE,
         "[components.actuator]",
         'type = "actuator"',
         f"effects = {{ bearing_leakage = {'true' if leak > 0 else 'false'}, "
+        f"internal_leakage = {'true' if internal_leakage else 'false'}, "
         f"coulomb_friction = false, end_stops = true }}",
         "[components.actuator.parameters]",
         _entry("stroke", stroke, "m", src + "actuator.stroke"),
@@ -181,6 +198,9 @@ def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE,
         _entry("V_20", v20, "m^3", src + "actuator.dead_volume_2 + line_2.length × π "
                "line_2.inner_diameter²/4 (line as volume only)"),
         _entry("C_lb", leak, "m^3/(s*Pa)", src + "actuator.bearing_leakage"),
+        *((_entry("C_li", _ACT["C_li"].default, "m^3/(s*Pa)", "start value: Actuator default ("
+                  + _ACT["C_li"].source + "; the [rig] facts list none), identified by the "
+                  "fit"),) if internal_leakage else ()),
         _entry("b", _fact(campaign, "actuator.viscous_friction"), "N*s/m",
                src + "actuator.viscous_friction"),
         _entry("gravity_force", -_fact(campaign, "load.gravity_force"), "N",

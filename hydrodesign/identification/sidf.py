@@ -124,6 +124,9 @@ class SidfPoint:
     #: NaN when none was (module docstring, "free response")
     free_mode_hz: float = math.nan
     free_mode_decay: float = math.nan
+    #: |Y_k|/|Y₁| for k = 2…K (the harmonics :attr:`distortion` sums), so that a distortion
+    #: can be weighted as another signal of the same motion carries it (:meth:`weighted_distortion`)
+    harmonic_ratios: tuple[float, ...] = ()
 
     @property
     def magnitude(self) -> float:
@@ -133,6 +136,15 @@ class SidfPoint:
     @property
     def gain_db(self) -> float:
         return 20.0 * math.log10(abs(self.gain)) if self.gain != 0 else -math.inf
+
+    def weighted_distortion(self, power: int) -> float:
+        """√(Σ_{k≥2} (k^power |Y_k|)²)/|Y₁|: the distortion of the signal's ``power``-th time
+        derivative (1: the velocity of a measured position; −1: of a measured acceleration);
+        ``power = 0`` is :attr:`distortion`. NaN without harmonics."""
+        if not self.harmonic_ratios:
+            return math.nan
+        k = np.arange(2, len(self.harmonic_ratios) + 2, dtype=float)
+        return float(np.sqrt(np.sum((k ** power * np.asarray(self.harmonic_ratios)) ** 2)))
 
 
 @dataclass
@@ -570,14 +582,16 @@ def _points(run: Run, windows: list[tuple[Segment, slice, int]], outs: Sequence[
             gain = complex(y1 / u1)
             eps_y = hy.sigma * math.sqrt(2.0 / hy.n) / abs(y1) if abs(y1) > 0 else math.inf
             eps = math.hypot(eps_y, eps_u)
-            dist = (float(np.sqrt(np.sum(np.abs(hy.coefficients[1:]) ** 2)) / abs(y1))
-                    if k_max >= 2 and abs(y1) > 0 else math.nan)
+            ratios = (tuple(float(r) for r in np.abs(hy.coefficients[1:]) / abs(y1))
+                      if k_max >= 2 and abs(y1) > 0 else ())
+            dist = float(np.sqrt(np.sum(np.square(ratios)))) if ratios else math.nan
             rows[o].append(SidfPoint(
                 run=run.file, output=o, frequency_hz=seg.frequency, amplitude=seg.amplitude,
                 gain=gain, phase_deg=math.degrees(np.angle(gain)), distortion=dist,
                 input_amplitude=abs(u1), input_distortion=dist_u, output_amplitude=abs(y1),
                 gain_db_std=20.0 / math.log(10.0) * eps, phase_deg_std=math.degrees(eps),
-                periods=hy.periods, free_mode_hz=f_free, free_mode_decay=decay))
+                periods=hy.periods, free_mode_hz=f_free, free_mode_decay=decay,
+                harmonic_ratios=ratios))
     out: list[SidfPoint] = []
     for o in outs:
         pts = rows[o]

@@ -450,11 +450,13 @@ def test_example_a_overlap_from_the_amplitude_dependence():
     from hydrodesign.identification.fit import static_points
 
     camp = read_campaign(f"{DATA}/example_a")
-    _, info = loads_model(model_from_campaign(camp), "example_a")
+    # as the land fits above were measured: no leakage across the piston, points admitted by
+    # their own distortion
+    _, info = loads_model(model_from_campaign(camp, internal_leakage=False), "example_a")
     start = info.dae.with_parameters(**{k: -0.02e-3 for k in LANDS}, **{"valve.c_rm": 3e-6})
     runs = [r.file for r in camp.runs_of("actuator", "stepped-sine") if "x057_a" in r.file]
     pts = fit_points(camp, estimate_sidf(camp, runs), runs=runs, f_max=8.0,
-                     distortion_max=1.0)
+                     distortion_max=1.0, motion_distortion=False)
     res = GreyBoxFit(start, pts, ["valve.d_m1", "valve.c_rm", "actuator.C_lb", "valve.h_m"],
                      additive={"valve.d_m1": (1e-5, -1e-4, 1e-4)},
                      tied={k: "valve.d_m1" for k in LANDS[1:]}, df_centre="measured",

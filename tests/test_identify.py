@@ -46,10 +46,10 @@ def nominal():
 
 @pytest.fixture(scope="module")
 def nominal_plain():
-    """The nominal model without the leakage across the piston (internal_leakage=False), the
+    """The nominal model without the valve's laminar null leakage (null_leakage=False), the
     model the port-geometry tests below were measured with."""
     c0 = read_campaign(f"{DATA}/example_c")
-    _, info = loads_model(model_from_campaign(c0, internal_leakage=False), "nominal")
+    _, info = loads_model(model_from_campaign(c0, null_leakage=False), "nominal")
     return c0, info.dae
 
 
@@ -394,8 +394,9 @@ def _land_fit(nom, d: float, amplitudes):
     the same fits come out −51 % (overlap) and −19 % (underlap), measured: at a limit of 1.0
     it lets in ΔP points whose motion is as distorted as the dead band makes it, where the
     two-input DF is approximate, and they outweigh the x_p points. Rig and model without the
-    leakage across the piston (``nominal_plain``): with C_li = 5·10⁻¹³ in both, the overlap
-    comes out +1.9 % but one point 3.7 dB off (measured)."""
+    valve's laminar null leakage (``nominal_plain``): with G_m = 6.4·10⁻¹³ (the nominal's
+    start) in both, the overlap comes out +13 % and the underlap −0.4 % (measured): the
+    laminar leak bridges the dead band."""
     truth = nom.with_parameters(**{k: d for k in LANDS})
     runs = [rig.stepped_sine_run(f"runs/a{a}.csv", "actuator", [2.0, 3.5, 6.0], a,
                                  ["x_m", "dp", "x_p", "p_1", "p_2"], 0.575, t_min_settle=0.5,
@@ -450,9 +451,9 @@ def test_example_a_overlap_from_the_amplitude_dependence():
     from hydrodesign.identification.fit import static_points
 
     camp = read_campaign(f"{DATA}/example_a")
-    # as the land fits above were measured: no leakage across the piston, points admitted by
-    # their own distortion
-    _, info = loads_model(model_from_campaign(camp, internal_leakage=False), "example_a")
+    # as the land fits above were measured: no laminar null leakage, points admitted by their
+    # own distortion
+    _, info = loads_model(model_from_campaign(camp, null_leakage=False), "example_a")
     start = info.dae.with_parameters(**{k: -0.02e-3 for k in LANDS}, **{"valve.c_rm": 3e-6})
     runs = [r.file for r in camp.runs_of("actuator", "stepped-sine") if "x057_a" in r.file]
     pts = fit_points(camp, estimate_sidf(camp, runs), runs=runs, f_max=8.0,
@@ -471,7 +472,7 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal_plain):
     0.00247 holding the 9.81 kN load) are what a critical-centre valve with a radial clearance
     of ~4 µm leaks at null (seed (2.24): open area h√(s² + c_r²)); ideal ports (c_r = 0) trim
     at 68 / 2.7 bar: chamber 2 drains to the return line. (The nominal model without the
-    leakage across the piston, which the fit identifies beside the clearance.)"""
+    laminar null leakage, which the fit identifies beside the clearance.)"""
     from hydrodesign.core.trim import trim
     from hydrodesign.identification.fit import static_points
 
@@ -489,7 +490,7 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal_plain):
     p1, p2, _ = rest(0.0)
     assert p2 < 5e5 and abs(p1 - meas["p_1"]) > 40e5
     # the same with the ideal-port nominal model (clearance=0: no port leakage at all)
-    _, info0 = loads_model(model_from_campaign(c0, clearance=0.0, internal_leakage=False),
+    _, info0 = loads_model(model_from_campaign(c0, clearance=0.0, null_leakage=False),
                            "ideal ports")
     op0 = trim(info0.dae, at={"x": st[0].position, "F": 0.0})
     assert op0.value("actuator.p_1") == pytest.approx(68.1e5, rel=0.01)
@@ -507,9 +508,9 @@ def test_example_c_fit_keeps_the_rigs_force_balance():
     identify's fit on the default runs keeps both within 1 % and 4 %. The points that carry
     the force balance have ΔP and a_p distortions of 0.11–0.47 (their k² weighting of the
     motion's harmonics); judged by their own distortion they were left out, and the fit put
-    the resonance's hydraulic damping into b (3600 N s/m). That damping is the leakage across
-    the piston, C_li: of the order of 10⁻¹² m³/(s·Pa) per the chambers' continuity, above the
-    listed bearing leakage."""
+    the resonance's hydraulic damping into b (3600 N s/m). That damping is the valve's
+    laminar null leakage G_m (Merritt's K_c0 = π w r_c²/(32 μ)), whose clearance comes out of
+    the seed's order (p. 45: "order 2 µm"; measured 1.6 µm, the sharp-edge c_rm 1.4 µm)."""
     from hydrodesign.commands.identify import identify
 
     camp = read_campaign(f"{DATA}/example_c")
@@ -531,22 +532,24 @@ def test_example_c_fit_keeps_the_rigs_force_balance():
     assert out["converged"]
     assert out["params"]["actuator.M"] == pytest.approx(m_fb, rel=0.01)
     assert out["params"]["actuator.b"] == pytest.approx(b_fb, rel=0.04)
-    assert out["params"]["actuator.C_li"] > camp.rig["actuator.bearing_leakage"]
+    mu = camp.rig["fluid.density"] * camp.rig["fluid.kinematic_viscosity"]
+    r_c = math.sqrt(32.0 * mu * out["params"]["valve.G_m"]
+                    / (math.pi * out["params"]["valve.h_m"]))
+    assert 1e-6 < r_c < 5e-6
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured (session 11: identify on every stepped-sine "
-                   "run; ΔP/a_p points admitted by the piston velocity's distortion; the leakage "
-                   "across the piston fitted: E 1.29e9, M 1042 kg, b 2256 N s/m, C_li 4.7e-13). "
-                   "Simulated SIDF (frf_check, up to 100 Hz): x_m, x_p, ΔP and a_p within 1 dB "
-                   "/ 5 deg in every run but x085 (x_p 1.72 dB, ΔP 1.05, a_p 1.07 at 15.4 Hz, "
-                   "its resonance) and a015 (x_p 1.19 dB at 24 Hz); the chamber pressures "
-                   "one by one are not at low frequency (their common mode): a015 p_1 "
-                   "35.7 deg / p_2 11.7 deg at 1 Hz, x085 p_1 8.2 deg, the large run's p_2 "
-                   "9.2 deg at 4 Hz. "
-                   "Step runs: the rig limit-cycles (10.93 Hz, kp = 5 1/m beyond the loop's "
-                   "margin), the model at 11.10 Hz, its cycle drifts in phase: NRMSE x_p "
-                   "73 % / 17 %, ΔP 97 % / 101 %")
+                   "run; ΔP/a_p points admitted by the piston velocity's distortion; the valve's "
+                   "laminar null leakage fitted: E 1.29e9, M 1042 kg, b 2254 N s/m, G_m "
+                   "4.1e-13, C_lb 2.0e-13). Simulated SIDF (frf_check, up to 100 Hz): every "
+                   "output of every run within 1 dB / 5 deg but x085 (x_p 1.68 dB, ΔP 1.04, "
+                   "a_p 1.05, p_1 1.10 at 15.4 Hz, above its resonance; x030's mirror point "
+                   "0.64 dB), a015 (x_p 1.20 dB at 24 Hz; p_1 16.2 deg / 0.93 dB and p_2 "
+                   "1.34 dB at 1 Hz, the chambers' common mode) and the large run's p_2 "
+                   "(9.3 deg at 4 Hz). Step runs: the rig limit-cycles (10.93 Hz, kp = 5 1/m "
+                   "beyond the loop's margin), the model at 11.10 Hz, its cycle drifts in "
+                   "phase: NRMSE x_p 73 % / 17 %, ΔP 97 % / 101 %")
 def test_example_c_fits_every_run_and_validates_the_steps():
     """Issue 4 on example_c: the fitted model's FRFs (its simulated SIDF, which is its
     describing function however non-linear the run) within 1 dB and 5° of the measured SIDF
@@ -680,7 +683,7 @@ def test_example_c_identified_model_limit_cycles_as_the_rig():
     to the end of the record, where NRMSE cannot judge a model: the cycle's phase drifts):
     the identified model (default fit runs) cycles too, at the rig's frequency within 2 % and
     its ΔP and x_p amplitude within 15 % (measured, session 8: 11.09 Hz against 10.93,
-    amplitudes 5 % and 8 % low; session 11, with the leakage across the piston and b from
+    amplitudes 5 % and 8 % low; session 11, with the valve's laminar null leakage and b from
     the force balance: 11.10 Hz, 5 % and 8 % low)."""
     from hydrodesign.commands.identify import identify
 

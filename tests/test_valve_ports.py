@@ -143,3 +143,37 @@ def test_flow_source_valve_sized_by_datasheet():
     r = ReducedThreeStageValve.from_datasheet("r", 2e-3, 70e5, 120.0, 1e-3)
     vv = r.values
     assert rated_flow(vv["C_d"], vv["h_m"], vv["x_m_max"], 70e5, vv["rho"]) == pytest.approx(2e-3)
+
+
+def test_laminar_null_leakage_is_merritts_practical_critical_centre_valve():
+    """Merritt (1967, ch. 5): a practical critical-centre valve leaks at null laminar through
+    its radial clearance, with the pressure sensitivity K_c0 = π w r_c²/(32 μ) per land and
+    the ideal valve's flow gain at null; a symmetric bridge of four such lands leaks
+    K_c0 (p_s − p_t) at null, and the load flow falls by K_c0 per pascal of load pressure.
+    The effect added to an ideal critical-centre spool changes exactly those two, not the
+    flow gain, at null and at an opening."""
+    from hydrodesign.identification.rig_model import merritt_null_leakage
+
+    g_lam = merritt_null_leakage(H, 3e-6, ETA)
+    assert g_lam == pytest.approx(np.pi * H * 9e-12 / (32 * ETA))
+    x, pa, pb = ca.SX.sym("x"), ca.SX.sym("pa"), ca.SX.sym("pb")
+
+    def spool(g: float):
+        s = SpoolPorts(h=H, c_r=0.0, d=(0.0,) * 4, cd=CD, rho=RHO, eta=ETA, x_t=5e-8,
+                       dp_t=1e5, g_lam=g)
+        f = port_flows(x, PS, PT, pa, pb, s)
+        # load flow q_L = (q_a − q_b)/2 against the load pressure p_L = p_a − p_b, with the
+        # bridge's mean pressure held: p_a = (p_s + p_t + p_L)/2, p_b = (p_s + p_t − p_L)/2
+        q_l = 0.5 * (f.q_a - f.q_b)
+        return ca.Function("s", [x, pa, pb], [f.q_p, ca.jacobian(q_l, x),
+                                              0.5 * (ca.jacobian(q_l, pa)
+                                                     - ca.jacobian(q_l, pb))])
+
+    ideal, real = spool(0.0), spool(g_lam)
+    mid = 0.5 * (PS + PT)
+    for x0 in (0.0, 0.3 * X_MAX):
+        qi, kqi, kci = (float(v) for v in ideal(x0, mid, mid))
+        qr, kqr, kcr = (float(v) for v in real(x0, mid, mid))
+        assert kqr == pytest.approx(kqi, rel=1e-12)
+        assert kcr - kci == pytest.approx(-g_lam, rel=1e-9)
+        assert qr - qi == pytest.approx(g_lam * (PS - PT), rel=1e-9)

@@ -48,7 +48,7 @@ from ..io import write_text
 VALVE_PARAMETERS = ("valve.f_p1", "valve.zeta_p1", "valve.f_p2", "valve.zeta_p2", "valve.K_i",
                     "valve.v_m_max", "valve.r_pg", "valve.y_pg")
 ACTUATOR_PARAMETERS = ("valve.h_m", "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",
-                       "valve.c_rm", "actuator.C_li")
+                       "valve.c_rm", "valve.G_m", "actuator.C_li")
 
 
 def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:

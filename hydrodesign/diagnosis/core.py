@@ -725,12 +725,11 @@ def nominal_model_text(campaign: Campaign) -> str:
     before 22), but the nominal gap rises to 10.8 (SIDF 14.8, time 3.6; before 8.63), one
     held-out actuator unit (a050 x_p) at 43, and the base-compliance and leakage refits,
     at their bounds, halve it (shrink 0.57, not significant): kept constant until the whole
-    study is re-measured with it. No leakage across the piston (``internal_leakage=False``):
-    it is the diagnosis's ``leakage`` candidate, which ``identify``'s nominal carries."""
+    study is re-measured with it. No valve null leakage (``null_leakage=False``; identify's
+    nominal carries it): a leakage is a candidate the diagnosis must not assume."""
     from hydrodesign.identification.rig_model import model_from_campaign
 
-    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False,
-                               internal_leakage=False)
+    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False, null_leakage=False)
 
 
 def _sweep(fn, grid, scheduler, workers, desc):

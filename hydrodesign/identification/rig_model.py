@@ -17,19 +17,26 @@ build from the datasheets before any measurement (seed Chapter 3 starts from it)
   chamber 2 drains to the return pressure) and the valve's pressure-flow coefficient K_c at
   null, hence the damping of the hydraulic resonance. The grey-box fit identifies it
   (``hydrodesign identify``: chamber pressures at rest and the SIDF);
+- a laminar null leakage across every main land, G_m (effect ``null_leakage``, ports.py),
+  started at Merritt's (1967) K_c0 = π w r_c²/(32 μ) for the port width h_m and the clearance
+  c_rm; the fit identifies it. Why: a real critical-centre valve leaks at null through its
+  radial clearance, laminar, while its flow gain at null stays that of the ideal valve
+  (Merritt); the sharp-edge area h√(s² + c_r²) of (2.24) with a clearance large enough to
+  leak that much removes the flow gain within ±c_r of null. Measured on example_c, from its
+  measured first harmonics alone: the force balance A ΔP₁ = (−Mω² + jωb) X₁ gives
+  M = 1040 kg and b = 2300 N s/m at every amplitude and position (1–4 Hz), and the chambers'
+  continuity (Q = K_q x_m − K_c p − (V/E) ṗ, least squares over 1–40 Hz) a pressure–flow
+  slope K_c of 0.7–5.6·10⁻¹² m³/(s·Pa) per chamber (scattered) in the runs below the large
+  one, several times the listed bearing leakage of 3·10⁻¹³. With c_rm = 5 µm instead the
+  spool's few-µm amplitudes at the resonance lose 3.4 dB of flow gain, which the rig keeps;
+  without any such leakage the fit put the resonance's damping into b (3600 N s/m, 9° off
+  ΔP at 1 Hz). A leakage across the piston (``internal_leakage``, C_li) damps the resonance
+  as well (b 2256, C_li 4.7·10⁻¹³) but not the chambers' common mode: the smallest run's
+  p_1 is then 36° off at 1 Hz, with G_m 16° (G_m = 4.1·10⁻¹³: Merritt's r_c = 1.6 µm, beside
+  the fitted sharp-edge c_rm = 1.4 µm);
 - the actuator with the listed areas, stroke, viscous friction and bearing leakage (to the
-  tank), and a laminar leakage across the piston, C_li (effect ``internal_leakage``, started
-  at the component's assumed 5·10⁻¹³ m³/(s·Pa); the facts list none, the fit identifies it).
-  Why: a real rig's resonance is damped by a pressure–flow slope beyond the listed leakage,
-  which the fit would otherwise put into the viscous friction b. Measured on example_c, from
-  its measured first harmonics alone: the force balance A ΔP₁ = (−Mω² + jωb) X₁ gives
-  M = 1040 kg and b = 2300 N s/m at every amplitude and position (1–4 Hz), while the chambers'
-  continuity (Q = K_q x_m − K_c p − (V/E) ṗ, least squares over 1–40 Hz) gives a
-  pressure–flow slope K_c of 0.7–5.6·10⁻¹² m³/(s·Pa) per chamber (scattered) in the runs
-  below the large one, several times the listed bearing leakage of 3·10⁻¹³; a radial
-  clearance that large (5 µm) would remove the flow gain at the few-µm spool amplitudes of
-  the resonance, 3.4 dB there, which the rig keeps. Without C_li the fit took b = 3600
-  (example_c), 9° off ΔP at 1 Hz; with it C_li = 4.7·10⁻¹³ and b = 2260;
+  tank), optionally a leakage across the piston (``internal_leakage``, C_li, started at the
+  component's assumed value; the facts list none);
 - the lines as volume only: π d²/4 · L of each line added to the chamber's dead volume
   (PHYSICS.md §3: "dead volumes incl. lines if lines are not modelled");
 - the load mass, and the constant load force. Sign: the campaign's ``load.gravity_force`` is
@@ -77,6 +84,13 @@ def _fact(campaign: Campaign, key: str) -> float:
     return value
 
 
+def merritt_null_leakage(width: float, clearance: float, viscosity: float) -> float:
+    """Laminar null-leakage conductance of one land of a practical critical-centre valve,
+    K_c0 = π w r_c²/(32 μ) [m³/(s·Pa)] (Merritt 1967, ch. 5): port width ``width`` w [m],
+    radial clearance ``clearance`` r_c [m], dynamic viscosity ``viscosity`` μ [Pa s]."""
+    return math.pi * width * clearance ** 2 / (32.0 * viscosity)
+
+
 def _s(text: str) -> str:
     """A TOML basic string (JSON string syntax is valid TOML; UTF-8 kept)."""
     return json.dumps(text, ensure_ascii=False)
@@ -93,14 +107,15 @@ CLEARANCE = 2.0e-6
 
 
 def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE,
-                        pilot_gain: bool = True, internal_leakage: bool = True) -> str:
+                        pilot_gain: bool = True, null_leakage: bool = True,
+                        internal_leakage: bool = False) -> str:
     """TOML text (``hydrodesign.modelfile`` format) of the rig's nominal model (module docstring).
     ``clearance``: the main spool's radial clearance c_rm [m]; 0 gives ideal critical-centre
     ports without port leakage (the nominal model before the clearance was added).
     ``pilot_gain``: the pilot flow gain that falls with the opening (effect ``pilot_flow_gain``,
     started at the seed's clearance share r = 0.31); False: a constant pilot flow gain up to the
-    pilot-flow limit. ``internal_leakage``: the leakage across the piston C_li (module
-    docstring); False: only the listed bearing leakage. Raises
+    pilot-flow limit. ``null_leakage``: the valve's laminar null leakage G_m (module
+    docstring). ``internal_leakage``: a leakage across the piston C_li as well. Raises
     :class:`~hydrodesign.errors.InputError` if a needed fact is missing or the valve is not a
     three-stage valve (the only nominal valve structure here)."""
     if not clearance >= 0.0:
@@ -121,6 +136,7 @@ def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE,
         d = _fact(campaign, f"line_{i}.inner_diameter")
         return math.pi * d * d / 4.0 * _fact(campaign, f"line_{i}.length")
 
+    mu = _fact(campaign, "fluid.density") * _fact(campaign, "fluid.kinematic_viscosity")
     v10 = _fact(campaign, "actuator.dead_volume_1") + line_volume(1)
     v20 = _fact(campaign, "actuator.dead_volume_2") + line_volume(2)
     leak = _fact(campaign, "actuator.bearing_leakage")
@@ -170,12 +186,18 @@ def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE,
         "[components.valve]",
         'type = "reduced-three-stage-valve"',
         f"effects = {{ port_leakage = {'true' if clearance > 0 else 'false'}, "
+        f"null_leakage = {'true' if null_leakage else 'false'}, "
         f"pilot_flow_limit = true, pilot_flow_gain = {'true' if pilot_gain else 'false'} }}",
         "[components.valve.parameters]",
         *(_entry(n, valve.values[n], _UNITS[n], sized) for n in _VALVE_SIZED),
         _entry("c_rm", clearance, "m", "seed text: radial clearance of order 2 µm (p. 45); "
                "not in the campaign's [rig] facts, identified by the fit"
                if clearance > 0 else src + "valve.kind (ideal critical-centre ports)"),
+        *((_entry("G_m", merritt_null_leakage(valve.values["h_m"], clearance or CLEARANCE,
+                                              mu), "m^3/(s*Pa)",
+                  f"start value: Merritt's K_c0 = π w r_c²/(32 μ) with w = h_m, r_c = "
+                  f"{(clearance or CLEARANCE) * 1e6:g} µm, μ = ρν of the listed fluid; "
+                  f"identified by the fit"),) if null_leakage else ()),
         *(_entry(f"d_m{i}", 0.0, "m", src + "valve.kind (nominal: critical-centre lands)")
           for i in range(1, 5)),
         *((_entry("r_pg", _PILOT["r_pg"].default, "1", _PILOT["r_pg"].source + "; "

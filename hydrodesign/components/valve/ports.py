@@ -28,6 +28,18 @@ a turbulent edge term ``Δp_turb = ρ Q² / (2 C_d² h² c_r²)``. The quadratic
 which tends to the open-land flow with area ``h c_r`` as ``L → 0`` (continuity, the point of
 the construction) and to zero for ``c_r → 0`` (no clearance, no leakage).
 
+**Laminar null leakage** (``g_lam``, a switchable effect of the stages that pass it): a
+constant laminar conductance across every land, ``Q = g_lam Δp``, added to the flows above.
+Merritt (1967, ch. 5, leakage of a practical critical-centre valve) finds the null leakage of
+a real critical-centre valve laminar through the radial clearance, with the pressure
+sensitivity ``K_c0 = π w r_c²/(32 μ)`` (w the port width, r_c the clearance) and the flow
+gain at null that of the ideal valve. Per land ``g_lam = K_c0`` (a symmetric bridge of four
+such lands has the load-flow slope ``−g_lam`` and the null leakage ``g_lam (p_s − p_t)``).
+It is the null value, kept over the whole stroke: beyond a few µm the orifice flow of an
+open land is orders of magnitude larger, and an overlapped land's (2.18) leakage is then
+below it. The sharp-edge area (2.17) with a clearance as large would instead remove the
+flow gain within ±c_r of null (the area's slope s/√(s² + c_r²) vanishes there).
+
 **Smoothing** (for Newton / Ipopt / CVODES; all through ``components/smooth.py``):
 
 - the open/closed switch of each land is a blend ``Q = σ(s) Q_open + (1 − σ(s)) Q_leak`` with
@@ -71,7 +83,8 @@ class SpoolPorts:
     lands 1–4 [m] (negative = overlap); ``cd``: discharge coefficient; ``rho``: density
     [kg/m³]; ``eta``: dynamic viscosity [Pa s]; ``x_t``: land transition width [m];
     ``dp_t``: laminar transition pressure [Pa]; ``leakage``: whether overlapped lands leak
-    through the clearance (2.18); ``cos_theta``: cosine of the jet angle (2.19).
+    through the clearance (2.18); ``cos_theta``: cosine of the jet angle (2.19); ``g_lam``:
+    laminar null-leakage conductance of each land [m³/(s·Pa)] (module docstring; 0: none).
     """
 
     h: Expr
@@ -84,6 +97,7 @@ class SpoolPorts:
     dp_t: Expr
     leakage: bool = True
     cos_theta: Expr = 0.358
+    g_lam: Expr = 0.0
 
 
 class PortFlows(NamedTuple):
@@ -132,11 +146,12 @@ def land_flow(s: Expr, dp: Expr, g: SpoolPorts) -> Expr:
     blend of the open orifice (2.16)/(2.17) and the overlapped leakage (2.18)."""
     sigma = open_fraction(s, g.x_t)
     q_open = orifice_flow(g.cd, opening_area(s, g.h, g.c_r, g.x_t), dp, g.rho, g.dp_t)
+    q_lam = g.g_lam * dp
     if not g.leakage:
-        return sigma * q_open
+        return sigma * q_open + q_lam
     q_leak = overlap_leakage(dp, smooth_max0(-s, g.x_t), g.h, g.c_r, g.cd, g.rho, g.eta,
                              g.dp_t)
-    return sigma * q_open + (1.0 - sigma) * q_leak
+    return sigma * q_open + (1.0 - sigma) * q_leak + q_lam
 
 
 def land_drops(p_s: Expr, p_t: Expr, p_a: Expr, p_b: Expr) -> tuple[Expr, Expr, Expr, Expr]:

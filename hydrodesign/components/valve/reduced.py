@@ -74,7 +74,8 @@ def _ports(c: Component, stage: str, h: ca.SX) -> SpoolPorts:
     return SpoolPorts(h=h, c_r=p(f"c_r{stage}"),
                       d=tuple(p(f"d_{stage}{i}") for i in range(1, 5)),  # type: ignore[arg-type]
                       cd=p("C_d"), rho=p("rho"), eta=p("eta"), x_t=p(f"x_t{stage}"),
-                      dp_t=p("dp_t"), leakage=c.on("port_leakage"))
+                      dp_t=p("dp_t"), leakage=c.on("port_leakage"),
+                      g_lam=p(f"G_{stage}") if c.on("null_leakage") else 0.0)
 
 
 def _port_residuals(c: Component, x: ca.SX, g: SpoolPorts) -> object:
@@ -107,6 +108,11 @@ class ReducedThreeStageValve(Component):
     Effect ``pilot_flow_gain``: the pilot flow gain falls with the pilot opening, the share
     ``r_pg`` of the small-signal gain fading over ``y_pg`` of the pilot flow
     (:func:`pilot_flow_gain`); the small-signal loop is unchanged.
+
+    Effect ``null_leakage``: a laminar conductance ``G_m`` across every main land (ports.py,
+    Merritt's practical critical-centre valve, K_c0 = π w r_c²/(32 μ)): the null leakage and
+    pressure-flow slope of a real valve without the loss of flow gain near null that the
+    sharp-edge area with a clearance (2.24) brings.
 
     Effect ``opening_limit``: the port flows see the opening ``x_m_open·sat(x_m/x_m_open)``
     (smooth saturation :func:`saturate`, corner 5 %): beyond ±``x_m_open`` the port windows
@@ -143,6 +149,9 @@ class ReducedThreeStageValve(Component):
         nonnegative("c_rm", "m", 2.0e-6, "radial clearance of the main spool",
                     "seed text: order 2 µm (p. 45)"),
         *_lands("m", "assumed: critical centre"),
+        nonnegative("G_m", "m^3/(s*Pa)", 1.0e-12, "laminar null-leakage conductance of each "
+                    "main land (effect null_leakage; ports.py)", "assumed: Merritt's "
+                    "π w r_c²/(32 μ) for r_c ≈ 2.5 µm, w = h_m, ISO VG 32"),
         positive("x_tm", "m", 5.0e-7, "land transition width of the smoothed port switch",
                  "chosen: 0.05 % of x_m_max"),
         positive("x_m_open", "m", 1.0e-3, "spool opening at which the port windows are fully "
@@ -161,6 +170,8 @@ class ReducedThreeStageValve(Component):
     )
     EFFECTS = (
         Effect("port_leakage", True, "clearance leakage of overlapped main lands (2.25)"),
+        Effect("null_leakage", False, "laminar null leakage G_m Δp across every main land "
+               "(Merritt 1967: a practical critical-centre valve; ports.py)"),
         Effect("pilot_flow_limit", True, "pilot flow limited to ±1 (pilot spool stroke)"),
         Effect("pilot_flow_gain", False, "pilot flow gain falls with the pilot opening: the "
                "share r_pg of the small-signal gain fades over y_pg (clearance flow near "

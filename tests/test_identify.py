@@ -46,10 +46,11 @@ def nominal():
 
 @pytest.fixture(scope="module")
 def nominal_plain():
-    """The nominal model without the valve's laminar null leakage (null_leakage=False), the
-    model the port-geometry tests below were measured with."""
+    """The nominal model without the valve's laminar null leakage and the cavitation floor,
+    the model the port-geometry tests below were measured with."""
     c0 = read_campaign(f"{DATA}/example_c")
-    _, info = loads_model(model_from_campaign(c0, null_leakage=False), "nominal")
+    _, info = loads_model(model_from_campaign(c0, null_leakage=False, cavitation=False),
+                          "nominal")
     return c0, info.dae
 
 
@@ -396,7 +397,7 @@ def _land_fit(nom, d: float, amplitudes):
     two-input DF is approximate, and they outweigh the x_p points. Rig and model without the
     valve's laminar null leakage (``nominal_plain``): with G_m = 6.4·10⁻¹³ (the nominal's
     start) in both, the overlap comes out +13 % and the underlap −0.4 % (measured): the
-    laminar leak bridges the dead band."""
+    laminar leak bridges the dead band; with the cavitation floor in both, +23 % and −0.4 %."""
     truth = nom.with_parameters(**{k: d for k in LANDS})
     runs = [rig.stepped_sine_run(f"runs/a{a}.csv", "actuator", [2.0, 3.5, 6.0], a,
                                  ["x_m", "dp", "x_p", "p_1", "p_2"], 0.575, t_min_settle=0.5,
@@ -451,9 +452,10 @@ def test_example_a_overlap_from_the_amplitude_dependence():
     from hydrodesign.identification.fit import static_points
 
     camp = read_campaign(f"{DATA}/example_a")
-    # as the land fits above were measured: no laminar null leakage, points admitted by their
-    # own distortion
-    _, info = loads_model(model_from_campaign(camp, null_leakage=False), "example_a")
+    # as the land fits above were measured: no laminar null leakage nor cavitation floor,
+    # points admitted by their own distortion
+    _, info = loads_model(model_from_campaign(camp, null_leakage=False, cavitation=False),
+                          "example_a")
     start = info.dae.with_parameters(**{k: -0.02e-3 for k in LANDS}, **{"valve.c_rm": 3e-6})
     runs = [r.file for r in camp.runs_of("actuator", "stepped-sine") if "x057_a" in r.file]
     pts = fit_points(camp, estimate_sidf(camp, runs), runs=runs, f_max=8.0,
@@ -490,8 +492,8 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal_plain):
     p1, p2, _ = rest(0.0)
     assert p2 < 5e5 and abs(p1 - meas["p_1"]) > 40e5
     # the same with the ideal-port nominal model (clearance=0: no port leakage at all)
-    _, info0 = loads_model(model_from_campaign(c0, clearance=0.0, null_leakage=False),
-                           "ideal ports")
+    _, info0 = loads_model(model_from_campaign(c0, clearance=0.0, null_leakage=False,
+                                               cavitation=False), "ideal ports")
     op0 = trim(info0.dae, at={"x": st[0].position, "F": 0.0})
     assert op0.value("actuator.p_1") == pytest.approx(68.1e5, rel=0.01)
     assert op0.value("actuator.p_2") == pytest.approx(2.7e5, rel=0.05)
@@ -538,18 +540,47 @@ def test_example_c_fit_keeps_the_rigs_force_balance():
     assert 1e-6 < r_c < 5e-6
 
 
+def test_example_c_chamber_pressures_stay_above_zero_as_the_rigs():
+    """A fluid's absolute pressure cannot fall below zero: it cavitates. example_c's large
+    run drives the chambers down to 0 bar at 2.8 and 4 Hz (measured minimum −0.04 bar, the
+    sensor noise); the nominal model with the cavitation floor stays above zero there,
+    without it the chamber is pulled far below zero (measured −127 bar for the fitted
+    model)."""
+    from hydrodesign.identification.validate import validate_run
+
+    camp = read_campaign(f"{DATA}/example_c")
+    run = next(r for r in camp.runs if r.file == "runs/act_sine_x057_large.csv.gz")
+    low = [s for s in run.segments if s.frequency >= 2.8]
+    k = np.zeros(run.t.size, bool)
+    for seg in low:
+        k |= (run.t >= seg.t_measure) & (run.t < seg.t_end)
+    p_meas = np.minimum(run.data["p_1"][k], run.data["p_2"][k])
+    assert -0.1e5 < p_meas.min() < 0.5e5
+
+    def lowest(cavitation: bool) -> float:
+        _, info = loads_model(model_from_campaign(camp, cavitation=cavitation), "nominal")
+        sim = validate_run(info.dae, run, camp.sample_rate).simulated
+        ks = np.zeros(sim.t.size, bool)
+        for seg in low:
+            ks |= (sim.t >= seg.t_measure) & (sim.t < seg.t_end)
+        return float(min(sim.data["p_1"][ks].min(), sim.data["p_2"][ks].min()))
+
+    assert 0.0 < lowest(True) < 0.5e5
+    assert lowest(False) < -10e5
+
+
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured (session 11: identify on every stepped-sine "
                    "run; ΔP/a_p points admitted by the piston velocity's distortion; the valve's "
-                   "laminar null leakage fitted: E 1.29e9, M 1042 kg, b 2254 N s/m, G_m "
-                   "4.1e-13, C_lb 2.0e-13). Simulated SIDF (frf_check, up to 100 Hz): every "
-                   "output of every run within 1 dB / 5 deg but x085 (x_p 1.68 dB, ΔP 1.04, "
-                   "a_p 1.05, p_1 1.10 at 15.4 Hz, above its resonance; x030's mirror point "
-                   "0.64 dB), a015 (x_p 1.20 dB at 24 Hz; p_1 16.2 deg / 0.93 dB and p_2 "
-                   "1.34 dB at 1 Hz, the chambers' common mode) and the large run's p_2 "
-                   "(9.3 deg at 4 Hz). Step runs: the rig limit-cycles (10.93 Hz, kp = 5 1/m "
-                   "beyond the loop's margin), the model at 11.10 Hz, its cycle drifts in "
-                   "phase: NRMSE x_p 73 % / 17 %, ΔP 97 % / 101 %")
+                   "laminar null leakage fitted and the cavitation floor on: E 1.29e9, M 1042 "
+                   "kg, b 2254 N s/m, G_m 4.1e-13, C_lb 2.0e-13). Simulated SIDF (frf_check, "
+                   "up to 100 Hz): every output of every run within 1 dB / 5 deg but x085 "
+                   "(x_p 1.69 dB, ΔP 1.04, a_p 1.05, p_1 1.10 at 15.4 Hz, above its "
+                   "resonance; x030's mirror point 0.63 dB) and a015 (x_p 1.21 dB at 24 Hz; "
+                   "p_1 16.3 deg / 0.93 dB and p_2 1.34 dB at 1 Hz, the chambers' common "
+                   "mode). Step runs: the rig limit-cycles (10.93 Hz, kp = 5 1/m beyond the "
+                   "loop's margin, growing from the start of the record), the model at "
+                   "11.02 Hz, its cycle drifts in phase: NRMSE x_p 41 % / 6 %, ΔP 55 % / 35 %")
 def test_example_c_fits_every_run_and_validates_the_steps():
     """Issue 4 on example_c: the fitted model's FRFs (its simulated SIDF, which is its
     describing function however non-linear the run) within 1 dB and 5° of the measured SIDF
@@ -683,8 +714,8 @@ def test_example_c_identified_model_limit_cycles_as_the_rig():
     to the end of the record, where NRMSE cannot judge a model: the cycle's phase drifts):
     the identified model (default fit runs) cycles too, at the rig's frequency within 2 % and
     its ΔP and x_p amplitude within 15 % (measured, session 8: 11.09 Hz against 10.93,
-    amplitudes 5 % and 8 % low; session 11, with the valve's laminar null leakage and b from
-    the force balance: 11.10 Hz, 5 % and 8 % low)."""
+    amplitudes 5 % and 8 % low; session 11, with the valve's laminar null leakage, b from
+    the force balance and the cavitation floor: 11.05 Hz, 4 % and 6 % low)."""
     from hydrodesign.commands.identify import identify
 
     camp = read_campaign(f"{DATA}/example_c")

@@ -72,6 +72,15 @@ class Actuator(Component):
     :func:`~hydrodesign.components.fluid.effective_bulk_modulus` (isothermal air fraction
     ``alpha_air`` at ``p_air``), otherwise E_i = E.
 
+    Cavitation (effect ``cavitation``): a chamber pressure cannot fall below zero absolute;
+    as it approaches the vapour and air-release pressure, dissolved gas comes out and the
+    fluid turns soft. Written with the same E_eff(p_i) and a small gas fraction ``alpha_cav``
+    at ``p_air`` (added to ``alpha_air`` when both effects are on): E_eff → p as p → 0, so the
+    pressure levels off just above zero, while above 20 bar the oil's E is changed by < 0.3 %
+    (α = 10⁻⁴). The floor, not the fraction, is what matters: on example_c's large run, whose
+    chambers touch 0 bar at 2–4 Hz (the model without it went to −127 bar), α from 10⁻⁵ to
+    10⁻³ gives the same describing functions within 0.1 dB / 0.1°.
+
     Base compliance (effect ``base_compliance``, :mod:`~hydrodesign.components.base`): the
     cylinder sits on a spring-damper base; ``x``/``v`` are then the piston's position and
     velocity in the cylinder and the output ``a`` the load's absolute acceleration. Sensor
@@ -122,6 +131,9 @@ class Actuator(Component):
                     source="assumed"),
         positive("p_air", "Pa", 1e5, "absolute pressure at which alpha_air is given",
                  source="assumed (atmospheric)"),
+        nonnegative("alpha_cav", "1", 1e-4, "gas fraction at p_air released near zero "
+                    "pressure (effect cavitation)", upper=1.0,
+                    source="assumed: the floor it makes, not its value, matters (docstring)"),
         *BASE_PARAMETERS,
         *SENSOR_PARAMETERS,
     )
@@ -133,6 +145,8 @@ class Actuator(Component):
         Effect("stribeck_friction", False, "Stribeck peak of the friction at low speed"),
         Effect("end_stops", True, "stiff spring-damper beyond [0, stroke]"),
         Effect("entrained_air", False, "pressure-dependent bulk modulus from free air"),
+        Effect("cavitation", False, "the fluid turns soft as a chamber pressure approaches "
+               "zero absolute (released gas alpha_cav): pressures stay above zero"),
         Effect("chamber_compliance", True, "chamber pressures as states (oil compliance V_i/E_i "
                "in the actuator); off when a line model holds the chambers (ModalLine)"),
         BASE_EFFECT,
@@ -189,11 +203,11 @@ class Actuator(Component):
 
         V1 = self.par("V_10") + A1 * x
         V2 = self.par("V_20") + A2 * (s - x)
-        if self.on("entrained_air"):
-            E1 = effective_bulk_modulus(p1, self.par("E"), self.par("alpha_air"),
-                                        self.par("p_air"))
-            E2 = effective_bulk_modulus(p2, self.par("E"), self.par("alpha_air"),
-                                        self.par("p_air"))
+        if self.on("entrained_air") or self.on("cavitation"):
+            gas = ((self.par("alpha_air") if self.on("entrained_air") else 0.0)
+                   + (self.par("alpha_cav") if self.on("cavitation") else 0.0))
+            E1 = effective_bulk_modulus(p1, self.par("E"), gas, self.par("p_air"))
+            E2 = effective_bulk_modulus(p2, self.par("E"), gas, self.par("p_air"))
         else:
             E1 = E2 = self.par("E")
 

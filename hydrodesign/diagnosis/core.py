@@ -726,10 +726,13 @@ def nominal_model_text(campaign: Campaign) -> str:
     held-out actuator unit (a050 x_p) at 43, and the base-compliance and leakage refits,
     at their bounds, halve it (shrink 0.57, not significant): kept constant until the whole
     study is re-measured with it. No valve null leakage (``null_leakage=False``; identify's
-    nominal carries it): a leakage is a candidate the diagnosis must not assume."""
+    nominal carries it): a leakage is a candidate the diagnosis must not assume. No
+    cavitation floor (``identify``'s nominal has it): every finding of the diagnosis was
+    measured without it, and its entrained-air candidate makes the same floor."""
     from hydrodesign.identification.rig_model import model_from_campaign
 
-    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False, null_leakage=False)
+    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False, null_leakage=False,
+                               cavitation=False)
 
 
 def _sweep(fn, grid, scheduler, workers, desc):

@@ -36,7 +36,10 @@ build from the datasheets before any measurement (seed Chapter 3 starts from it)
   the fitted sharp-edge c_rm = 1.4 µm);
 - the actuator with the listed areas, stroke, viscous friction and bearing leakage (to the
   tank), optionally a leakage across the piston (``internal_leakage``, C_li, started at the
-  component's assumed value; the facts list none);
+  component's assumed value; the facts list none), and the cavitation floor (effect
+  ``cavitation``: the chamber pressures stay above zero absolute, as a real fluid's do).
+  Measured on example_c's large run, whose chambers touch 0 bar at 2–4 Hz: without it the
+  model's went to −127 bar, p_2 9.3° and x_p 4.7° off at 4 Hz; with it 0.7° and 0.5°;
 - the lines as volume only: π d²/4 · L of each line added to the chamber's dead volume
   (PHYSICS.md §3: "dead volumes incl. lines if lines are not modelled");
 - the load mass, and the constant load force. Sign: the campaign's ``load.gravity_force`` is
@@ -108,14 +111,15 @@ CLEARANCE = 2.0e-6
 
 def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE,
                         pilot_gain: bool = True, null_leakage: bool = True,
-                        internal_leakage: bool = False) -> str:
+                        internal_leakage: bool = False, cavitation: bool = True) -> str:
     """TOML text (``hydrodesign.modelfile`` format) of the rig's nominal model (module docstring).
     ``clearance``: the main spool's radial clearance c_rm [m]; 0 gives ideal critical-centre
     ports without port leakage (the nominal model before the clearance was added).
     ``pilot_gain``: the pilot flow gain that falls with the opening (effect ``pilot_flow_gain``,
     started at the seed's clearance share r = 0.31); False: a constant pilot flow gain up to the
     pilot-flow limit. ``null_leakage``: the valve's laminar null leakage G_m (module
-    docstring). ``internal_leakage``: a leakage across the piston C_li as well. Raises
+    docstring). ``internal_leakage``: a leakage across the piston C_li as well.
+    ``cavitation``: the chamber pressures' floor at zero absolute (module docstring). Raises
     :class:`~hydrodesign.errors.InputError` if a needed fact is missing or the valve is not a
     three-stage valve (the only nominal valve structure here)."""
     if not clearance >= 0.0:
@@ -209,6 +213,7 @@ def model_from_campaign(campaign: Campaign, clearance: float = CLEARANCE,
         'type = "actuator"',
         f"effects = {{ bearing_leakage = {'true' if leak > 0 else 'false'}, "
         f"internal_leakage = {'true' if internal_leakage else 'false'}, "
+        f"cavitation = {'true' if cavitation else 'false'}, "
         f"coulomb_friction = false, end_stops = true }}",
         "[components.actuator.parameters]",
         _entry("stroke", stroke, "m", src + "actuator.stroke"),

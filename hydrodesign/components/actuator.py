@@ -76,7 +76,7 @@ class Actuator(Component):
     as it approaches the vapour and air-release pressure, dissolved gas comes out and the
     fluid turns soft. Written with the same E_eff(p_i) and a small gas fraction ``alpha_cav``
     at ``p_air`` (added to ``alpha_air`` when both effects are on): E_eff → p as p → 0, so the
-    pressure levels off just above zero, while above 20 bar the oil's E is changed by < 0.3 %
+    pressure levels off just above zero, while above 20 bar the oil's E is changed by < 0.4 %
     (α = 10⁻⁴). The floor, not the fraction, is what matters: on example_c's large run, whose
     chambers touch 0 bar at 2–4 Hz (the model without it went to −127 bar), α from 10⁻⁵ to
     10⁻³ gives the same describing functions within 0.1 dB / 0.1°.

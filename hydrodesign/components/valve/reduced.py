@@ -151,7 +151,7 @@ class ReducedThreeStageValve(Component):
         *_lands("m", "assumed: critical centre"),
         nonnegative("G_m", "m^3/(s*Pa)", 1.0e-12, "laminar null-leakage conductance of each "
                     "main land (effect null_leakage; ports.py)", "assumed: Merritt's "
-                    "π w r_c²/(32 μ) for r_c ≈ 2.5 µm, w = h_m, ISO VG 32"),
+                    "π w r_c²/(32 μ) for r_c ≈ 2 µm, w = h_m, ISO VG 32"),
         positive("x_tm", "m", 5.0e-7, "land transition width of the smoothed port switch",
                  "chosen: 0.05 % of x_m_max"),
         positive("x_m_open", "m", 1.0e-3, "spool opening at which the port windows are fully "

@@ -571,16 +571,16 @@ def test_example_c_chamber_pressures_stay_above_zero_as_the_rigs():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured (session 11: identify on every stepped-sine "
-                   "run; ΔP/a_p points admitted by the piston velocity's distortion; the valve's "
-                   "laminar null leakage fitted and the cavitation floor on: E 1.29e9, M 1042 "
-                   "kg, b 2254 N s/m, G_m 4.1e-13, C_lb 2.0e-13). Simulated SIDF (frf_check, "
-                   "up to 100 Hz): every output of every run within 1 dB / 5 deg but x085 "
-                   "(x_p 1.69 dB, ΔP 1.04, a_p 1.05, p_1 1.10 at 15.4 Hz, above its "
-                   "resonance; x030's mirror point 0.63 dB) and a015 (x_p 1.21 dB at 24 Hz; "
-                   "p_1 16.3 deg / 0.93 dB and p_2 1.34 dB at 1 Hz, the chambers' common "
-                   "mode). Step runs: the rig limit-cycles (10.93 Hz, kp = 5 1/m beyond the "
-                   "loop's margin, growing from the start of the record), the model at "
-                   "11.02 Hz, its cycle drifts in phase: NRMSE x_p 41 % / 6 %, ΔP 55 % / 35 %")
+                   "run; x_p/ΔP/a_p points admitted by the piston velocity's distortion; the "
+                   "valve's laminar null leakage fitted and the cavitation floor on: E 1.30e9, "
+                   "M 1044 kg, b 2246 N s/m, G_m 4.0e-13, C_lb 1.9e-13). Simulated SIDF "
+                   "(frf_check, up to 100 Hz): every output of every run within 1 dB / 5 deg "
+                   "but x085's x_p (1.36 dB at 15.4 Hz, above its resonance; its ΔP 0.79 dB, "
+                   "x030's x_p 0.44 dB) and a015's chamber pressures one by one at 1 Hz (p_1 "
+                   "18.9 deg / 0.91 dB, p_2 1.45 dB: the chambers' common mode). Step runs: "
+                   "the rig limit-cycles (10.93 Hz, kp = 5 1/m beyond the loop's margin, "
+                   "growing from the start of the record), the model at 11.04 Hz, its cycle "
+                   "drifts in phase: NRMSE x_p 52 % / 7 %, ΔP 69 % / 43 %")
 def test_example_c_fits_every_run_and_validates_the_steps():
     """Issue 4 on example_c: the fitted model's FRFs (its simulated SIDF, which is its
     describing function however non-linear the run) within 1 dB and 5° of the measured SIDF
@@ -715,7 +715,7 @@ def test_example_c_identified_model_limit_cycles_as_the_rig():
     the identified model (default fit runs) cycles too, at the rig's frequency within 2 % and
     its ΔP and x_p amplitude within 15 % (measured, session 8: 11.09 Hz against 10.93,
     amplitudes 5 % and 8 % low; session 11, with the valve's laminar null leakage, b from
-    the force balance and the cavitation floor: 11.05 Hz, 4 % and 6 % low)."""
+    the force balance and the cavitation floor: 11.07 Hz, 4 % and 7 % low)."""
     from hydrodesign.commands.identify import identify
 
     camp = read_campaign(f"{DATA}/example_c")

@@ -278,34 +278,40 @@ class FitResult:
 
 
 # ---- data selection ---------------------------------------------------------------------------
-#: the outputs that are linear images of the piston motion (the mechanics
-#: M ẍ = A ΔP − b ẋ − F is linear): a point of theirs is judged by the distortion of the
-#: piston velocity (:func:`_admission_distortion`), with the harmonics weighted by k^power
-#: relative to the output itself (x_p → ẋ: k; a_p → ẋ: 1/k)
+#: the measured signals of the piston motion and the power k^power that turns their k-th
+#: harmonic into the velocity's (x_p → ẋ: k; a_p → ẋ: 1/k), :func:`_admission_distortion`
 MOTION_OUTPUTS: dict[str, int] = {"x_p": 1, "a_p": -1}
 
 
 def _admission_distortion(row, rows: Mapping) -> float:
     """The distortion that admits ``row`` to a fit (:func:`fit_points`): its own HOSIDF
     distortion, except for the piston's motion and force outputs (x_p, a_p, ΔP), judged by
-    the distortion of the segment's piston *velocity*.
+    the distortion of the segment's piston *velocity*, from whichever of x_p and a_p gives
+    the smaller value (both measure it; noise only adds to a harmonic's estimate, and the
+    position's harmonics are buried in noise at high frequency, the acceleration's at low).
 
     Why: the non-linearity of an actuator run is the valve's flow, which sets the velocity;
-    the rest of the chain to x_p, a_p and ΔP is linear (the mechanics A ΔP = M ẍ + b ẋ + F,
-    an integrator), and a linear filter passes the first harmonic exactly, however it weighs
-    the higher ones. ΔP and a_p weigh the k-th harmonic of the motion k² times more than x_p
-    does, so their own distortion is large wherever the motion carries a few per cent of
-    harmonics (example_c, 1–4 Hz: x_p 0.03–0.07, ΔP and a_p 0.11–0.47): judging them by it
-    left the fit without the low-frequency force balance, which alone separates the viscous
-    friction b from the hydraulic damping of the resonance (valve K_c, leakage)."""
+    the rest of the chain to x_p, a_p and ΔP is an integrator and the mechanics
+    A ΔP = M ẍ + b ẋ + F, linear, and a linear filter passes the first harmonic exactly,
+    however it weighs the higher ones. ΔP and a_p weigh the k-th harmonic of the motion up to
+    k² times more than x_p does, so their own distortion is large wherever the motion carries a
+    few per cent of harmonics (example_c, 1–4 Hz: x_p 0.03–0.07, ΔP and a_p 0.11–0.47): judged
+    by it the fit lost the low-frequency force balance, which alone separates the viscous
+    friction b from the hydraulic damping of the resonance (valve K_c, leakage).
+
+    The premise is linear mechanics. A friction force non-linearity (Coulomb) makes the
+    admitted low-frequency points rest on the friction's describing function; measured: the
+    diagnosis study's campaign with withheld Coulomb friction, diagnosed with this rule (its
+    first form, the velocity's distortion from x_p alone), has its friction refit to the
+    bound and not selected (shrink 0.28), one reason the diagnosis keeps the own-distortion
+    rule (``diagnosis.core.MOTION_DISTORTION``)."""
     own = row.distortion if np.isfinite(row.distortion) else 0.0
     if row.output not in (*MOTION_OUTPUTS, "dp"):
         return own
-    for out, power in MOTION_OUTPUTS.items():
-        ref = rows.get((row.run, out, row.frequency_hz))
-        if ref is not None and ref.harmonic_ratios:
-            return ref.weighted_distortion(power)
-    return own
+    est = [ref.weighted_distortion(power) for out, power in MOTION_OUTPUTS.items()
+           if (ref := rows.get((row.run, out, row.frequency_hz))) is not None
+           and ref.harmonic_ratios]
+    return min(est) if est else own
 
 
 def fit_points(campaign: Campaign, table: SidfTable | None = None,

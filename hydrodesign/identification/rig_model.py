@@ -32,14 +32,15 @@ build from the datasheets before any measurement (seed Chapter 3 starts from it)
   without any such leakage the fit put the resonance's damping into b (3600 N s/m, 9° off
   ΔP at 1 Hz). A leakage across the piston (``internal_leakage``, C_li) damps the resonance
   as well (b 2256, C_li 4.7·10⁻¹³) but not the chambers' common mode: the smallest run's
-  p_1 is then 36° off at 1 Hz, with G_m 16° (G_m = 4.1·10⁻¹³: Merritt's r_c = 1.6 µm, beside
-  the fitted sharp-edge c_rm = 1.4 µm);
+  p_1 is then 36° off at 1 Hz, with G_m 16° (measured with the first form of the admission
+  rule, ``fit._admission_distortion``; now G_m = 4.0·10⁻¹³, Merritt's r_c = 1.6 µm, beside
+  the fitted sharp-edge c_rm = 1.45 µm);
 - the actuator with the listed areas, stroke, viscous friction and bearing leakage (to the
   tank), optionally a leakage across the piston (``internal_leakage``, C_li, started at the
   component's assumed value; the facts list none), and the cavitation floor (effect
   ``cavitation``: the chamber pressures stay above zero absolute, as a real fluid's do).
   Measured on example_c's large run, whose chambers touch 0 bar at 2–4 Hz: without it the
-  model's went to −127 bar, p_2 9.3° and x_p 4.7° off at 4 Hz; with it 0.7° and 0.5°;
+  model's went to −127 bar, p_2 9.3° and x_p 4.7° off at 4 Hz; with it below 1°;
 - the lines as volume only: π d²/4 · L of each line added to the chamber's dead volume
   (PHYSICS.md §3: "dead volumes incl. lines if lines are not modelled");
 - the load mass, and the constant load force. Sign: the campaign's ``load.gravity_force`` is

@@ -80,7 +80,7 @@ from hydrodesign.core.trim import trim
 
 from .data import Campaign
 from .rig import COLUMNS, valve_alone
-from .sidf import SidfTable, estimate_sidf
+from .sidf import SidfPoint, SidfTable, estimate_sidf
 
 #: weight λ of the pull to the start values in the NLP objective (module docstring)
 PRIOR_WEIGHT = 1e-3
@@ -283,7 +283,8 @@ class FitResult:
 MOTION_OUTPUTS: dict[str, int] = {"x_p": 1, "a_p": -1}
 
 
-def _admission_distortion(row, rows: Mapping) -> float:
+def _admission_distortion(row: SidfPoint,
+                          rows: Mapping[tuple[str, str, float], SidfPoint]) -> float:
     """The distortion that admits ``row`` to a fit (:func:`fit_points`): its own HOSIDF
     distortion, except for the piston's motion and force outputs (x_p, a_p, ΔP), judged by
     the distortion of the segment's piston *velocity*, from whichever of x_p and a_p gives

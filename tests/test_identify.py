@@ -391,8 +391,9 @@ def _land_fit(nom, d: float, amplitudes):
     sines at 2–6 Hz, default sensor noise; the common land width fitted (four lands tied)
     with the two-input describing function centred on the measured means. Points admitted by
     their own distortion, as the diagnosis (whose overlap and underlap candidates these fits
-    are) admits them: judged by the piston velocity's distortion instead (identify's rule),
-    the same fits come out −51 % (overlap) and −19 % (underlap), measured: at a limit of 1.0
+    are) admits them: judged by the piston velocity's distortion instead (identify's rule, in
+    its first form from x_p alone), the same fits come out −51 % (overlap) and −19 %
+    (underlap), measured: at a limit of 1.0
     it lets in ΔP points whose motion is as distorted as the dead band makes it, where the
     two-input DF is approximate, and they outweigh the x_p points. Rig and model without the
     valve's laminar null leakage (``nominal_plain``): with G_m = 6.4·10⁻¹³ (the nominal's

@@ -355,8 +355,8 @@ def fit_points(campaign: Campaign, table: SidfTable | None = None,
         eps = max(row.gain_db_std / NEPER_DB, ringing)
         if not np.isfinite(eps) or eps > eps_max or row.gain == 0:
             continue
-        dist = (_admission_distortion(row, rows) if motion_distortion
-                else row.distortion if np.isfinite(row.distortion) else 0.0)
+        # without the motion's rows every point is judged by its own distortion
+        dist = _admission_distortion(row, rows if motion_distortion else {})
         if dist > distortion_max:
             continue
         pos = None

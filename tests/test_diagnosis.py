@@ -324,27 +324,23 @@ def _example(name: str):
     return _EXAMPLES[name]
 
 
-#: The slow marks below. example_a was measured with the README's two candidates only
-#: (session-7 engine: nothing selected: nominal gap 8.67, overlap refitted from three starts
-#: to 4.0 % of the stroke, the end of its range, gap 9.24), not with the whole library, so
-#: its mark is not strict. example_b (session 7, whole library, 435 s on two workers)
-#: selects supply-sag: nominal gap 99.4 (SIDF 8.33, time 140), after it 16.0 (SIDF 8.03,
-#: time 21.1), Q_max 29.1 L/min, V_0 5.5 L, p_0 21 bar; example_c (session 7, 233 s) selects
-#: nothing, nominal gap 8.63 unexplained.
+#: The slow marks below, measured with the nominal that carries the valve's laminar null
+#: leakage and the cavitation floor (session 12; ``core.nominal_model_text``). example_a,
+#: whole library, every frequency (310 s on two workers): nothing selected, nominal gap 7.83
+#: (SIDF 6.95, time 8.62); the overlap refits to 38 µm and raises the gap to 8.60: above
+#: 60 Hz the calibrated reduced valve misses x_m in the actuator runs by about 15 noise
+#: units whatever the overlap. With the README's candidates and ``--f-max 60`` it is found
+#: (:func:`test_example_a_overlap_is_found_below_60_hz`). example_b (618 s) selects
+#: supply-sag: nominal gap 104 (SIDF 9.7, time 146), after it 25.7 (SIDF 8.15, time 35.4),
+#: Q_max 28.6 L/min, V_0 2.7 L, p_0 68 bar; example_c (301 s) selects nothing, nominal gap
+#: 8.18 (SIDF 11.5, time 1.04) unexplained.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
-    pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=False, reason=(
-        "measured with the README's candidates (spool-overlap, spool-underlap, --f-max 60), "
-        "session-7 engine: nominal gap 8.67 (SIDF 5.94, time 10.7); the overlap refits from "
-        "three starts to 4.0 % of the stroke (README: 2.5 %), the end of its range, and "
-        "raises the gap to 9.24; nothing selected. Measured once with an intermediate "
-        "engine of the session (overlap alone, all frequencies): from a start of 2 % "
-        "(range 0.5-8 %) it refits to 2.6 % and cuts the time-domain part 6.77 -> 0.74, "
-        "but the SIDF part (13.6 -> 13.4, the actuator-run misfit of issue 4) keeps it "
-        "below significance. Whole library with this engine not measured. Session 8, "
-        "whole library, with the SIDF's free-oscillation removal in the diagnosis (not "
-        "kept, see core.TRANSIENTS): spool-overlap selected alone, gap 51.0 -> 16.6, "
-        "d = -13.2 um"))),
+    pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=True, reason=(
+        "measured (session 12, whole library, every frequency): nothing selected, nominal "
+        "gap 7.83; the overlap refits to 38 um (the README: 25 um) and raises the gap to "
+        "8.60; the x_m misfit of the calibrated reduced valve above 60 Hz in the actuator "
+        "runs (about 15 noise units) is the same with any overlap"))),
     ("example_b", "supply-sag"),
     ("example_c", None)])
 def test_example_campaigns_select_as_their_readme_states(name, effect):
@@ -353,6 +349,22 @@ def test_example_campaigns_select_as_their_readme_states(name, effect):
     d = _example(name)
     _check_schema(d.as_json())
     assert d.selected == ([effect] if effect else []), d.as_json()
+
+
+@pytest.mark.slow
+def test_example_a_overlap_is_found_below_60_hz():
+    """example_a's README: the main spool overlaps by 2.5 % of its stroke (25 µm of 1 mm).
+    The README tour's diagnosis (the two flow-gain candidates, describing functions up to
+    60 Hz) selects spool-overlap alone, shrinks the gap by at least 0.6 and finds the overlap
+    within 25 % (measured: 14.4 → 1.41, d = 20.4 µm, 95 s)."""
+    camp = read_campaign(f"{DATA}/example_a")
+    d = diagnose(camp, candidates=["spool-overlap", "spool-underlap"], f_max=60.0, workers=2)
+    print(json.dumps({k: v for k, v in d.as_json().items() if k != "regions"}))
+    assert d.selected == ["spool-overlap"], d.as_json()
+    c = next(c for c in d.candidates if c.name == "spool-overlap")
+    assert c.significant and c.shrink >= 0.6
+    stroke = camp.rig["valve.spool_stroke"]
+    assert -c.params["valve.d_m1"] == pytest.approx(0.025 * stroke, rel=0.25)
 
 
 @pytest.mark.slow

@@ -61,11 +61,13 @@ TRUTH: dict[str, dict[str, float | Callable]] = {
 
 
 #: gain of the runs' proportional position loop [1/m]. The nominal actuator's hydraulic mode
-#: is lightly damped (ζ ≈ 0.02: ideal critical-centre ports, bearing leakage 3e-13), and a P
-#: position loop is stable only below a critical gain of 1.3 1/m (x = 0.3 m) to 1.8 1/m
-#: (mid-stroke) (``test_position_loop_of_the_campaigns_is_stable``); at the example
-#: campaigns' 2 1/m the virtual rig limit-cycles at the hydraulic resonance (4.4 bar p-p of
-#: ΔP at rest), which would put the limit cycle, not the withheld effect, into the data
+#: is lightly damped (ζ ≈ 0.03: ideal critical-centre ports with the valve's laminar null
+#: leakage, bearing leakage 3e-13), and a P position loop is stable only below a critical
+#: gain of 1.9 1/m (mid-stroke) to 2.1–2.4 1/m (x = 0.3, 0.85 m)
+#: (``test_position_loop_of_the_campaigns_is_stable``); at the example campaigns' 2 1/m the
+#: loop is at its stability limit (the hydraulic pair's damping below 1 %: the virtual rig
+#: rings at the resonance for seconds, or limit-cycles), which would put the ringing, not
+#: the withheld effect, into the data
 KP_STABLE = 0.5
 
 
@@ -177,14 +179,17 @@ def nominal_ss(nominal_text):
 @pytest.mark.parametrize("x", [0.3, X_OP, 0.85])
 def test_position_loop_of_the_campaigns_is_stable(x, nominal_text):
     """The closed loop u = kp (x_ref − x) of the linearised nominal at the campaigns' piston
-    positions: stable at KP_STABLE (every eigenvalue in the left half-plane), unstable at the
-    example campaigns' 2 1/m below mid-stroke (the hydraulic pair crosses: K_v > 2ζω_h)."""
+    positions: stable at KP_STABLE (every eigenvalue in the left half-plane); at the example
+    campaigns' 2 1/m at its stability limit (the hydraulic pair's damping ratio below 1 %:
+    K_v ≈ 2ζω_h) and unstable at mid-stroke."""
     dae, _ = build_extended(nominal_text, "nominal", [])
     op = trim(dae, at={"actuator.x": x, "actuator.F_ext": 0.0}, free=["valve.u"])
     ss = linearise(dae, op, inputs=["valve.u"], outputs=["actuator.x"])
     assert max(np.linalg.eigvals(ss.A - KP_STABLE * ss.B @ ss.C).real) < 0
-    if x <= X_OP:
-        assert max(np.linalg.eigvals(ss.A - 2.0 * ss.B @ ss.C).real) > 0
+    ev = np.linalg.eigvals(ss.A - 2.0 * ss.B @ ss.C)
+    assert min(-ev.real / np.abs(ev)) < 0.01
+    if x == X_OP:
+        assert max(ev.real) > 0
 
 
 def test_library_is_the_issues_vocabulary():

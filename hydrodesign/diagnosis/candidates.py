@@ -95,7 +95,11 @@ class Candidate:
     #: start factors of a multi-start refit (empty: one start at the start value). A
     #: candidate that adds a resonance whose frequency its parameter sets (a line length, a
     #: base stiffness) has a multimodal fit: the resonance can lock onto the wrong feature of
-    #: the measured FRF, so it is refitted from a log grid over its range (same bounds)
+    #: the measured FRF, so it is refitted from a log grid over its range (same bounds).
+    #: So is the ΔP sensor's lag: the calibration absorbs part of it (a lower E and mass;
+    #: measured on the study's sensor-dynamics case, 40 Hz withheld: E 1.0e9 for 1.3e9), and
+    #: from its one start at 100 Hz the refit ended at 380 Hz (shrink −9.4); from the three
+    #: starts at 40.5 Hz (shrink 0.91)
     starts: tuple[float, ...] = ()
     #: explicit ranges (lo, hi) of parameters whose plausible range is wider than the refit's
     #: [start/4, 4·start] (functions of the nominal Dae, SI): used where the time domain fits
@@ -291,7 +295,7 @@ LIBRARY: dict[str, Candidate] = {c.name: c for c in (
               with_effect("valve", "flow_forces")),
     Candidate("sensor-dynamics", "the ΔP transducer lags with a first-order corner f_c in "
               "25 … 400 Hz", {"actuator.f_dp_sensor": lambda d: 100.0},
-              with_effect("actuator", "sensor_dynamics")),
+              with_effect("actuator", "sensor_dynamics"), starts=MULTI_STARTS),
     Candidate("base-compliance", "the cylinder is mounted on a spring k_b (2.5e6 … 4e7 N/m) "
               "and damper to ground, base mass 500 kg",
               {"actuator.k_base": lambda d: 1.0e7},

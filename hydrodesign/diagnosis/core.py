@@ -562,6 +562,27 @@ def time_calibrated(dae, start, names: Sequence[str], train_w: Sequence[td.Windo
 
 
 def refit(point: dict) -> dict:
+    """:func:`_refit`, with a candidate model that cannot be evaluated reported as a failed
+    refit (not converged, gap ∞, ``status`` saying why) instead of ending the diagnosis: a
+    combination of effects without an equilibrium at a run's operating point (measured: an
+    opening limit of 30 µm, the valve-saturation candidate's start, on top of a selected
+    overlap of 31 µm: the valve cannot open, and the trim of the fit is infeasible)."""
+    from hydrodesign.core.simulate import SimulationError
+    from hydrodesign.core.trim import TrimError
+
+    try:
+        return _refit(point)
+    except (TrimError, SimulationError) as exc:
+        failed = Score(None, [], math.inf, math.inf, math.inf, {})
+        names = list(point["names"])
+        return {"names": names, "params": {}, "score": failed, "gap_after": math.inf,
+                "gap_train": math.inf, "converged": False,
+                "status": f"failed: {type(exc).__name__}: {str(exc)[:160]}",
+                "added": sum(len(LIBRARY[n].params) for n in names), "refined_in_time": [],
+                "at_bound": []}
+
+
+def _refit(point: dict) -> dict:
     """Fit the model with candidates ``point["names"]`` on the training data, score it on the
     held-out data (module docstring, item 5). ``point``: model text and where, names, fixed
     (values fitted before: the calibration and the selected candidates), hold (optional: the
@@ -725,14 +746,25 @@ def nominal_model_text(campaign: Campaign) -> str:
     before 22), but the nominal gap rises to 10.8 (SIDF 14.8, time 3.6; before 8.63), one
     held-out actuator unit (a050 x_p) at 43, and the base-compliance and leakage refits,
     at their bounds, halve it (shrink 0.57, not significant): kept constant until the whole
-    study is re-measured with it. No valve null leakage (``null_leakage=False``; identify's
-    nominal carries it): a leakage is a candidate the diagnosis must not assume. No
-    cavitation floor (``identify``'s nominal has it): every finding of the diagnosis was
-    measured without it, and its entrained-air candidate makes the same floor."""
+    study is re-measured with it.
+
+    The valve's laminar null leakage (``null_leakage=True``, parameter ``valve.G_m``, Merritt's
+    practical critical-centre valve: the ports keep the ideal flow gain at null) and the
+    cavitation floor of the oil (``cavitation=True``) are part of the nominal, as in
+    ``identify``'s: every real critical-centre valve leaks through its radial clearance (a
+    datasheet's "internal leakage at null"), and its conductance is calibrated with the
+    other leakage, the bearing leakage; oil cannot be drawn below 0 bar. Measured on
+    ``example_c`` (issue 4, no effect beyond its facts): the chambers' pressure–flow slope
+    is several times the listed bearing leakage, and every large run touches 0 bar.
+    Without the two, ``example_a``'s overlap (2.5 % of the stroke) was not found
+    (session 7: the overlap refit at the end of its range, gap 8.67 → 9.24); with them it
+    is (``--candidates spool-overlap spool-underlap --f-max 60``: gap 14.4 → 1.41, d =
+    20.4 µm). The across-the-piston leakage (C_li) stays a candidate; the entrained-air
+    candidate is then seen by its effect at the operating pressures."""
     from hydrodesign.identification.rig_model import model_from_campaign
 
-    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False, null_leakage=False,
-                               cavitation=False)
+    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False, null_leakage=True,
+                               cavitation=True)
 
 
 def _sweep(fn, grid, scheduler, workers, desc):
@@ -840,7 +872,8 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
         results = _sweep(refit, grid, scheduler, workers, f"diagnose round {rnd}")
         for n, r in zip(pool, results, strict=True):
             say(f"  {n}: gap {r['gap_after']:.3g} (SIDF {r['score'].g_f:.3g}, time "
-                f"{r['score'].g_t:.3g}), spread {spread(r['score'].units):.3g}")
+                f"{r['score'].g_t:.3g}), spread {spread(r['score'].units):.3g}"
+                + (f"; {r['status']}" if str(r["status"]).startswith("failed") else ""))
         ranked = sorted(zip(pool, results, strict=True), key=lambda t: t[1]["gap_after"]
                         * (1 + PENALTY * len(LIBRARY[t[0]].params)))
         for n, r in ranked:

@@ -281,51 +281,48 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 #: that passes)
 DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: cases measured to fail with the whole library on STUDY_CAMPAIGN (strict xfails). Measured
-#: with the session-7 engine (the spool candidates from three starts; the valve stage of
-#: ``identification.valve_stage``; a multi-parameter candidate refined in the time domain as
-#: a whole; ``studies/diagnosis_withheld.py``'s cases, one at a time on two workers; where a
-#: full run was made with an intermediate engine of the session, the final engine's
-#: calibration and round 1 were checked to give the same numbers; the diagnosis's SIDF is the
-#: plain estimate, ``core.TRANSIENTS``), each selected with exactly its injected effect
-#: (shrink; identified / withheld): supply-sag 0.950 (Q_max 20.7 / 20 L/min, V_0 10.2 / 10 L,
-#: p_0 122 / 120 bar); spool-underlap 0.948 (d 18.4 / 20 um; session 6 also selected a false
-#: supply-sag, its underlap fit stopping in a local optimum at 11.1 um); spool-overlap 0.963
-#: (d -30.3 / -30 um); leakage 0.927 (5.45e-12 / 6e-12, remainder reported unexplained);
-#: coulomb-friction 0.908 (433 / 400 N); valve-saturation 0.995 (x_open 29.2 / 20 um,
-#: explained; session 6: 10.9 um and a remainder of 152); and, re-measured in session 8 with
-#: the same engine, sensor-dynamics 0.946 (40.5 / 40 Hz); base-compliance 0.984 (4.00e6 /
-#: 4e6 N/m); flow-forces 0.988 (K_ff 1.24e-3). The clean campaign's nominal gap is 0.52, below
-#: the noise level, so nothing can be selected. line-dynamics, entrained-air and the pair on
-#: STUDY_CAMPAIGN fail (below); the pair passes on TEST_CAMPAIGN (default run).
+#: in session 12 with the nominal that carries the valve's laminar null leakage and the
+#: cavitation floor (``core.nominal_model_text``; so does the virtual rig, built from it),
+#: ``studies/diagnosis_withheld.py``'s cases one at a time on two workers, the diagnosis's
+#: SIDF the plain estimate (``core.TRANSIENTS``). The full run had the sensor-dynamics
+#: candidate from one start; with it from three starts (the final engine) the
+#: sensor-dynamics, spool-overlap, spool-underlap, supply-sag and valve-saturation cases
+#: and the pair were run again whole, and the clean, base-compliance, coulomb-friction,
+#: flow-forces, leakage and entrained-air cases with the pool [injected effect,
+#: sensor-dynamics] (the other candidates' refits do not change; sensor-dynamics was not
+#: selected in any); line-dynamics only from one start. Each selected with exactly its
+#: injected effect (shrink; identified / withheld): base-compliance 0.988 (4.01e6 / 4e6
+#: N/m); coulomb-friction 0.836 (398 / 400 N); flow-forces 0.991 (K_ff 1.24e-3); leakage
+#: 0.965 (5.70e-12 / 6e-12); sensor-dynamics 0.911 (40.5 / 40 Hz; from one start: 380 Hz,
+#: nothing selected); spool-overlap 0.954 (d -30.7 / -30 um); spool-underlap 0.965 (19.2 /
+#: 20 um); supply-sag 0.836 (Q_max 17.1 / 20 L/min, V_0 9.8 / 10 L, p_0 115 / 120 bar);
+#: valve-saturation 0.991 (x_open 21.5 / 20 um). The clean campaign's nominal gap is 0.65,
+#: below the noise level, so nothing can be selected. line-dynamics, entrained-air and the
+#: pair on STUDY_CAMPAIGN fail (below); the pair passes on TEST_CAMPAIGN (default run).
 KNOWN: dict[tuple[str, ...], str] = {
-    ("entrained-air",): "measured (session-5 to -8 engines, whole library): nothing "
-        "selected. "
-        "Nominal gap 1.36 (session 6: 1.52), at the noise level: the calibration of E "
-        "absorbs 1.2 % free air at the operating pressures; the entrained-air refit raises "
-        "the gap (alpha at its lower bound 0.1 %)",
-    ("line-dynamics",): "measured (session-8 re-measurement of the session-7 engine, whole "
-        "library, two workers): line-dynamics is found (6.04 / 6 m, gap 98.1 -> 2.39, "
-        "shrink 0.976) and then supply-sag as well: round 2 cuts the gap to 0.74, its "
-        "time-domain part 3.27 -> 0.56, with Q_max 237 L/min (the rig: a constant supply), "
-        "V_0 9.8 L, p_0 121 bar. The same refitted parameters without the supply effect "
-        "score 3.09, so the reduction is the supply model's own. Not resolved; a likely cause, "
-        "not checked: at the large run's peak flows through 6 m lines the pressure at the "
-        "valve falls with the flow more than the lumped lines give, which a sagging supply "
-        "imitates. Session 6 (SIDF-only "
-        "refit of the supply in round 2) selected line-dynamics alone (0.975)",
+    ("entrained-air",): "measured (session 12, whole library): nothing selected. Nominal "
+        "gap 1.07, at the noise level (sessions 5-8: 1.36): the calibration of E absorbs "
+        "1.2 % free air at the operating pressures. The entrained-air refit finds 1.13 % "
+        "(withheld 1.2 %) but shrinks the gap by 0.13 only; supply-sag 0.26, not significant",
+    ("line-dynamics",): "measured (session 12, whole library, two workers): line-dynamics "
+        "is found (6.03 / 6 m, gap 101 -> 2.6, shrink 0.974) and then coulomb-friction as "
+        "well (F_c 100 N for none; round 2 cuts the gap to 1.11, shrink 0.989). Session 8 "
+        "(nominal without null leakage and cavitation) added supply-sag instead (Q_max "
+        "237 L/min for a constant supply). Not resolved; a likely cause, not checked: at "
+        "the large run's peak flows through 6 m lines the pressure at the valve falls with "
+        "the flow more than the lumped lines give, which a loss term (a sagging supply, "
+        "seal friction) imitates. Session 6 selected line-dynamics alone (0.975)",
 }
 
 
 #: the pair on STUDY_CAMPAIGN (the default run has it on TEST_CAMPAIGN, where it passes)
 KNOWN_STUDY_PAIR = (
-    "measured (session-6 engine, whole library, 232 s on two workers; sessions 5 and 8 the "
-    "same): "
-    "nothing selected, "
-    "nominal gap 37.3 reported unexplained. Leakage alone refits to C_li 3.45e-12 (for "
-    "6e-12 withheld) and cuts the gap to 18.1 (shrink 0.51), not significant: the penalised "
-    "reduction is below the spread of the after-model's units, the sensor lag still in "
-    "them; sensor-dynamics alone ends at the lower end of its range (25 Hz for 40) with the "
-    "gap raised (shrink -0.69), so greedy forward selection adds neither")
+    "measured (session 12, whole library, two workers): nothing selected, nominal gap 16.5 "
+    "(sessions 5-8: 37.3) reported explained: even over the held-out units. "
+    "Sensor-dynamics alone refits to 46.9 Hz (40 withheld) and shrinks the gap by 0.095; "
+    "leakage alone refits to the lower end of its range (C_li 5e-13 for 6e-12), shrink "
+    "-0.025: the calibration (bearing and null leakage, E) absorbs the leakage when the "
+    "sensor lag is not yet in the model, so greedy forward selection adds neither")
 
 
 def _case(case: tuple[str, ...], known: dict[tuple[str, ...], str] = KNOWN):

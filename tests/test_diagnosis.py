@@ -229,6 +229,29 @@ def test_time_domain_joint_search_finds_a_narrow_valley_and_its_partners(monkeyp
     assert gap < 1.01
 
 
+def test_a_refit_without_an_equilibrium_is_reported_failed_not_fatal(nominal_text):
+    """A candidate model with no equilibrium at a run's operating point makes the trim fail
+    (here a load of 1 MN, which 200 bar on 15 cm² cannot hold: 0.67 GPa needed; in the
+    study, an opening limit on top of a selected overlap); the refit is then reported as
+    failed (not converged, gap ∞, the reason in ``status``) and is never significant, so the
+    diagnosis goes on with the other candidates instead of ending."""
+    from hydrodesign.core.trim import TrimError, trim
+    from hydrodesign.diagnosis import core
+
+    heavy = {"actuator.gravity_force": 1e6}
+    dae, _ = build_extended(nominal_text, "heavy", ["leakage"])
+    with pytest.raises(TrimError):
+        trim(dae.with_parameters(**heavy), at={"actuator.x": 0.575, "actuator.F_ext": 0.0},
+             free=["valve.u"])
+    point = {"model": nominal_text, "where": "heavy", "names": ["leakage"], "fixed": heavy,
+             "nominal_params": [], "held": [], "windows": [], "sample_rate": 2000.0,
+             "train": [core.FitPoint("r", "x_p", 2.0, 1.0 + 0j, 0.01, "actuator", 0.575)]}
+    r = core.refit(point)
+    assert r["converged"] is False and r["gap_after"] == math.inf
+    assert "TrimError" in r["status"]
+    assert not significant(10.0, r["score"], 1)
+
+
 @pytest.mark.slow
 def test_withheld_internal_leakage_is_found(nominal_text):
     """Internal leakage C_li = 4e-12 m³/(s Pa) withheld: selected, shrink ≥ 0.6, its

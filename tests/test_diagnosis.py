@@ -270,7 +270,8 @@ def test_withheld_internal_leakage_is_found(nominal_text):
 
 def test_clean_campaign_selects_nothing(nominal_text, clean):
     """The clean campaign (the same rig with ordinary parameter error only) selects nothing
-    and its remaining gap is explained (measured: held-out gap 1.37, at the noise level)."""
+    and its remaining gap is explained (measured, session 12: held-out gap 0.55, below the
+    noise level)."""
     d0 = diagnose(clean, nominal_text, candidates=["leakage", "spool-overlap"],
                   scheduler="local", workers=2, max_effects=2)
     print(json.dumps({k: v for k, v in d0.as_json().items() if k != "regions"}))
@@ -302,10 +303,11 @@ def test_effect_outside_the_library_is_not_misattributed(out_of_library):
     _check_schema(out_of_library.as_json())
 
 
-@pytest.mark.xfail(strict=True, reason="measured: the x_p span error raises the held-out gap "
-                   "only from 5.22 (clean) to 6.26, evenly over the held-out runs × signals "
-                   "(the calibration absorbs most of it), so the outlier rule of "
-                   "explained_by does not flag it: explained = true")
+@pytest.mark.xfail(strict=True, reason="measured (session 12): the x_p span error raises the "
+                   "held-out gap only from 0.55 (clean) to 1.37 (session 8: 5.22 to 6.26), "
+                   "evenly over the held-out runs × signals (the calibration absorbs most of "
+                   "it), so the outlier rule of explained_by does not flag it: explained = "
+                   "true")
 def test_effect_outside_the_library_is_reported_unexplained(out_of_library):
     assert out_of_library.explained is False
     assert out_of_library.remaining_regions[0].signal == "x_p"

@@ -564,9 +564,10 @@ def time_calibrated(dae, start, names: Sequence[str], train_w: Sequence[td.Windo
 def refit(point: dict) -> dict:
     """:func:`_refit`, with a candidate model that cannot be evaluated reported as a failed
     refit (not converged, gap ∞, ``status`` saying why) instead of ending the diagnosis: a
-    combination of effects without an equilibrium at a run's operating point (measured: an
-    opening limit of 30 µm, the valve-saturation candidate's start, on top of a selected
-    overlap of 31 µm: the valve cannot open, and the trim of the fit is infeasible)."""
+    combination of effects without an equilibrium at a run's operating point (measured: the
+    valve-saturation candidate at its start, an opening limit of 30 µm, on top of a selected
+    overlap of 31 µm and the calibrated parameters of the study's spool-overlap case; the
+    fit's trim at x = 0.28 m was infeasible and ended the whole diagnosis)."""
     from hydrodesign.core.simulate import SimulationError
     from hydrodesign.core.trim import TrimError
 

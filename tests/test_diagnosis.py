@@ -125,7 +125,8 @@ def _score(units: dict[str, float]) -> Score:
 
 def test_significance_rule_and_explained_on_hand_made_scores():
     """Definitions: the reduction must exceed the after-model's spread across held-out
-    units; a unit far above the others is unexplained; the two views weigh ½ each."""
+    units; a unit far above the others is unexplained, and so is a gap above the noise
+    level that no candidate closed; the two views weigh ½ each."""
     assert combine(3.0, 4.0) == pytest.approx(math.sqrt(12.5))
     assert combine(3.0, math.nan) == 3.0
     even = _score({"a": 2.0, "b": 2.2, "c": 1.8, "d": 2.1})
@@ -140,6 +141,10 @@ def test_significance_rule_and_explained_on_hand_made_scores():
     assert significant(1.6, quiet, 1)
     assert explained_by(even)
     assert not explained_by(_score({"a": 2.0, "b": 2.2, "c": 1.8, "d": 12.0}))
+    # a gap above the noise level that no candidate closed is unexplained, however even;
+    # one at the noise level is not a gap
+    assert not explained_by(even, attributed=False)
+    assert explained_by(quiet, attributed=False)
 
 
 def test_time_domain_noise_floor_is_the_white_noise_std():

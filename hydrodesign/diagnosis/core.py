@@ -292,8 +292,12 @@ def significant(gap_before: float, after: Score, k: int) -> bool:
                 gap_before - after.gap * (1 + PENALTY * k) > spread(after.units))
 
 
-def explained_by(score: Score) -> bool:
-    """Explained: the final model's held-out gap is even across the held-out units of each
+def explained_by(score: Score, attributed: bool = True) -> bool:
+    """Explained: a gap above the noise level (:data:`GAP_NOISE`) that no candidate closed
+    (``attributed`` False: nothing selected) is unexplained however even it is (issue 5
+    item 6: "a gap that no candidate closes is reported as unexplained"); a gap at the noise
+    level, or one an effect was selected for, is explained when the final model's held-out
+    gap is even across the held-out units of each
     view (SIDF: runs × signals; time domain: windows × signals): no unit lies more than three
     spreads (standard deviation of the other units of its view, at least one noise unit)
     above their median. A missing effect outside the library leaves its trace concentrated
@@ -303,6 +307,8 @@ def explained_by(score: Score) -> bool:
     model already exceeds several times on a large motion), and a view with fewer than three
     units cannot show an outlier. Known limit (tests): an effect whose trace the calibration
     spreads evenly over all units (an 8 % span error of the x_p channel) passes."""
+    if not attributed and score.gap > GAP_NOISE:
+        return False
     time_units = {f"{s.window}:{s.signal}" for s in score.time}
     views: dict[bool, list[float]] = {}
     for k, x in score.units.items():
@@ -916,7 +922,7 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
             dae_f, _ = build_extended(model_text, where, selected)
             steps_final = td.residuals(dae_f.with_parameters(**_known(dae_f, fixed)), steps,
                                        campaign.sample_rate, signals=("x_p", "x_m", "dp"))
-    explained = explained_by(current)
+    explained = explained_by(current, attributed=bool(selected))
     cands = sorted(scores.values(), key=lambda c: (not c.significant, c.gap_after))
     final_sidf = current.sidf
     seconds = _time.perf_counter() - t_start

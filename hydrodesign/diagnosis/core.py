@@ -305,8 +305,9 @@ def explained_by(score: Score, attributed: bool = True) -> bool:
     only: the two normalise by different noise measures (SIDF: the point's relative noise;
     time domain: a record's NRMSE floor of 0.5 %, which the calibration error of a clean
     model already exceeds several times on a large motion), and a view with fewer than three
-    units cannot show an outlier. Known limit (tests): an effect whose trace the calibration
-    spreads evenly over all units (an 8 % span error of the x_p channel) passes."""
+    units cannot show an outlier. Measured (tests): a 20 % span error of the x_p channel,
+    which no candidate closes, is unexplained by the first rule (held-out gap 3.35, nothing
+    selected); an 8 % one leaves 1.37, below the noise level: no gap to explain."""
     if not attributed and score.gap > GAP_NOISE:
         return False
     time_units = {f"{s.window}:{s.signal}" for s in score.time}
@@ -752,8 +753,16 @@ def nominal_model_text(campaign: Campaign) -> str:
     example_c): the calibrated valve fits better (held-out valve run 10.6 noise units,
     before 22), but the nominal gap rises to 10.8 (SIDF 14.8, time 3.6; before 8.63), one
     held-out actuator unit (a050 x_p) at 43, and the base-compliance and leakage refits,
-    at their bounds, halve it (shrink 0.57, not significant): kept constant until the whole
-    study is re-measured with it.
+    at their bounds, halve it (shrink 0.57, not significant). Measured again with the null
+    leakage and the cavitation floor (session 13, whole library, two workers): example_c
+    selects nothing (nominal gap 5.62, constant gain 8.18), example_b supply-sag (99.9 →
+    19.6, pump 27.9 L/min), and example_a (session 12) spool-overlap alone (26.0 µm, shrink
+    0.41), which the constant gain does not find over every frequency; but on the withheld
+    study two cases the constant gain passes fail: sensor-dynamics (nothing selected: from
+    all three starts the training fit gives 39.7 Hz for 40, then its defect-corrected refit
+    ends with the trim's constraints violated at 151 Hz; with that refit discarded,
+    sensor-dynamics shrinks the gap by 0.46 only and a supply-sag joins it) and
+    spool-underlap (entrained-air selected with it, remaining gap 7.4). Kept constant.
 
     The valve's laminar null leakage (``null_leakage=True``, parameter ``valve.G_m``, Merritt's
     practical critical-centre valve: the ports keep the ideal flow gain at null) and the

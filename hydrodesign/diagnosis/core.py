@@ -297,15 +297,15 @@ def explained_by(score: Score, attributed: bool = True) -> bool:
     (``attributed`` False: nothing selected) is unexplained however even it is (issue 5
     item 6: "a gap that no candidate closes is reported as unexplained"); a gap at the noise
     level, or one an effect was selected for, is explained when the final model's held-out
-    gap is even across the held-out units of each
-    view (SIDF: runs × signals; time domain: windows × signals): no unit lies more than three
-    spreads (standard deviation of the other units of its view, at least one noise unit)
-    above their median. A missing effect outside the library leaves its trace concentrated
-    where it acts (e.g. one signal far above the rest). Units are compared within their view
-    only: the two normalise by different noise measures (SIDF: the point's relative noise;
-    time domain: a record's NRMSE floor of 0.5 %, which the calibration error of a clean
-    model already exceeds several times on a large motion), and a view with fewer than three
-    units cannot show an outlier. Measured (tests): a 20 % span error of the x_p channel,
+    gap is even across the held-out units of each view (SIDF: runs × signals; time domain:
+    windows × signals): no unit lies more than three spreads (standard deviation of the
+    other units of its view, at least one noise unit) above their median. A missing effect
+    outside the library leaves its trace concentrated where it acts (e.g. one signal far
+    above the rest). Units are compared within their view only: the two normalise by
+    different noise measures (SIDF: the point's relative noise; time domain: a record's
+    NRMSE floor of 0.5 %, which the calibration error of a clean model already exceeds
+    several times on a large motion), and a view with fewer than three units cannot show an
+    outlier. Measured (tests): a 20 % span error of the x_p channel,
     which no candidate closes, is unexplained by the first rule (held-out gap 3.35, nothing
     selected); an 8 % one leaves 1.37, below the noise level: no gap to explain."""
     if not attributed and score.gap > GAP_NOISE:

@@ -365,10 +365,11 @@ def _example(name: str):
 #: (SIDF 6.95, time 8.62); the overlap refits to 38 µm and raises the gap to 8.60: above
 #: 60 Hz the calibrated reduced valve misses x_m in the actuator runs by about 15 noise
 #: units whatever the overlap. With the README's candidates and ``--f-max 60`` it is found
-#: (:func:`test_example_a_overlap_is_found_below_60_hz`). example_b (618 s) selects
-#: supply-sag: nominal gap 104 (SIDF 9.7, time 146), after it 25.7 (SIDF 8.15, time 35.4),
-#: Q_max 28.6 L/min, V_0 2.7 L, p_0 68 bar; example_c (301 s) selects nothing, nominal gap
-#: 8.18 (SIDF 11.5, time 1.04) unexplained.
+#: (:func:`test_example_a_overlap_is_found_below_60_hz`). example_b (559 s with the
+#: machine otherwise idle, session 13; 618 s shared) selects supply-sag: nominal gap 104
+#: (SIDF 9.7, time 146), after it 25.7 (SIDF 8.15, time 35.4), Q_max 28.6 L/min, V_0 2.7 L,
+#: p_0 68 bar; example_c (301 s) selects nothing, nominal gap 8.18 (SIDF 11.5, time 1.04)
+#: unexplained.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=True, reason=(

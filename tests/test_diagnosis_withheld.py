@@ -318,8 +318,9 @@ KNOWN: dict[tuple[str, ...], str] = {
 #: the pair on STUDY_CAMPAIGN (the default run has it on TEST_CAMPAIGN, where it passes)
 KNOWN_STUDY_PAIR = (
     "measured (session 12, whole library, two workers): nothing selected, nominal gap 16.5 "
-    "(sessions 5-8: 37.3), even over the held-out units (reported explained until the rule "
-    "that a gap above noise which no candidate closed is unexplained, session 13). "
+    "(sessions 5-8: 37.3), even over the held-out units; reported unexplained since the "
+    "rule that a gap above noise which no candidate closed is unexplained (session 13, "
+    "measured again: the same refits). "
     "Sensor-dynamics alone refits to 46.9 Hz (40 withheld) and shrinks the gap by 0.095; "
     "leakage alone refits to the lower end of its range (C_li 5e-13 for 6e-12), shrink "
     "-0.025: the calibration (bearing and null leakage, E) absorbs the leakage when the "

@@ -305,9 +305,9 @@ def explained_by(score: Score, attributed: bool = True) -> bool:
     different noise measures (SIDF: the point's relative noise; time domain: a record's
     NRMSE floor of 0.5 %, which the calibration error of a clean model already exceeds
     several times on a large motion), and a view with fewer than three units cannot show an
-    outlier. Measured (tests): a 20 % span error of the x_p channel,
-    which no candidate closes, is unexplained by the first rule (held-out gap 3.35, nothing
-    selected); an 8 % one leaves 1.37, below the noise level: no gap to explain."""
+    outlier. Measured (tests): a 20 % span error of the x_p channel, which no candidate
+    closes, is unexplained by the first rule (held-out gap 3.35, nothing selected); an 8 %
+    one leaves 1.37, below the noise level: no gap to explain."""
     if not attributed and score.gap > GAP_NOISE:
         return False
     time_units = {f"{s.window}:{s.signal}" for s in score.time}

@@ -650,7 +650,9 @@ def test_one_nlp_refits_other_targets_and_holds_parameters():
     exact FRFs of two "rigs" (linearise + bode, E −10 %, M +5 %; then E +10 %, M −5 %) the
     reused NLP recovers each rig's E and M (exact data: within 0.1 %), and with M held at
     the second rig's value it fits E alone, reports E only and a model with M at the held
-    value. Fitting a point set other than the fit's own is refused."""
+    value. Warm-started (``solve(warm=...)``) from the first rig's optimum it recovers the
+    second rig; from the second rig's values it needs fewer Ipopt iterations than from the
+    start. Fitting a point set other than the fit's own is refused."""
     from hydrodesign.core.trim import trim
     from hydrodesign.diagnosis import build_extended
     from hydrodesign.diagnosis.core import nominal_model_text
@@ -684,6 +686,15 @@ def test_one_nlp_refits_other_targets_and_holds_parameters():
     assert set(held.params) == {"actuator.E"} and set(held.uncertainty) == {"actuator.E"}
     assert held.params["actuator.E"] == pytest.approx(1.1 * E0, rel=1e-3)
     assert held.fitted_dae.parameter_value("actuator.M") == pytest.approx(0.95 * M0)
+    # started from the first rig's optimum (``solve(warm=...)``) it still finds the second
+    # rig; started at the second rig's own values it is already there
+    warm = fit.solve(points=second, warm=res.params)
+    assert warm.converged, warm.status
+    assert warm.params["actuator.E"] == pytest.approx(1.1 * E0, rel=1e-3)
+    assert warm.params["actuator.M"] == pytest.approx(0.95 * M0, rel=1e-3)
+    there = fit.solve(points=second, warm={"actuator.E": 1.1 * E0, "actuator.M": 0.95 * M0})
+    assert there.converged and there.iterations < res2.iterations, \
+        (there.iterations, res2.iterations)
     with pytest.raises(ValueError, match="fit's own"):
         fit.solve(points=second[1:])
 

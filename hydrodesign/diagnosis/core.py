@@ -649,14 +649,26 @@ def _refit(point: dict) -> dict:
         params.update(found)
         fdae = fdae.with_parameters(**found)
     runs = point.get("runs")
+    notes: list[str] = []
     for _ in range(DEFECT_ITERATIONS if runs else 0):
         # the refined parameters stay where the time domain put them (the SIDF cannot see
         # them); the rest are refitted on the defect-corrected training points
         pts = defect_corrected(fdae, point["train"], runs, point["sample_rate"],
                                None if refined else res.model_gain)
-        # the same NLP (for a candidate with several starts: that of the best start)
+        # the same NLP (for a candidate with several starts: that of the best start), started
+        # from the fit before the correction: the correction is a small change of the
+        # targets. A refit that does not converge is no fit (its trim constraints are
+        # violated) and is discarded when the fit before it converged. Measured with the
+        # fading pilot gain on the study's sensor-dynamics case: the refit from the start
+        # ended at 151 Hz, M 370 kg, E 7.3e8 with the constraints violated (one resonance
+        # point's correction was −4.4 dB), after a first fit of 39.7 Hz for 40.
         held = {k: params[k] for k in refined}
-        res = fit.solve(max_iter=REFIT_MAX_ITER, points=pts, fixed=held)
+        new = fit.solve(max_iter=REFIT_MAX_ITER, points=pts, fixed=held,
+                        warm={k: v for k, v in params.items() if k in res.params})
+        if not new.converged and res.converged:
+            notes.append(f"defect-corrected refit discarded ({new.status})")
+            break
+        res = new
         params = {**res.params, **held, **hold}
         fdae = dae.with_parameters(**params)
     held_b = time_calibrated(fdae, dae, [k for k in fitted if k not in newest_params],
@@ -666,7 +678,8 @@ def _refit(point: dict) -> dict:
     bound = [k for k in newest_params if _log_distance(params[k], *span(k)) < BOUND_TOL]
     score = score_model(fdae, point["held"], wins, point["sample_rate"], point.get("runs"))
     return {"names": names, "params": params, "score": score, "gap_after": score.gap,
-            "gap_train": gap_of(res), "converged": res.converged, "status": res.status,
+            "gap_train": gap_of(res), "converged": res.converged,
+            "status": "; ".join([res.status, *notes]),
             "added": sum(len(LIBRARY[n].params) for n in names), "refined_in_time": refined,
             "at_bound": bound}
 

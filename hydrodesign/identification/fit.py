@@ -872,6 +872,8 @@ class GreyBoxFit:
         self._target0 = self._targets(self.points)
         self._solvers: dict[tuple, ca.Function] = {}
         self._newton: ca.Function | None = None
+        #: the trim and lifted variables at the last solve's optimum (``solve`` ``warm``)
+        self._last_w: np.ndarray | None = None
         self._theta = theta
         self._w = ca.vertcat(*[g.w for g in self._groups], *lifted)
         self._w0 = np.concatenate([g.w0 for g in self._groups] + lifted0)
@@ -1007,10 +1009,15 @@ class GreyBoxFit:
 
     def solve(self, max_iter: int = 200, tol: float = 1e-8, verbose: bool = False,
               hessian: str = "exact", points: Sequence[FitPoint] | None = None,
-              fixed: Mapping[str, float] | None = None) -> FitResult:
+              fixed: Mapping[str, float] | None = None,
+              warm: Mapping[str, float] | None = None) -> FitResult:
         """Solve the NLP with Ipopt and return the :class:`FitResult`. Gradients and
         constraint Jacobians are exact (CasADi); ``hessian``: ``"exact"`` (CasADi) or
         ``"limited-memory"`` (Ipopt's L-BFGS).
+
+        ``warm``: start values (SI) of fitted parameters, e.g. an earlier fit's optimum when
+        the targets changed little (the trim and lifted variables are made consistent with
+        them, as for ``fixed``); the bounds and the prior stay those of the fit's start.
 
         ``points``: fit other targets at the fit's own points (same run, output and
         frequency, e.g. defect-corrected gains); ``fixed``: fitted parameters held at these
@@ -1037,10 +1044,14 @@ class GreyBoxFit:
         solver = self._solvers[key]
         th0 = np.ones(n)
         lo, hi = self._lo.copy(), self._hi.copy()
+        warm = {self.dae.canonical(k): float(v) for k, v in (warm or {}).items()}
         for k, name in enumerate(self.names):
+            if name in warm:
+                th0[k] = float(np.clip(self._theta_of(k, warm[name]), lo[k], hi[k]))
             if name in fixed:
                 th0[k] = lo[k] = hi[k] = self._theta_of(k, fixed[name])
-        w0 = self._consistent_w(th0) if fixed else self._w0
+        w0 = self._consistent_w(th0, self._last_w if warm else None) if (fixed or warm) \
+            else self._w0
         lbx = np.concatenate([lo, np.full(w0.size, -np.inf)])
         ubx = np.concatenate([hi, np.full(w0.size, np.inf)])
         t0 = time.perf_counter()
@@ -1049,25 +1060,30 @@ class GreyBoxFit:
         stats = solver.stats()
         x = np.ravel(np.array(sol["x"]))
         th, w = x[:n], x[n:]
+        self._last_w = w
         return self._result(th, w, bool(stats.get("success")), str(stats.get("return_status")),
                             int(stats.get("iter_count", -1)), seconds, points, fixed)
 
-    def _consistent_w(self, th: np.ndarray) -> np.ndarray:
+    def _consistent_w(self, th: np.ndarray, near: np.ndarray | None = None) -> np.ndarray:
         """The trim and lifted FRF variables that satisfy the constraints at ``th`` (Newton
-        from the start's): a held parameter away from its start would otherwise begin
-        Ipopt from an infeasible point, where a fit built at that value begins feasible
-        (measured on a clean virtual-rig campaign: the entrained-air candidate, its air
-        content time-refined to the bound and held, refitted from the inconsistent start
-        to a held-out gap of 8.1 instead of 0.75). The start's values when Newton fails."""
+        from ``near``, e.g. the last solve's values for a warm start, then from the start's):
+        a held parameter away from its start would otherwise begin Ipopt from an infeasible
+        point, where a fit built at that value begins feasible (measured on a clean
+        virtual-rig campaign: the entrained-air candidate, its air content time-refined to
+        the bound and held, refitted from the inconsistent start to a held-out gap of 8.1
+        instead of 0.75). The start's values when Newton fails from both."""
         if self._newton is None:
             self._newton = ca.rootfinder(
                 "w_at", "newton", ca.Function("c", [self._w, self._theta], [self._cons]),
                 {"abstol": 1e-10, "max_iter": 50, "error_on_fail": True})
-        try:
-            w = np.ravel(np.array(self._newton(self._w0, th)))
-        except RuntimeError:
-            return self._w0
-        return w if np.all(np.isfinite(w)) else self._w0
+        for w_start in ([] if near is None else [near]) + [self._w0]:
+            try:
+                w = np.ravel(np.array(self._newton(w_start, th)))
+            except RuntimeError:
+                continue
+            if np.all(np.isfinite(w)):
+                return w
+        return self._w0
 
     def at_start(self) -> FitResult:
         """The result at the start parameters, without solving (the model's quasi-linear
@@ -1081,7 +1097,8 @@ class GreyBoxFit:
         n = self.names[k]
         if n in self.additive:
             return 1.0 + (value - self.start[n]) / self.additive[n][0]
-        return value / self.start[n]
+        # a parameter that starts at zero (a clearance of 0 µm) keeps zero at every θ
+        return value / self.start[n] if self.start[n] != 0.0 else 1.0
 
     def _result(self, th: np.ndarray, w: np.ndarray, converged: bool, status: str,
                 iterations: int, seconds: float, points: Sequence[FitPoint] | None = None,

@@ -260,6 +260,51 @@ def test_a_refit_without_an_equilibrium_is_reported_failed_not_fatal(nominal_tex
     assert not significant(10.0, r["score"], 1)
 
 
+def test_a_defect_corrected_refit_that_does_not_converge_is_discarded(nominal_text,
+                                                                     monkeypatch):
+    """A defect-corrected refit that ends without converging violates the fit's trim and
+    FRF constraints, so it is no fit: the candidate keeps the converged fit before it (the
+    exact FRFs of the nominal with E −10 %) and says so in its
+    status. The corrected refit is made to stop after one Ipopt iteration; the correction
+    itself (a simulation per run) is replaced by the identity. (E within 0.5 %: the leakage
+    across the piston, which the data do not hold, is fitted with it under the fit's prior.)"""
+    from hydrodesign.core.frequency import bode
+    from hydrodesign.core.linearise import linearise
+    from hydrodesign.core.trim import trim
+    from hydrodesign.diagnosis import core
+    from hydrodesign.identification.fit import GreyBoxFit
+
+    nom, _ = build_extended(nominal_text, "nominal", [])
+    E0 = nom.parameter_value("actuator.E")
+    rig_ = nom.with_parameters(**{"actuator.E": 0.9 * E0})
+    at = {"actuator.x": 0.575, "actuator.F_ext": 0.0}
+    ss = linearise(rig_, trim(rig_, at=at, free=["valve.u"]), inputs=["valve.u"],
+                   outputs=["actuator.x", "actuator.dp"])
+    f = np.geomspace(2.0, 40.0, 6)
+    train = [core.FitPoint("r", out, float(fk), complex(h), 0.01, "actuator", 0.575)
+             for out, name in (("x_p", "actuator.x"), ("dp", "actuator.dp"))
+             for fk, h in zip(f, bode(ss, "valve.u", name, f).h, strict=True)]
+    solve = GreyBoxFit.solve
+
+    def stalled(self, *args, points=None, **kw):
+        if points is not None:
+            kw["max_iter"] = 1
+        return solve(self, *args, points=points, **kw)
+
+    scored = []
+    monkeypatch.setattr(GreyBoxFit, "solve", stalled)
+    monkeypatch.setattr(core, "defect_corrected", lambda dae, pts, *a, **k: list(pts))
+    monkeypatch.setattr(core, "score_model", lambda dae, *a, **k: scored.append(dae) or
+                        core.Score(None, [], math.nan, math.nan, 1.0, {}))
+    point = {"model": nominal_text, "where": "nominal", "names": ["leakage"], "fixed": {},
+             "nominal_params": ["actuator.E"], "held": [], "windows": [], "runs": {"r": None},
+             "sample_rate": 2000.0, "train": train}
+    r = core.refit(point)
+    assert r["converged"] and "defect-corrected refit discarded" in r["status"], r["status"]
+    assert r["params"]["actuator.E"] == pytest.approx(0.9 * E0, rel=5e-3)
+    assert scored[-1].parameter_value("actuator.E") == r["params"]["actuator.E"]
+
+
 @pytest.mark.slow
 def test_withheld_internal_leakage_is_found(nominal_text):
     """Internal leakage C_li = 4e-12 m³/(s Pa) withheld: selected, shrink ≥ 0.6, its

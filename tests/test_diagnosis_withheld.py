@@ -299,7 +299,20 @@ DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: valve-saturation 0.991 (x_open 21.5 / 20 um). The clean campaign's nominal gap is 0.65,
 #: below the noise level, so nothing can be selected. line-dynamics, entrained-air and the
 #: pair on STUDY_CAMPAIGN fail (below); the pair passes on TEST_CAMPAIGN (default run).
+#: Session 14, in a fresh environment (casadi 3.8.2, numpy 2.4.6, scipy 1.17.1), with the
+#: warm-started defect-corrected refit (``core._refit``): the clean campaign's nominal gap is
+#: 1.37 (below the noise level still, nothing selected), base-compliance 0.930 (4.004e6
+#: N/m); the coulomb-friction case fails, with that engine and with the one before it alike
+#: (below). The other cases were not re-run in session 14.
 KNOWN: dict[tuple[str, ...], str] = {
+    ("coulomb-friction",): "measured (session 14, whole library, two workers; the engine "
+        "of f2f9911 and the warm-started one alike): coulomb-friction alone selected, but "
+        "F_c 317 N for 400 and shrink 0.595 < 0.6 (nominal gap 7.94, remaining 3.21; "
+        "session 12 measured 398 N, 0.836). Tried, not landed: a second defect-correction "
+        "pass (325 N, shrink 0.632, the diagnosis 21 % slower) and an SIDF refit with the "
+        "time-calibrated viscous friction held (338 N, 0.599). With a leakage across the "
+        "piston held at 5e-13 (round 2) the refit gives 399.5 N: F_c trades with the "
+        "calibrated leakage and viscous friction",
     ("entrained-air",): "measured (session 12, whole library): nothing selected. Nominal "
         "gap 1.07, at the noise level (sessions 5-8: 1.36): the calibration of E absorbs "
         "1.2 % free air at the operating pressures. The entrained-air refit finds 1.13 % "

@@ -661,7 +661,8 @@ def _refit(point: dict) -> dict:
         # violated) and is discarded when the fit before it converged. Measured with the
         # fading pilot gain on the study's sensor-dynamics case: the refit from the start
         # ended at 151 Hz, M 370 kg, E 7.3e8 with the constraints violated (one resonance
-        # point's correction was −4.4 dB), after a first fit of 39.7 Hz for 40.
+        # point's correction was −4.4 dB), after a first fit of 39.7 Hz for 40; started from
+        # that fit, it gives 40.5 Hz and the case passes (shrink 0.909, session 14).
         held = {k: params[k] for k in refined}
         new = fit.solve(max_iter=REFIT_MAX_ITER, points=pts, fixed=held,
                         warm={k: v for k, v in params.items() if k in res.params})
@@ -775,7 +776,10 @@ def nominal_model_text(campaign: Campaign) -> str:
     all three starts the training fit gives 39.7 Hz for 40, then its defect-corrected refit
     ends with the trim's constraints violated at 151 Hz; with that refit discarded,
     sensor-dynamics shrinks the gap by 0.46 only and a supply-sag joins it) and
-    spool-underlap (entrained-air selected with it, remaining gap 7.4). Kept constant.
+    spool-underlap (entrained-air selected with it, remaining gap 7.4). With the corrected
+    refit started from the fit before it (session 14, :func:`_refit`) the sensor-dynamics
+    case passes with the fading gain (40.5 Hz, shrink 0.909, remaining gap 0.74). Kept
+    constant until the whole study and the examples are re-measured with it.
 
     The valve's laminar null leakage (``null_leakage=True``, parameter ``valve.G_m``, Merritt's
     practical critical-centre valve: the ports keep the ideal flow gain at null) and the
@@ -902,7 +906,8 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
         for n, r in zip(pool, results, strict=True):
             say(f"  {n}: gap {r['gap_after']:.3g} (SIDF {r['score'].g_f:.3g}, time "
                 f"{r['score'].g_t:.3g}), spread {spread(r['score'].units):.3g}"
-                + (f"; {r['status']}" if str(r["status"]).startswith("failed") else ""))
+                + (f"; {r['status']}" if str(r["status"]).startswith("failed")
+                   or "discarded" in str(r["status"]) else ""))
         ranked = sorted(zip(pool, results, strict=True), key=lambda t: t[1]["gap_after"]
                         * (1 + PENALTY * len(LIBRARY[t[0]].params)))
         for n, r in ranked:

@@ -777,9 +777,10 @@ def nominal_model_text(campaign: Campaign) -> str:
     ends with the trim's constraints violated at 151 Hz; with that refit discarded,
     sensor-dynamics shrinks the gap by 0.46 only and a supply-sag joins it) and
     spool-underlap (entrained-air selected with it, remaining gap 7.4). With the corrected
-    refit started from the fit before it (session 14, :func:`_refit`) the sensor-dynamics
-    case passes with the fading gain (40.5 Hz, shrink 0.909, remaining gap 0.74). Kept
-    constant until the whole study and the examples are re-measured with it.
+    refit started from the fit before it (session 14, :func:`_refit`) both pass with the
+    fading gain: sensor-dynamics 40.5 Hz, shrink 0.909, remaining gap 0.74; spool-underlap
+    alone, 19.2 µm, shrink 0.968, remaining 1.36. Kept constant until the whole study and
+    the examples are re-measured with it.
 
     The valve's laminar null leakage (``null_leakage=True``, parameter ``valve.G_m``, Merritt's
     practical critical-centre valve: the ports keep the ideal flow gain at null) and the

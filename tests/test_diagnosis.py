@@ -264,10 +264,10 @@ def test_a_defect_corrected_refit_that_does_not_converge_is_discarded(nominal_te
                                                                      monkeypatch):
     """A defect-corrected refit that ends without converging violates the fit's trim and
     FRF constraints, so it is no fit: the candidate keeps the converged fit before it (the
-    exact FRFs of the nominal with E −10 %) and says so in its
-    status. The corrected refit is made to stop after one Ipopt iteration; the correction
-    itself (a simulation per run) is replaced by the identity. (E within 0.5 %: the leakage
-    across the piston, which the data do not hold, is fitted with it under the fit's prior.)"""
+    exact FRFs of the nominal with E −10 %) and says so in its status. The corrected refit
+    is made to stop after one Ipopt iteration; the correction itself (a simulation per run)
+    is replaced by the identity. (E within 0.5 %: the leakage across the piston, which the
+    data do not hold, is fitted with it under the fit's prior.)"""
     from hydrodesign.core.frequency import bode
     from hydrodesign.core.linearise import linearise
     from hydrodesign.core.trim import trim

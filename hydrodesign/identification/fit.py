@@ -1028,9 +1028,11 @@ class GreyBoxFit:
         n = len(self.names)
         target = self._target0 if points is None else self._targets(points)
         fixed = {self.dae.canonical(k): float(v) for k, v in (fixed or {}).items()}
-        for k in fixed:
-            if k not in self.names:
-                raise ValueError(f"fixed: '{k}' is not a fitted parameter of this fit")
+        warm = {self.dae.canonical(k): float(v) for k, v in (warm or {}).items()}
+        for what, given in (("fixed", fixed), ("warm", warm)):
+            for k in given:
+                if k not in self.names:
+                    raise ValueError(f"{what}: '{k}' is not a fitted parameter of this fit")
         key = (max_iter, tol, verbose, hessian)
         if key not in self._solvers:
             v = ca.vertcat(self._theta, self._w)
@@ -1044,7 +1046,6 @@ class GreyBoxFit:
         solver = self._solvers[key]
         th0 = np.ones(n)
         lo, hi = self._lo.copy(), self._hi.copy()
-        warm = {self.dae.canonical(k): float(v) for k, v in (warm or {}).items()}
         for k, name in enumerate(self.names):
             if name in warm:
                 th0[k] = float(np.clip(self._theta_of(k, warm[name]), lo[k], hi[k]))

@@ -171,6 +171,7 @@ def _report_available() -> str:
     return ""
 
 
+@pytest.mark.xdist_group("default_report")  # conftest.py: the one default-report build
 @pytest.mark.skipif(bool(_report_available()), reason=_report_available() or "n/a")
 def test_report_writes_a_pdf():
     from test_report import DEFAULT_ARGV, cli_report  # the session's one default-report build

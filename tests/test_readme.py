@@ -103,6 +103,7 @@ def test_ci_runs_exactly_the_readme_test_command():
     assert [c.kind for c in commands(1)] == ["install", "install", "pytest"]
 
 
+@pytest.mark.xdist_group("default_report")  # conftest.py: the one default-report build
 def test_first_command_installs_as_ci_and_reports_on_the_default():
     """The first block installs as CI does (without the test extras) and runs
     `hydrodesign report`; that report is built here (once per session, see test_report)."""

@@ -35,6 +35,10 @@ from hydrodesign.report import (  # noqa: E402
 from hydrodesign.report.display import display  # noqa: E402
 from hydrodesign.report.markup import esc  # noqa: E402
 
+#: the default report is built once per session; its readers elsewhere join this group
+#: (tests/conftest.py)
+pytestmark = pytest.mark.xdist_group("default_report")
+
 SECTION_TITLES = ("Contents", "System description", "Components", "Connections",
                   "States, inputs and outputs", "Parameters", "Linear analysis",
                   "Operating points", "Hydraulic natural frequency", "Frequency responses",

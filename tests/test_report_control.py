@@ -28,6 +28,7 @@ def _plain(markup: str) -> str:
     return re.sub(r"#super\[(.*?)\]", r"\1", markup).replace("\u2009", " ")
 
 
+@pytest.mark.xdist_group("default_report")  # conftest.py: the one default-report build
 def test_control_chapter_renders():
     """Read from the session's one build of the default report (tests/test_report.py, which
     also bounds its CPU time)."""

@@ -10,7 +10,7 @@ sentence saying so.
 
 from __future__ import annotations
 
-import time
+import os
 from pathlib import Path
 
 import pytest
@@ -43,14 +43,21 @@ def rendered(tmp_path_factory):
         return kept["content"]
 
     chapter.__name__ = "valve_nonlinearities"
-    t0 = time.perf_counter()
+    c0 = _cpu()
     out = render_report(system, info, tmp / "valve.pdf", progress=lambda *a: None,
                         chapters=[title_page, chapter], workdir=tmp / "work")
-    return out, kept, time.perf_counter() - t0
+    return out, kept, _cpu() - c0
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children: the tests share the machine's
+    two cores (tests/conftest.py), so wall time would measure the other tests too."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def test_chapter_title_and_findings(rendered):
-    out, kept, seconds = rendered
+    out, kept, cpu_seconds = rendered
     assert out.is_file() and out.read_bytes().startswith(b"%PDF")
     text = _flat(out)
     assert "Valve non-linearities" in text
@@ -61,7 +68,7 @@ def test_chapter_title_and_findings(rendered):
     # seed Fig. 2.14: a 1 % underlap doubles the flow gain at neutral
     assert "doubled" in text
     assert "Key numbers of the valve non-linearity studies" in text
-    assert seconds < 30.0  # the brief's budget for this chapter (plus typesetting)
+    assert cpu_seconds < 30.0  # the brief's budget for this chapter (plus typesetting)
 
 
 def test_figures_non_empty(rendered):

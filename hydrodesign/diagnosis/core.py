@@ -779,8 +779,14 @@ def nominal_model_text(campaign: Campaign) -> str:
     spool-underlap (entrained-air selected with it, remaining gap 7.4). With the corrected
     refit started from the fit before it (session 14, :func:`_refit`) both pass with the
     fading gain: sensor-dynamics 40.5 Hz, shrink 0.909, remaining gap 0.74; spool-underlap
-    alone, 19.2 µm, shrink 0.968, remaining 1.36. Kept constant until the whole study and
-    the examples are re-measured with it.
+    alone, 19.2 µm, shrink 0.968, remaining 1.36. The examples with the fading gain on this
+    engine (session 15, whole library, two workers, casadi 3.8.2): example_a spool-overlap
+    alone, 26.0 µm for 25, shrink 0.409, remaining 3.56 (952 s, partly beside other work);
+    example_b supply-sag, 27.9 L/min, shrink 0.804 (802 s); example_c nothing, gap 5.62
+    (462 s; the constant gain: 301 s, session 12). Kept constant: with the fading gain the clean
+    withheld campaign of the default run (``TEST_CAMPAIGN``) is left unexplained (held-out
+    gap 1.86 above the noise level 1.5, nothing selected), and every diagnosis takes about
+    1.5 times as long, which puts example_a and example_b beyond issue 5's ten minutes.
 
     The valve's laminar null leakage (``null_leakage=True``, parameter ``valve.G_m``, Merritt's
     practical critical-centre valve: the ports keep the ideal flow gain at null) and the

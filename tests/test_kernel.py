@@ -99,6 +99,38 @@ def test_simulate_step_response_is_analytic():
     np.testing.assert_allclose(res["x"], exact, atol=1e-8 * 4 / K * 1e3)
 
 
+class StoredEnergy(MassSpring):
+    """The mass-spring with its stored energy E = ½ k x² + ½ m v² as a second output."""
+
+    KIND = "mass-spring-energy"
+
+    def build(self):
+        x = self.state("x", "m", "position", nominal=0.01)
+        v = self.state("v", "m/s", "velocity", nominal=0.1)
+        F = self.input("F", "N", "force", nominal=10.0)
+        m, k = self.par("m"), self.par("k")
+        self.ode(x, v)
+        self.ode(v, (F - self.par("c") * v - k * x) / m)
+        self.output("x_out", "m", "position", x)
+        self.output("E", "J", "stored energy", 0.5 * k * x ** 2 + 0.5 * m * v ** 2)
+
+
+def test_simulate_evaluates_only_the_wanted_outputs():
+    """``outputs=``: the wanted output along the result is the stored energy computed from
+    the result's states (½ k x² + ½ m v²), the unwanted one is left out, and a name that is no
+    signal (a parameter) is refused by name."""
+    dae = System("mse", [StoredEnergy("body")]).flatten()
+    t = np.linspace(0, 0.5, 201)
+    res = simulate(dae, t, inputs={"body.F": step(0.05, 4.0)}, rtol=1e-10, atol=1e-10,
+                   outputs=["body.E"])
+    x, v = res["body.x"], res["body.v"]
+    np.testing.assert_allclose(res["body.E"], 0.5 * K * x ** 2 + 0.5 * M * v ** 2,
+                               rtol=1e-12, atol=1e-18)
+    assert set(res.signals) == {"body.x", "body.v", "body.F", "body.E"}
+    with pytest.raises(ValueError, match="body.m"):
+        simulate(dae, t, outputs=["body.m"])
+
+
 def test_sampled_input_equals_time_function():
     dae = msd()
     t = np.linspace(0, 0.5, 2001)

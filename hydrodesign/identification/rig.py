@@ -220,7 +220,8 @@ def simulate_run(dae: Dae, run: Run, sample_rate: float = 2000.0,
         wanted = [cols[c] for c in out_cols]
         sub = valve_alone(dae, vname, wanted)
         x0 = np.zeros(sub.x.numel())  # valve at rest, centred (r = 0 before the run)
-        res = simulate(sub, t, inputs={cols["u"]: r_in}, x0=x0, max_step=h_max)
+        res = simulate(sub, t, inputs={cols["u"]: r_in}, x0=x0, max_step=h_max,
+                       outputs=wanted)
         data = {"t": t.copy(), "r": res[cols["u"]].copy(), "u": res[cols["u"]].copy()}
         for c in out_cols:
             data[c] = res[cols[c]].copy()
@@ -239,7 +240,7 @@ def simulate_run(dae: Dae, run: Run, sample_rate: float = 2000.0,
                                                                             cols["u"])]),
                                                     op_open.p))
         res = simulate(cl, t, inputs={R_NAME: r_in, XREF_NAME: reference(run)}, x0=op,
-                       max_step=h_max)
+                       max_step=h_max, outputs=[U_NAME, *(cols[c] for c in out_cols)])
         data = {"t": t.copy(), "r": res[R_NAME].copy(), "u": res[U_NAME].copy()}
         for c in out_cols:
             data[c] = res[cols[c]].copy()

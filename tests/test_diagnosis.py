@@ -405,23 +405,20 @@ def _example(name: str):
 
 
 #: The slow marks below, measured with the nominal that carries the valve's laminar null
-#: leakage and the cavitation floor (session 12; ``core.nominal_model_text``). example_a,
-#: whole library, every frequency (310 s on two workers): nothing selected, nominal gap 7.83
-#: (SIDF 6.95, time 8.62); the overlap refits to 38 µm and raises the gap to 8.60: above
-#: 60 Hz the calibrated reduced valve misses x_m in the actuator runs by about 15 noise
-#: units whatever the overlap. With the README's candidates and ``--f-max 60`` it is found
-#: (:func:`test_example_a_overlap_is_found_below_60_hz`). example_b (559 s with the
-#: machine otherwise idle, session 13; 618 s shared) selects supply-sag: nominal gap 104
-#: (SIDF 9.7, time 146), after it 25.7 (SIDF 8.15, time 35.4), Q_max 28.6 L/min, V_0 2.7 L,
-#: p_0 68 bar; example_c (301 s) selects nothing, nominal gap 8.18 (SIDF 11.5, time 1.04)
-#: unexplained.
+#: leakage and the cavitation floor (``core.nominal_model_text``), on the engine whose
+#: defect-corrected refit starts from the fit before it (session 14), measured in session 15
+#: on two workers with the machine otherwise idle. example_a, whole library, every frequency
+#: (746 s): spool-overlap alone, 25.8 µm (the README: 25), nominal gap 7.83 → 4.28 (shrink
+#: 0.45), the rest reported unexplained. (Session 12, before that engine: nothing selected,
+#: the overlap refit to 38 µm raising the gap to 8.60.) With the README's candidates and
+#: ``--f-max 60`` it is found as well (:func:`test_example_a_overlap_is_found_below_60_hz`).
+#: example_b (675 s; session 13: 559 s) selects supply-sag: nominal gap 104 (SIDF 9.7, time
+#: 146), after it 19.5, Q_max 28.6 L/min, V_0 2.7 L, p_0 68 bar; example_c (session 12,
+#: 301 s) selects nothing, nominal gap 8.18 (SIDF 11.5, time 1.04) unexplained. Both
+#: example_a and example_b take longer than issue 5's ten minutes on this machine.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
-    pytest.param("example_a", "spool-overlap", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured (session 12, whole library, every frequency): nothing selected, nominal "
-        "gap 7.83; the overlap refits to 38 um (the README: 25 um) and raises the gap to "
-        "8.60; the x_m misfit of the calibrated reduced valve above 60 Hz in the actuator "
-        "runs (about 15 noise units) is the same with any overlap"))),
+    ("example_a", "spool-overlap"),
     ("example_b", "supply-sag"),
     ("example_c", None)])
 def test_example_campaigns_select_as_their_readme_states(name, effect):
@@ -430,6 +427,9 @@ def test_example_campaigns_select_as_their_readme_states(name, effect):
     d = _example(name)
     _check_schema(d.as_json())
     assert d.selected == ([effect] if effect else []), d.as_json()
+    if effect == "spool-overlap":   # 2.5 % of the 1 mm stroke
+        c = next(c for c in d.candidates if c.name == effect)
+        assert -c.params["valve.d_m1"] == pytest.approx(25e-6, rel=0.25)
 
 
 @pytest.mark.slow
@@ -452,9 +452,9 @@ def test_example_a_overlap_is_found_below_60_hz():
 def test_example_b_supply_sag_closes_the_gap():
     """example_b's README: an accumulator charged by a pump of about 30 L/min. The refitted
     pump flow is within 20 % of it and the supply sag shrinks the gap by at least 0.6. (What
-    remains, SIDF 8.0 and time 21.1 noise units, is reported unexplained; its SIDF part is
-    the actuator-run misfit example_c shows as well, issue 4; so "explained" is not
-    asserted.)"""
+    remains, SIDF 8.0 and time 26.4 noise units in session 15, is reported unexplained; its
+    SIDF part is the actuator-run misfit example_c shows as well, issue 4; so "explained" is
+    not asserted.)"""
     d = _example("example_b")
     c = next(c for c in d.candidates if c.name == "supply-sag")
     assert c.significant and c.shrink >= 0.6

@@ -771,7 +771,7 @@ def nominal_model_text(campaign: Campaign) -> str:
     leakage and the cavitation floor (session 13, whole library, two workers): example_c
     selects nothing (nominal gap 5.62, constant gain 8.18), example_b supply-sag (99.9 →
     19.6, pump 27.9 L/min), and example_a (session 12) spool-overlap alone (26.0 µm, shrink
-    0.41), which the constant gain does not find over every frequency; but on the withheld
+    0.41), which the constant gain did not find over every frequency then; but on the withheld
     study two cases the constant gain passes fail: sensor-dynamics (nothing selected: from
     all three starts the training fit gives 39.7 Hz for 40, then its defect-corrected refit
     ends with the trim's constraints violated at 151 Hz; with that refit discarded,
@@ -783,10 +783,12 @@ def nominal_model_text(campaign: Campaign) -> str:
     engine (session 15, whole library, two workers, casadi 3.8.2): example_a spool-overlap
     alone, 26.0 µm for 25, shrink 0.409, remaining 3.56 (952 s, partly beside other work);
     example_b supply-sag, 27.9 L/min, shrink 0.804 (802 s); example_c nothing, gap 5.62
-    (462 s; the constant gain: 301 s, session 12). Kept constant: with the fading gain the clean
-    withheld campaign of the default run (``TEST_CAMPAIGN``) is left unexplained (held-out
-    gap 1.86 above the noise level 1.5, nothing selected), and every diagnosis takes about
-    1.5 times as long, which puts example_a and example_b beyond issue 5's ten minutes.
+    (462 s; the constant gain: 301 s, session 12). The constant gain on this engine
+    (session 15) finds example_a's overlap too: spool-overlap alone, 25.8 µm, shrink 0.45
+    (746 s), and example_b's supply sag (675 s). Kept constant: with the fading gain the
+    clean withheld campaign of the default run (``TEST_CAMPAIGN``) is left unexplained
+    (held-out gap 1.86 above the noise level 1.5, nothing selected), and every diagnosis
+    takes about 1.5 times as long.
 
     The valve's laminar null leakage (``null_leakage=True``, parameter ``valve.G_m``, Merritt's
     practical critical-centre valve: the ports keep the ideal flow gain at null) and the

@@ -10,7 +10,6 @@ sentence saying so.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -43,17 +42,15 @@ def rendered(tmp_path_factory):
         return kept["content"]
 
     chapter.__name__ = "valve_nonlinearities"
+    # CPU seconds: the tests share the machine's two cores (tests/conftest.py), so wall time
+    # would measure the other tests too
+    from test_report import _cpu
+
     c0 = _cpu()
     out = render_report(system, info, tmp / "valve.pdf", progress=lambda *a: None,
                         chapters=[title_page, chapter], workdir=tmp / "work")
     return out, kept, _cpu() - c0
 
-
-def _cpu() -> float:
-    """CPU seconds of this process and its finished children: the tests share the machine's
-    two cores (tests/conftest.py), so wall time would measure the other tests too."""
-    t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
 
 
 def test_chapter_title_and_findings(rendered):

@@ -348,13 +348,12 @@ def _wanted_outputs(dae: Dae, names: Sequence[str] | None) -> list[int]:
     return sorted(idx)
 
 
-def _output_function(dae: Dae, p_vals: np.ndarray, idx: list[int]) -> OutputFunction:
-    if not idx:
-        return lambda X, Z, U, T: np.zeros((X.shape[0], 0))
-    h = dae.h if len(idx) == dae.h.numel() else dae.h[idx]
-    # the parameters are numbers along a result: substituted, not mapped as a column per sample
-    h = ca.substitute(h, dae.p, ca.DM(p_vals))
-    fun = ca.Function("h", [dae.x, dae.z, dae.u, dae.t], [h])
+def _along(dae: Dae, expr: ca.SX, p_vals: np.ndarray) -> OutputFunction:
+    """``expr`` (of the states, algebraic variables, inputs, parameters and time) as a
+    function of the sampled (X, Z, U, T), one row per sample; the parameters are numbers
+    along a result: substituted, not mapped as a column per sample."""
+    fun = ca.Function("along", [dae.x, dae.z, dae.u, dae.t],
+                      [ca.substitute(expr, dae.p, ca.DM(p_vals))])
 
     def evaluate(X, Z, U, T):
         n = X.shape[0]
@@ -365,17 +364,19 @@ def _output_function(dae: Dae, p_vals: np.ndarray, idx: list[int]) -> OutputFunc
     return evaluate
 
 
+def _output_function(dae: Dae, p_vals: np.ndarray, idx: list[int]) -> OutputFunction:
+    if not idx:
+        return lambda X, Z, U, T: np.zeros((X.shape[0], 0))
+    return _along(dae, dae.h if len(idx) == dae.h.numel() else dae.h[idx], p_vals)
+
+
 def value_of(result: SimResult, dae: Dae, name: str) -> np.ndarray:
     """Any named quantity of ``dae`` (e.g. an eliminated port flow) along a result."""
-    fun = ca.Function("v", [dae.x, dae.z, dae.u, dae.t],
-                      [ca.substitute(dae.expr(name), dae.p, ca.DM(dae.p_values))])
     n = result.t.size
-    X = np.column_stack([result[s] for s in dae.state_names]) if dae.x.numel() else \
-        np.zeros((n, 0))
-    Z = np.column_stack([result[s] for s in dae.algebraic_names]) if dae.z.numel() else \
-        np.zeros((n, 0))
-    U = np.column_stack([result[s] for s in dae.input_names]) if dae.u.numel() else \
-        np.zeros((n, 0))
-    m = fun.map(n)
-    return np.ravel(np.array(m(X.T, Z.T if Z.size else np.zeros((0, n)),
-                               U.T if U.size else np.zeros((0, n)), result.t[None, :])))
+
+    def stacked(names: list[str]) -> np.ndarray:
+        return np.column_stack([result[s] for s in names]) if names else np.zeros((n, 0))
+
+    return np.ravel(_along(dae, dae.expr(name), dae.p_values)(
+        stacked(dae.state_names), stacked(dae.algebraic_names), stacked(dae.input_names),
+        result.t))

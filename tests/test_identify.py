@@ -292,6 +292,41 @@ def test_pilot_flow_limit_identified_from_the_amplitude_dependence(nominal,
     assert max(abs(20 * math.log10(abs(res.points[i].gain))) for i in big) > 1.0
 
 
+def test_a_restarted_fit_is_the_fit_built_at_that_start(nominal, limited_valve):
+    """``GreyBoxFit.restart`` moves a restartable parameter to another start without
+    rebuilding the NLP (the diagnosis's multistart uses one NLP for all its starts): the
+    result must be that of the fit built at that start. On the pilot-limit campaign above,
+    the limit fitted additively: a fit built at 2.5 × the sizing and restarted to 0.4 ×
+    has the start's quasi-linear SIDF of the fit built at 0.4 × (its trim and lifted FRF
+    variables), and both solve to the same optimum; ``solve_starts`` over the two starts
+    returns the converged one of lower cost and leaves the fit at its start."""
+    _, _, nom = nominal
+    _, pts = limited_valve
+    v0 = nom.parameter_value("valve.v_m_max")
+    fitted = ["valve.f_p1", "valve.f_p2", "valve.K_i", "valve.v_m_max"]
+
+    def at(f: float):
+        return {"valve.v_m_max": f * v0}, {"valve.v_m_max": (f * v0, 0.02 * v0, 4 * v0)}
+
+    built = GreyBoxFit(nom, pts, fitted, start=at(0.4)[0], additive=at(0.4)[1],
+                       restart=["valve.v_m_max"])
+    moved = GreyBoxFit(nom, pts, fitted, start=at(2.5)[0], additive=at(2.5)[1],
+                       restart=["valve.v_m_max"])
+    far = moved.solve(max_iter=60)
+    moved.restart(*at(0.4))
+    np.testing.assert_array_equal(moved.at_start().model_gain, built.at_start().model_gain)
+    rb, rm = built.solve(max_iter=60), moved.solve(max_iter=60)
+    assert rm.status == rb.status and rm.iterations == rb.iterations
+    for k in fitted:
+        assert rm.params[k] == pytest.approx(rb.params[k], rel=1e-10)
+    best = moved.solve_starts([at(2.5), at(0.4)], max_iter=60)
+    expect = max((far, rb), key=lambda r: (r.converged, -r.cost))
+    assert best.cost == pytest.approx(expect.cost, rel=1e-10)
+    assert moved.start["valve.v_m_max"] == pytest.approx(expect.start["valve.v_m_max"])
+    with pytest.raises(ValueError, match="restartable"):
+        moved.restart({"valve.K_i": 1.0})
+
+
 def test_valve_stage_finds_a_limit_outside_the_default_bounds_and_holds_an_unseen_one(
         nominal, limited_valve):
     """``identification.valve_stage`` (the valve stage of ``identify`` and of the diagnosis's

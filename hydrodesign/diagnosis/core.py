@@ -494,22 +494,19 @@ def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
     """The training fit and its NLP; for a candidate with start factors
     (``Candidate.starts``) one fit per factor of its parameters' start, within the same
     bounds (start/4 … 4·start, as additive parameters), the converged one with the lowest
-    training cost kept (with its NLP, which the later refits of the candidate reuse)."""
+    training cost kept. One NLP serves all the factors (``GreyBoxFit.solve_starts``: the
+    starts are data of the NLP), left at the best start, which the later refits of the
+    candidate reuse."""
     factors = LIBRARY[newest].starts if newest is not None else ()
     if not factors:
         fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR)
         return fit.solve(max_iter=REFIT_MAX_ITER), fit
     own = [k for k in LIBRARY[newest].params if k in fitted]
-    best: tuple[FitResult, GreyBoxFit] | None = None
-    for f in factors:
-        additive = {k: (f * starts[k], *factor_range(starts[k])) for k in own}
-        fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR,
-                         start={k: f * starts[k] for k in own}, additive=additive)
-        res = fit.solve(max_iter=REFIT_MAX_ITER)
-        if best is None or (res.converged, -res.cost) > (best[0].converged, -best[0].cost):
-            best = res, fit
-    assert best is not None
-    return best
+    tries = [({k: f * starts[k] for k in own},
+              {k: (f * starts[k], *factor_range(starts[k])) for k in own}) for f in factors]
+    fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR, start=tries[0][0],
+                     additive=tries[0][1], restart=own)
+    return fit.solve_starts(tries, max_iter=REFIT_MAX_ITER), fit
 
 
 def _log_distance(v: float, lo: float, hi: float) -> float:

@@ -428,15 +428,24 @@ def _nonstationarity(campaign: Campaign, table: SidfTable) -> dict[tuple, float]
 # ---- the NLP ----------------------------------------------------------------------------------
 @dataclasses.dataclass
 class _Group:
-    """One operating point: its DAE, trim unknowns (scaled) and FRF expressions."""
+    """One operating point: its DAE, trim unknowns ``w`` (scaled) and the state, input and
+    algebraic expressions in them, the trim residuals divided by the data symbols ``rows``,
+    and the numeric functions of its start (:meth:`GreyBoxFit._group_start`)."""
 
     key: tuple
     dae: Dae
     x_expr: ca.SX
     u_expr: ca.SX
     w: ca.SX
-    w0: np.ndarray
     cons: ca.SX
+    z_expr: ca.SX
+    rows: ca.SX
+    jac: ca.Function  # d(trim residuals)/dw (w, θ, restartable starts)
+    w_num: ca.Function  # (X, Z, U) of (w, θ, restartable starts)
+    fixed_x: dict[int, float]
+    fixed_u: dict[int, float]
+    free_u: list[int]
+    x_free: list[int]
 
 
 def _linear_blocks(dae: Dae, outputs: Sequence[str], u_index: int):
@@ -588,6 +597,49 @@ def _frf_system(A, B, s: np.ndarray, omega: float):
     return M, ca.vertcat(Bs, ca.DM.zeros(n, 1))
 
 
+@dataclasses.dataclass
+class _LiftedStart:
+    """What the start values of one lifted FRF point need (:meth:`start`): its spool
+    describing function (``_equivalent``'s arguments), its measured centre (state index →
+    value), ω, the state scales, and for the pilot-flow limit (``pilot``: state index,
+    amplitude unit a₀, first harmonic of the spool rate, column function) its first-harmonic
+    function."""
+
+    lin: ca.Function
+    centre: dict[int, float]
+    omega: float
+    im: int | None
+    amp: float
+    co: list[tuple[int, complex]]
+    vdf: tuple | None
+    sx: np.ndarray
+    pilot_fh: ca.Function | None
+    pilot: tuple | None
+
+    def start(self, X0, Z0, U0, p0) -> tuple[list[np.ndarray], np.ndarray]:
+        """([pilot amplitude factor (if any), lifted FRF], row scales of its 2n system) at the
+        trim (X0, Z0, U0) and parameters p0: the factor by bisection
+        (:meth:`GreyBoxFit._pilot_alpha`), the FRF by a dense solve, the rows by their
+        maxima (equilibration)."""
+        Xc0 = ca.DM(X0)
+        for j, val in self.centre.items():
+            Xc0 = ca.vertcat(Xc0[:j], ca.DM(val), Xc0[j + 1:])
+        vals: list[np.ndarray] = []
+        rate0 = None
+        if self.pilot is not None:
+            iy, a0, vel, colf = self.pilot
+            alpha0 = GreyBoxFit._pilot_alpha(self.pilot_fh, X0, Z0, U0, p0, a0, vel)
+            vals.append(np.array([alpha0]))
+            rate0 = (iy, alpha0 * a0, colf)
+        mats0 = _equivalent(self.lin, Xc0, ca.DM(Z0), ca.DM(U0), ca.DM(p0), self.im, self.amp,
+                            rate0, PILOT_NODES, self.co, self.vdf)
+        M0, rhs0 = (np.array(ca.DM(m)) for m in _frf_system(*mats0[:2], self.sx, self.omega))
+        vals.append(np.linalg.solve(M0, rhs0).ravel())
+        row = np.max(np.abs(M0), axis=1)
+        row[row == 0] = 1.0
+        return vals, row
+
+
 def _covariance(S: np.ndarray, sigma2: float) -> tuple[np.ndarray, np.ndarray]:
     """(standard deviations, correlation matrix) of θ from the sensitivity S = dr/dθ: the
     pseudo-inverse of SᵀS on its identifiable subspace. The columns are normalised first
@@ -638,6 +690,11 @@ class GreyBoxFit:
     edge of an overlapped land to hold the load, moves the mean spool position and chamber
     pressures under excitation (dual-input describing function, Gelb & Vander Velde 1968
     Ch. 6, with the bias taken from the measurement instead of solved for).
+
+    ``restart``: fitted parameters whose start (and additive scale) may be changed after
+    construction (:meth:`restart`, :meth:`solve_starts`): their starts and every row scale
+    of the constraints are data of the NLP instead of numbers in it, so that one NLP serves
+    a multistart. The values it computes are those of a fit built at that start.
     """
 
     def __init__(self, dae: Dae, points: Sequence[FitPoint],
@@ -649,7 +706,8 @@ class GreyBoxFit:
                  statics: Sequence[StaticPoint] = (),
                  additive: Mapping[str, tuple[float, float, float]] | None = None,
                  tied: Mapping[str, str] | None = None, df_pilot: bool = True,
-                 df_centre: str = "trim", df_velocity: bool = True):
+                 df_centre: str = "trim", df_velocity: bool = True,
+                 restart: Sequence[str] = ()):
         if not points and not statics:
             raise ValueError("no SIDF points to fit")
         self.dae = dae
@@ -677,7 +735,18 @@ class GreyBoxFit:
         for k, v in self.tied.items():
             if v not in self.names or dae.kind_of(k)[0] != "parameter":
                 raise ValueError(f"tied: '{k}' must be a parameter and '{v}' a fitted one")
-        lo, hi = bounds
+        self.restartable = [dae.canonical(k) for k in restart]
+        for k in self.restartable:
+            if k not in self.names:
+                raise ValueError(f"restart: '{k}' is not a fitted parameter of this fit")
+        self._bounds()
+        self._build()
+
+    # -- construction --
+    def _bounds(self) -> None:
+        """The θ bounds of the current start: the factors ``bounds``, or for an additive
+        parameter its SI range (value = start + scale·(θ − 1))."""
+        lo, hi = self.bounds
         self._lo = np.full(len(self.names), lo, dtype=float)
         self._hi = np.full(len(self.names), hi, dtype=float)
         for k, n in enumerate(self.names):
@@ -686,15 +755,17 @@ class GreyBoxFit:
                 # a negative scale (the start of an overlap, d < 0) turns the bounds round
                 self._lo[k], self._hi[k] = sorted((1.0 + (a - self.start[n]) / sc,
                                                    1.0 + (b - self.start[n]) / sc))
-        self._build()
 
-    # -- construction --
-    def _value(self, k: int, th):
-        """Parameter ``k``'s value (SI) at the scaled variable ``th``."""
+    def _value(self, k: int, th, symbolic: bool = False):
+        """Parameter ``k``'s value (SI) at the scaled variable ``th``; ``symbolic``: with the
+        start (and scale) of a restartable parameter as the NLP's symbols (:meth:`restart`)."""
         n = self.names[k]
+        sym = self._start_sym.get(n) if symbolic else None
+        start = self.start[n] if sym is None else sym[0]
         if n in self.additive:
-            return self.start[n] + self.additive[n][0] * (th - 1.0)
-        return self.start[n] * th
+            scale = self.additive[n][0] if sym is None else sym[1]
+            return start + scale * (th - 1.0)
+        return start * th
 
     def _scale(self, k: int) -> float:
         n = self.names[k]
@@ -704,13 +775,16 @@ class GreyBoxFit:
         idx = {n: self.dae.kind_of(n)[1] for n in self.names}
         entries = [ca.SX(float(v)) for v in self.dae.p_values]
         for k, n in enumerate(self.names):
-            entries[idx[n]] = self._value(k, theta[k])
+            entries[idx[n]] = self._value(k, theta[k], symbolic=True)
         for t, n in self.tied.items():
             entries[self.dae.kind_of(t)[1]] = entries[idx[n]]
         return ca.vertcat(*entries)
 
-    def _group(self, key: tuple, theta: ca.SX, p: ca.SX,
-               p_start: np.ndarray) -> tuple[_Group, ca.SX]:
+    def _group(self, key: tuple, theta: ca.SX, p: ca.SX) -> tuple[_Group, ca.SX]:
+        """The symbolic part of one operating point: the scaled trim unknowns w, the state,
+        algebraic and input expressions in w, and the trim residuals divided by row scales
+        that are NLP data (:meth:`_start_values`: the row maxima of their Jacobian at the
+        start, as :func:`~hydrodesign.core.trim.trim` equilibrates)."""
         setup, pos = key
         cols = self.columns
         if setup == "valve":
@@ -726,16 +800,6 @@ class GreyBoxFit:
             fixed_x = {ix: float(pos)}
             free_u = [iu]
             fixed_u = {i: float(v) for i, v in enumerate(dae.u_default()) if i != iu}
-        # numeric start: trim at the start parameters
-        d0 = dataclasses.replace(dae, p_values=p_start)
-        if setup == "valve":
-            x0n, z0n, u0n = np.zeros(dae.x.numel()), np.zeros(dae.z.numel()), \
-                np.zeros(dae.u.numel())
-        else:
-            op = trim(d0, at={cols["x_p"]: float(pos), **{dae.inputs[i].name: v
-                                                          for i, v in fixed_u.items()}},
-                      free=[cols["u"]])
-            x0n, z0n, u0n = op.x, op.z, op.u
         sx, sz, su = dae.x_nominal(), dae.z_nominal(), dae.u_nominal()
         nx, nz, nu = dae.x.numel(), dae.z.numel(), dae.u.numel()
         x_free = [i for i in range(nx) if i not in fixed_x]
@@ -749,40 +813,79 @@ class GreyBoxFit:
         for k, i in enumerate(free_u):
             ue[i] = w[len(x_free) + nz + k] * su[i]
         X, Z, U = ca.vertcat(*xe), (ca.vertcat(*ze) if nz else ca.SX(0, 1)), ca.vertcat(*ue)
-        w0 = np.concatenate([x0n[x_free] / sx[x_free], z0n / sz if nz else [],
-                             u0n[free_u] / su[free_u]]).astype(float)
         res = ca.vertcat(dae.f, dae.g)
         res = ca.substitute(res, ca.vertcat(dae.x, dae.z, dae.u, dae.p), ca.vertcat(X, Z, U, p))
+        rows = ca.SX.sym(f"rows_{tag}", res.numel())
+        grp = _Group(key, dae, X, U, w, res / rows, Z, rows,
+                     ca.Function("J", [w, theta, self._start_vec], [ca.jacobian(res, w)]),
+                     ca.Function("wn", [w, theta, self._start_vec], [X, Z, U]),
+                     fixed_x, fixed_u, free_u, x_free)
+        return grp, Z
+
+    def _group_start(self, grp: _Group, p_start: np.ndarray, start_vec: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """(w₀, row scales) of a group at the start parameters ``p_start``: the trim there
+        (the valve alone rests at zero), scaled by the nominal values."""
+        dae = grp.dae
+        setup, pos = grp.key
+        if setup == "valve":
+            x0n, z0n, u0n = np.zeros(dae.x.numel()), np.zeros(dae.z.numel()), \
+                np.zeros(dae.u.numel())
+        else:
+            cols = self.columns
+            op = trim(dataclasses.replace(dae, p_values=p_start),
+                      at={cols["x_p"]: float(pos), **{dae.inputs[i].name: v
+                                                      for i, v in grp.fixed_u.items()}},
+                      free=[cols["u"]])
+            x0n, z0n, u0n = op.x, op.z, op.u
+        sx, sz, su = dae.x_nominal(), dae.z_nominal(), dae.u_nominal()
+        x_free, free_u, nz = grp.x_free, grp.free_u, dae.z.numel()
+        w0 = np.concatenate([x0n[x_free] / sx[x_free], z0n / sz if nz else [],
+                             u0n[free_u] / su[free_u]]).astype(float)
         # equilibrate the rows at the start (as trim does)
-        jac0 = np.array(ca.Function("J", [w, theta], [ca.jacobian(res, w)])(
-            w0, np.ones(len(self.names))))
+        jac0 = np.array(grp.jac(w0, np.ones(len(self.names)), start_vec))
         row = np.max(np.abs(jac0), axis=1)
         row[row == 0] = 1.0
-        return _Group(key, dae, X, U, w, w0, res / ca.DM(row)), Z
+        return w0, row
 
     def _build(self) -> None:
+        """The symbolic NLP (once): residuals, trim and lifted-FRF constraints in θ, the
+        trim unknowns and lifted variables, with the start-dependent numbers (starts of
+        the restartable parameters, row scales) as data symbols; then their values at the
+        start (:meth:`_start_values`)."""
         n = len(self.names)
         theta = ca.SX.sym("theta", n)
+        self._start_sym: dict[str, tuple[ca.SX, ca.SX | None]] = {}
+        start_syms: list[ca.SX] = []
+        for k in self.restartable:
+            s = ca.SX.sym(f"start_{len(start_syms)}", 2 if k in self.additive else 1)
+            self._start_sym[k] = (s[0], s[1] if k in self.additive else None)
+            start_syms.append(s)
+        self._start_vec = ca.vertcat(*start_syms) if start_syms else ca.SX(0, 1)
         p = self._p_of(theta)
-        p_start = np.array(ca.Function("p", [theta], [p])(np.ones(n))).ravel()
+        self._p_fun = ca.Function("p", [theta, self._start_vec], [p])
         self._groups: list[_Group] = []
         keys = list(dict.fromkeys([self._key(pt) for pt in self.points]
                                   + [("actuator", round(st.position, 4))
                                      for st in self.statics]))
         lifted: list[ca.SX] = []
-        lifted0: list[np.ndarray] = []
         lcons: list[ca.SX] = []
+        #: per group, the numeric start of each of its lifted variables (in ``lifted``'s
+        #: order): callables of (X₀, Z₀, U₀, p_start) → (value, row scales or None)
+        self._lifted_start: list[list] = []
+        row_syms: list[ca.SX] = []
         g_re: list[ca.SX] = [ca.SX(0)] * len(self.points)
         g_im: list[ca.SX] = [ca.SX(0)] * len(self.points)
         static_r: list[ca.SX] = []
         self._static_rows: list[tuple[int, str]] = []
         static_expr: list[ca.SX] = []
         for key in keys:
-            grp, Z = self._group(key, theta, p, p_start)
+            grp, Z = self._group(key, theta, p)
             self._groups.append(grp)
+            row_syms.append(grp.rows)
+            starts_here: list = []
+            self._lifted_start.append(starts_here)
             dae = grp.dae
-            w_num = ca.Function("wn", [grp.w, theta], [grp.x_expr, Z, grp.u_expr])
-            X0, Z0, U0 = (np.array(v) for v in w_num(grp.w0, np.ones(n)))
             for j, st in enumerate(self.statics):
                 if ("actuator", round(st.position, 4)) != key:
                     continue
@@ -819,39 +922,34 @@ class GreyBoxFit:
                 ck = (pt.frequency_hz, round(amp, 12), round(pt.spool_amplitude, 12),
                       tuple(sorted(centre.items())), round(v_amp, 12))
                 if ck not in cache:
-                    Xc, Xc0 = grp.x_expr, ca.DM(X0)
+                    Xc = grp.x_expr
                     for j, val in centre.items():
                         Xc = ca.vertcat(Xc[:j], ca.SX(val), Xc[j + 1:])
-                        Xc0 = ca.vertcat(Xc0[:j], ca.DM(val), Xc0[j + 1:])
                     om = 2 * math.pi * pt.frequency_hz
-                    rate = rate0 = None
+                    rate = None
+                    pilot_start = None
                     if pilot is not None and pt.spool_amplitude > 0:
                         iy, fxm, colf, slope0, sc = pilot
                         vel = om * pt.spool_amplitude * sc  # first harmonic of dx_m/dt
                         a0 = vel / slope0
-                        alpha0 = self._pilot_alpha(pilot_fh, X0, Z0, U0, p_start, a0, vel)
                         al = ca.SX.sym(f"a_{len(lifted)}")
                         lifted.append(al)
-                        lifted0.append(np.array([alpha0]))
                         lcons.append((_first_harmonic(fxm, grp.x_expr, Z, grp.u_expr, p, iy,
                                                       al * a0, PILOT_NODES) - vel) / vel)
                         rate = (iy, al * a0, colf)
-                        rate0 = (iy, alpha0 * a0, colf)
+                        pilot_start = (iy, a0, vel, colf)
                     co = self._co(dae, pt, xscale) if centre else []
                     mats = _equivalent(lin, Xc, Z, grp.u_expr, p, im, amp, rate, PILOT_NODES,
                                        co, vdf)
-                    mats0 = _equivalent(lin, Xc0, ca.DM(Z0), ca.DM(U0), ca.DM(p_start), im, amp,
-                                        rate0, PILOT_NODES, co, vdf)
                     Mq, rhs = _frf_system(*mats[:2], sx, om)
-                    M0, rhs0 = (np.array(ca.DM(m)) for m in _frf_system(*mats0[:2], sx, om))
-                    v0 = np.linalg.solve(M0, rhs0).ravel()
-                    row = np.max(np.abs(M0), axis=1)
-                    row[row == 0] = 1.0
-                    v = ca.SX.sym(f"v_{len(lifted)}", v0.size)
+                    v = ca.SX.sym(f"v_{len(lifted)}", rhs.numel())
                     lifted.append(v)
-                    lifted0.append(v0)
-                    lcons.append((Mq @ v - rhs) / ca.DM(row))
-                    nn = v0.size // 2
+                    rows = ca.SX.sym(f"vrows_{len(lifted)}", rhs.numel())
+                    row_syms.append(rows)
+                    lcons.append((Mq @ v - rhs) / rows)
+                    starts_here.append(_LiftedStart(lin, centre, om, im, amp, co, vdf, sx,
+                                                    pilot_fh, pilot_start))
+                    nn = rhs.numel() // 2
                     Cs = mats[2] @ ca.diag(ca.DM(sx))
                     cache[ck] = (Cs @ v[:nn] + mats[3], Cs @ v[nn:])
                 gr, gi = cache[ck]
@@ -876,15 +974,83 @@ class GreyBoxFit:
         self._last_w: np.ndarray | None = None
         self._theta = theta
         self._w = ca.vertcat(*[g.w for g in self._groups], *lifted)
-        self._w0 = np.concatenate([g.w0 for g in self._groups] + lifted0)
-        self._cons = ca.vertcat(*[g.cons for g in self._groups], *lcons)
+        #: the NLP's start-dependent data: the restartable starts, then the row scales
+        self._data = ca.vertcat(self._start_vec, *row_syms)
         self._r = ca.vertcat(*resid)
+        self._cons = ca.vertcat(*[g.cons for g in self._groups], *lcons)
         self._gain = ca.vertcat(*[ca.vertcat(a, b) for a, b in zip(g_re, g_im, strict=True)],
                                 *static_expr)
         v = ca.vertcat(theta, self._w)
-        self._funs = ca.Function("fit", [theta, self._w, target],
+        self._funs = ca.Function("fit", [theta, self._w, target, self._data],
                                  [self._r, self._cons, self._gain,
                                   ca.jacobian(self._r, v), ca.jacobian(self._cons, v)])
+        self._start_values()
+
+    def _start_values(self) -> None:
+        """The numbers of the current start: the trim unknowns and lifted variables there
+        (``_w0``: trim of each group; pilot amplitude factor by bisection; lifted FRF by a
+        dense solve of its real 2n system) and the NLP data (``_data0``: restartable starts,
+        row scales of the trim residuals and of the lifted systems)."""
+        n = len(self.names)
+        start_vec = np.concatenate([
+            [self.start[k], *([self.additive[k][0]] if k in self.additive else [])]
+            for k in self.restartable]) if self.restartable else np.zeros(0)
+        p_start = np.array(self._p_fun(np.ones(n), start_vec)).ravel()
+        # in the order of _build: the groups' trim unknowns, then the lifted variables;
+        # the data: the starts, then per group its trim rows followed by its lifted rows
+        w_groups, lifted0, rows = [], [], []
+        for grp, entries in zip(self._groups, self._lifted_start, strict=True):
+            w0, row = self._group_start(grp, p_start, start_vec)
+            w_groups.append(w0)
+            rows.append(row)
+            X0, Z0, U0 = (np.array(v) for v in grp.w_num(w0, np.ones(n), start_vec))
+            for entry in entries:
+                vals, row_v = entry.start(X0, Z0, U0, p_start)
+                lifted0 += vals
+                rows.append(row_v)
+        self._w0 = np.concatenate(w_groups + lifted0)
+        self._data0 = np.concatenate([start_vec, *rows])
+
+    def restart(self, start: Mapping[str, float],
+                additive: Mapping[str, tuple[float, float, float]] | None = None) -> None:
+        """Move the fit to another start of its restartable parameters (``restart`` of the
+        constructor) without rebuilding the NLP: the starts and the row scales are the NLP's
+        data, so the result is that of a fit built at this start. ``additive``: the new
+        (scale, lower, upper) of restartable additive parameters."""
+        start = {self.dae.canonical(k): float(v) for k, v in start.items()}
+        additive = {self.dae.canonical(k): tuple(map(float, v))
+                    for k, v in (additive or {}).items()}
+        for k in [*start, *additive]:
+            if k not in self.restartable:
+                raise ValueError(f"restart: '{k}' is not a restartable parameter of this fit")
+            if k in additive and k not in self.additive:
+                raise ValueError(f"restart: '{k}' is not fitted additively")
+        self.start.update(start)
+        self.additive.update(additive)
+        self._bounds()
+        self._start_values()
+        self._last_w = None
+
+    def solve_starts(self, starts: Sequence[tuple[Mapping[str, float],
+                                                  Mapping[str, tuple[float, float, float]]
+                                                  | None]],
+                     **kw) -> FitResult:
+        """A multistart: :meth:`solve` (``kw``) from each (start, additive) of the
+        restartable parameters (:meth:`restart`); the converged result with the lowest cost
+        is returned and the fit is left at its start (so that a later ``solve`` with
+        ``warm``, ``points`` or ``fixed`` continues from it)."""
+        best = None
+        for start, additive in starts:
+            self.restart(start, additive)
+            res = self.solve(**kw)
+            if best is None or (res.converged, -res.cost) > (best[0].converged, -best[0].cost):
+                best = res, start, additive, self._last_w
+        if best is None:
+            raise ValueError("solve_starts: no start given")
+        res, start, additive, w = best
+        self.restart(start, additive)
+        self._last_w = w
+        return res
 
     def _targets(self, points: Sequence[FitPoint]) -> np.ndarray:
         """The NLP's target parameters of ``points`` (see :meth:`_build`): they must be the
@@ -1005,7 +1171,7 @@ class GreyBoxFit:
 
     # -- solving --
     def residuals(self, theta: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return np.ravel(np.array(self._funs(theta, w, self._target0)[0]))
+        return np.ravel(np.array(self._funs(theta, w, self._target0, self._data0)[0]))
 
     def solve(self, max_iter: int = 200, tol: float = 1e-8, verbose: bool = False,
               hessian: str = "exact", points: Sequence[FitPoint] | None = None,
@@ -1037,7 +1203,8 @@ class GreyBoxFit:
         if key not in self._solvers:
             v = ca.vertcat(self._theta, self._w)
             prior = 0.5 * PRIOR_WEIGHT ** 2 * ca.sumsqr(self._theta - 1.0)
-            nlp = {"x": v, "p": self._target, "f": 0.5 * ca.sumsqr(self._r) + prior,
+            nlp = {"x": v, "p": ca.vertcat(self._target, self._data),
+                   "f": 0.5 * ca.sumsqr(self._r) + prior,
                    "g": self._cons}
             opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": False,
                     "ipopt.sb": "yes", "ipopt.max_iter": max_iter, "ipopt.tol": tol,
@@ -1056,7 +1223,8 @@ class GreyBoxFit:
         lbx = np.concatenate([lo, np.full(w0.size, -np.inf)])
         ubx = np.concatenate([hi, np.full(w0.size, np.inf)])
         t0 = time.perf_counter()
-        sol = solver(x0=np.concatenate([th0, w0]), p=target, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+        sol = solver(x0=np.concatenate([th0, w0]), p=np.concatenate([target, self._data0]),
+                     lbx=lbx, ubx=ubx, lbg=0, ubg=0)
         seconds = time.perf_counter() - t0
         stats = solver.stats()
         x = np.ravel(np.array(sol["x"]))
@@ -1075,11 +1243,12 @@ class GreyBoxFit:
         instead of 0.75). The start's values when Newton fails from both."""
         if self._newton is None:
             self._newton = ca.rootfinder(
-                "w_at", "newton", ca.Function("c", [self._w, self._theta], [self._cons]),
+                "w_at", "newton",
+                ca.Function("c", [self._w, self._theta, self._data], [self._cons]),
                 {"abstol": 1e-10, "max_iter": 50, "error_on_fail": True})
         for w_start in ([] if near is None else [near]) + [self._w0]:
             try:
-                w = np.ravel(np.array(self._newton(w_start, th)))
+                w = np.ravel(np.array(self._newton(w_start, th, self._data0)))
             except RuntimeError:
                 continue
             if np.all(np.isfinite(w)):
@@ -1108,7 +1277,7 @@ class GreyBoxFit:
         points = list(self.points if points is None else points)
         fixed = dict(fixed or {})
         target = self._targets(points)
-        r, c, g, jr_dm, jc_dm = self._funs(th, w, target)
+        r, c, g, jr_dm, jc_dm = self._funs(th, w, target, self._data0)
         r, c, g = (np.ravel(np.array(ca.DM(a))) for a in (r, c, g))
         jr, jc = csc_matrix(jr_dm.sparse()), csc_matrix(jc_dm.sparse())
         # total sensitivity: trim and lifted FRF eliminated (implicit function theorem)
@@ -1176,14 +1345,14 @@ class GreyBoxFit:
         """r(θ) with the trim solved by Newton inside (a callable for scipy baselines)."""
         n = len(self.names)
         rf = ca.rootfinder("trim_w", "newton",
-                           ca.Function("c", [self._w, self._theta], [self._cons]),
+                           ca.Function("c", [self._w, self._theta, self._data], [self._cons]),
                            {"abstol": 1e-12, "max_iter": 50})
-        rfun = ca.Function("r", [self._theta, self._w, self._target], [self._r])
-        w0, target = self._w0, self._target0
+        rfun = ca.Function("r", [self._theta, self._w, self._target, self._data], [self._r])
+        w0, target, data = self._w0, self._target0, self._data0
 
         def fun(th: np.ndarray) -> np.ndarray:
-            w = np.ravel(np.array(rf(w0, th[:n])))
-            return np.ravel(np.array(rfun(th[:n], w, target)))
+            w = np.ravel(np.array(rf(w0, th[:n], data)))
+            return np.ravel(np.array(rfun(th[:n], w, target, data)))
         return fun
 
 

@@ -8,6 +8,7 @@ SIDF of the example campaigns.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -152,6 +153,22 @@ def test_virtual_rig_small_sine_has_the_linear_frf(nominal):
     for row, h in zip(tab.select(output="x_m"), fr.h, strict=True):
         assert abs(20 * math.log10(abs(row.gain / h))) < 0.05
         assert abs(math.degrees(np.angle(row.gain / h))) < 0.5
+
+
+def test_recorded_reference_is_the_record_even_when_a_record_of_that_name_changes(nominal):
+    """Cross-validation drives the model with the run's recorded r, as its interpolating
+    spline, which ``simulate_run`` builds once per record: the simulated r equals the record
+    at every sample (an interpolating spline passes through its samples), and a second run
+    of the same file name with another record is driven by that record, not by the first."""
+    _, _, nom = nominal
+    run = rig.stepped_sine_run("runs/v.csv", "valve", [20.0, 80.0], 0.02, ["x_m"],
+                               t_min_settle=0.05)
+    camp = rig.virtual_campaign(nom, [run], {}, sensors=rig.Sensors(noise={}))
+    rec = camp.runs[0]
+    half = dataclasses.replace(rec, data={**rec.data, "r": 0.5 * rec.data["r"]})
+    for r in (rec, half, rec):
+        sim = rig.simulate_run(nom, r, camp.sample_rate, use_recorded_r=True)
+        np.testing.assert_allclose(sim.data["r"], r.data["r"], rtol=0, atol=1e-12)
 
 
 def test_step_run_follows_the_loop(nominal):

@@ -215,7 +215,7 @@ def evaluate(dae, points: Sequence[FitPoint]) -> FitResult:
     """The model's quasi-linear SIDF at ``points`` (no fitting: the NLP at its start)."""
     name = next(s.name for s in dae.parameters if s.name.startswith("actuator.")
                 or s.name.startswith("valve."))
-    return GreyBoxFit(dae, points, [name], eps_floor=EPS_FLOOR).at_start()
+    return GreyBoxFit(dae, points, [name], eps_floor=EPS_FLOOR).at_start(uncertainty=False)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -980,10 +980,11 @@ class GreyBoxFit:
         self._cons = ca.vertcat(*[g.cons for g in self._groups], *lcons)
         self._gain = ca.vertcat(*[ca.vertcat(a, b) for a, b in zip(g_re, g_im, strict=True)],
                                 *static_expr)
-        v = ca.vertcat(theta, self._w)
-        self._funs = ca.Function("fit", [theta, self._w, target, self._data],
-                                 [self._r, self._cons, self._gain,
-                                  ca.jacobian(self._r, v), ca.jacobian(self._cons, v)])
+        self._values = ca.Function("fit", [theta, self._w, target, self._data],
+                                   [self._r, self._cons, self._gain])
+        #: dr/d(θ, w) and dc/d(θ, w) for the uncertainty, built when first needed (a fit
+        #: only evaluated at its start, :meth:`at_start`, needs none)
+        self._jacobians: ca.Function | None = None
         self._start_values()
 
     def _start_values(self) -> None:
@@ -1171,7 +1172,7 @@ class GreyBoxFit:
 
     # -- solving --
     def residuals(self, theta: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return np.ravel(np.array(self._funs(theta, w, self._target0, self._data0)[0]))
+        return np.ravel(np.array(self._values(theta, w, self._target0, self._data0)[0]))
 
     def solve(self, max_iter: int = 200, tol: float = 1e-8, verbose: bool = False,
               hessian: str = "exact", points: Sequence[FitPoint] | None = None,
@@ -1255,12 +1256,30 @@ class GreyBoxFit:
                 return w
         return self._w0
 
-    def at_start(self) -> FitResult:
+    def at_start(self, uncertainty: bool = True) -> FitResult:
         """The result at the start parameters, without solving (the model's quasi-linear
         SIDF at the points: the trim and the lifted FRF variables of the start are the
-        solution of the constraints there), reported as not converged."""
+        solution of the constraints there), reported as not converged. Without
+        ``uncertainty`` the sensitivities are not formed (every standard deviation is
+        reported infinite, the correlations NaN): the model's SIDF alone, for scoring."""
         return self._result(np.ones(len(self.names)), self._w0, False, "not solved (start)",
-                            0, 0.0)
+                            0, 0.0, uncertainty=uncertainty)
+
+    def _sensitivity(self, th: np.ndarray, w: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """S = dr/dθ at (θ, w) with the trim and the lifted FRF eliminated by the implicit
+        function theorem (dw/dθ = −c_w⁻¹ c_θ)."""
+        n = len(self.names)
+        if self._jacobians is None:
+            v = ca.vertcat(self._theta, self._w)
+            self._jacobians = ca.Function(
+                "fit_jac", [self._theta, self._w, self._target, self._data],
+                [ca.jacobian(self._r, v), ca.jacobian(self._cons, v)])
+        jr_dm, jc_dm = self._jacobians(th, w, target, self._data0)
+        jr, jc = csc_matrix(jr_dm.sparse()), csc_matrix(jc_dm.sparse())
+        cw, ct = jc[:, n:], jc[:, :n].toarray()
+        dw = np.asarray(spsolve(cw.tocsc(), ct)).reshape(-1, n) if cw.shape[1] else \
+            np.zeros((0, n))
+        return jr[:, :n].toarray() + jr[:, n:] @ dw
 
     def _theta_of(self, k: int, value: float) -> float:
         """The scaled variable of parameter ``k`` at the SI ``value`` (inverse of _value)."""
@@ -1272,27 +1291,24 @@ class GreyBoxFit:
 
     def _result(self, th: np.ndarray, w: np.ndarray, converged: bool, status: str,
                 iterations: int, seconds: float, points: Sequence[FitPoint] | None = None,
-                fixed: Mapping[str, float] | None = None) -> FitResult:
+                fixed: Mapping[str, float] | None = None,
+                uncertainty: bool = True) -> FitResult:
         n = len(self.names)
         points = list(self.points if points is None else points)
         fixed = dict(fixed or {})
         target = self._targets(points)
-        r, c, g, jr_dm, jc_dm = self._funs(th, w, target, self._data0)
-        r, c, g = (np.ravel(np.array(ca.DM(a))) for a in (r, c, g))
-        jr, jc = csc_matrix(jr_dm.sparse()), csc_matrix(jc_dm.sparse())
-        # total sensitivity: trim and lifted FRF eliminated (implicit function theorem)
-        cw, ct = jc[:, n:], jc[:, :n].toarray()
-        dw = np.asarray(spsolve(cw.tocsc(), ct)).reshape(-1, n) if cw.shape[1] else \
-            np.zeros((0, n))
-        S = jr[:, :n].toarray() + jr[:, n:] @ dw
+        r, c, g = (np.ravel(np.array(ca.DM(a)))
+                   for a in self._values(th, w, target, self._data0))
         # held parameters (``fixed``) are not fitted: no column, no uncertainty, not reported
         free = [k for k in range(n) if self.names[k] not in fixed]
         names = [self.names[k] for k in free]
-        S = S[:, free]
         dof = max(r.size - len(free), 1)
         sigma2 = float(np.sum(r ** 2) / dof)
         scale = np.array([self._scale(k) for k in free])
-        std, corr = _covariance(S, sigma2)
+        if uncertainty:
+            std, corr = _covariance(self._sensitivity(th, w, target)[:, free], sigma2)
+        else:
+            std, corr = np.full(len(free), np.inf), np.full((len(free), len(free)), np.nan)
         g = np.ravel(g)
         npt = len(points)
         static_model = g[2 * npt:]

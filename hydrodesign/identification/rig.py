@@ -21,6 +21,7 @@ blocked ports). A valve whose states depend on other states is refused.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from collections.abc import Mapping, Sequence
 
@@ -191,6 +192,27 @@ def _duration(run: Run) -> float:
     raise ValueError(f"run {run.file}: no samples, segments or steps: duration unknown")
 
 
+#: the recorded-reference splines built so far, by run file and the bytes of its t and r: a
+#: diagnosis simulates every run once per candidate model, and the interpolant's
+#: construction is the same each time (measured serially on example_c, whole library: 746
+#: simulations, 14 s of 626 s in ``casadi.interpolant``)
+_SPLINES: dict[tuple[str, str], TimeFunction] = {}
+_SPLINES_MAX = 512
+
+
+def _recorded_r(file: str, t: np.ndarray, r: np.ndarray) -> TimeFunction:
+    """:func:`~hydrodesign.core.simulate.spline` of a run's recorded r, built once per
+    distinct record (the key is a digest of the samples, so an edited record is rebuilt)."""
+    digest = hashlib.sha1(np.ascontiguousarray(t, dtype=float).tobytes()
+                          + np.ascontiguousarray(r, dtype=float).tobytes()).hexdigest()
+    key = (file, digest)
+    if key not in _SPLINES:
+        if len(_SPLINES) >= _SPLINES_MAX:
+            _SPLINES.pop(next(iter(_SPLINES)))
+        _SPLINES[key] = spline(t, r, f"recorded r of {file}")
+    return _SPLINES[key]
+
+
 def simulate_run(dae: Dae, run: Run, sample_rate: float = 2000.0,
                  sensors: Sensors | None = None, use_recorded_r: bool = False,
                  columns: Mapping[str, str] | None = None,
@@ -209,7 +231,7 @@ def simulate_run(dae: Dae, run: Run, sample_rate: float = 2000.0,
     cols = dict(COLUMNS if columns is None else columns)
     t = run.data["t"] if "t" in run.data else \
         np.arange(0.0, _duration(run) + 0.5 / sample_rate, 1.0 / sample_rate)
-    r_in: object = (spline(t, run.data["r"], f"recorded r of {run.file}")
+    r_in: object = (_recorded_r(run.file, t, run.data["r"])
                     if use_recorded_r and "r" in run.data else excitation(run))
     out_cols = [c for c in run.outputs if c not in ("t", "r", "u")]
     # one sample at most per step: from a steady state CVODES would otherwise take steps so

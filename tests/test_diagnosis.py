@@ -408,14 +408,17 @@ def _example(name: str):
 #: leakage and the cavitation floor (``core.nominal_model_text``), on the engine whose
 #: defect-corrected refit starts from the fit before it (session 14), measured in session 15
 #: on two workers with the machine otherwise idle. example_a, whole library, every frequency
-#: (746 s): spool-overlap alone, 25.8 µm (the README: 25), nominal gap 7.83 → 4.28 (shrink
+#: (746 s; session 16, with one NLP per multistart candidate: 558 s, the same selection and
+#: gaps): spool-overlap alone, 25.8 µm (the README: 25), nominal gap 7.83 → 4.28 (shrink
 #: 0.45), the rest reported unexplained. (Session 12, before that engine: nothing selected,
 #: the overlap refit to 38 µm raising the gap to 8.60.) With the README's candidates and
 #: ``--f-max 60`` it is found as well (:func:`test_example_a_overlap_is_found_below_60_hz`).
-#: example_b (675 s; session 13: 559 s) selects supply-sag: nominal gap 104 (SIDF 9.7, time
-#: 146), after it 19.5, Q_max 28.6 L/min, V_0 2.7 L, p_0 68 bar; example_c (session 12,
-#: 301 s) selects nothing, nominal gap 8.18 (SIDF 11.5, time 1.04) unexplained. Both
-#: example_a and example_b take longer than issue 5's ten minutes on this machine.
+#: example_b (675 s; session 13: 559 s; session 16: 723 s before and 598 s after the shared
+#: multistart NLP, back to back, 504 s later with the spline cache) selects supply-sag:
+#: nominal gap 104 (SIDF 9.7, time 146), after it 19.5, Q_max 28.6 L/min, V_0 2.7 L, p_0
+#: 68 bar; example_c (session 12, 301 s) selects nothing, nominal gap 8.18 (SIDF 11.5, time
+#: 1.04) unexplained. example_a and example_b end within issue 5's ten minutes here since
+#: session 16, without a margin.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     ("example_a", "spool-overlap"),

@@ -783,10 +783,9 @@ def nominal_model_text(campaign: Campaign) -> str:
     (462 s; the constant gain: 301 s, session 12). The constant gain on this engine
     (session 15) finds example_a's overlap too: spool-overlap alone, 25.8 µm, shrink 0.45
     (746 s; 558 s since the multistart shares one NLP per candidate), and example_b's supply
-    sag (675 s; 504 s). Kept constant: with the fading gain the
-    clean withheld campaign of the default run (``TEST_CAMPAIGN``) is left unexplained
-    (held-out gap 1.86 above the noise level 1.5, nothing selected), and every diagnosis
-    takes about 1.5 times as long.
+    sag (675 s; 504 s). Kept constant: with the fading gain the clean withheld campaign of
+    the default run (``TEST_CAMPAIGN``) is left unexplained (held-out gap 1.86 above the
+    noise level 1.5, nothing selected), and every diagnosis takes about 1.5 times as long.
 
     The valve's laminar null leakage (``null_leakage=True``, parameter ``valve.G_m``, Merritt's
     practical critical-centre valve: the ports keep the ideal flow gain at null) and the

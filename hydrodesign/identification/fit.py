@@ -870,9 +870,9 @@ class GreyBoxFit:
                                      for st in self.statics]))
         lifted: list[ca.SX] = []
         lcons: list[ca.SX] = []
-        #: per group, the numeric start of each of its lifted variables (in ``lifted``'s
-        #: order): callables of (X₀, Z₀, U₀, p_start) → (value, row scales or None)
-        self._lifted_start: list[list] = []
+        #: per group, what the start values of its lifted variables need (one
+        #: :class:`_LiftedStart` per lifted FRF point, in ``lifted``'s order)
+        self._lifted_start: list[list[_LiftedStart]] = []
         row_syms: list[ca.SX] = []
         g_re: list[ca.SX] = [ca.SX(0)] * len(self.points)
         g_im: list[ca.SX] = [ca.SX(0)] * len(self.points)
@@ -883,7 +883,7 @@ class GreyBoxFit:
             grp, Z = self._group(key, theta, p)
             self._groups.append(grp)
             row_syms.append(grp.rows)
-            starts_here: list = []
+            starts_here: list[_LiftedStart] = []
             self._lifted_start.append(starts_here)
             dae = grp.dae
             for j, st in enumerate(self.statics):

@@ -312,7 +312,8 @@ KNOWN: dict[tuple[str, ...], str] = {
         "pass (325 N, shrink 0.632, the diagnosis 21 % slower) and an SIDF refit with the "
         "time-calibrated viscous friction held (338 N, 0.599). With a leakage across the "
         "piston held at 5e-13 (round 2) the refit gives 399.5 N: F_c trades with the "
-        "calibrated leakage and viscous friction",
+        "calibrated leakage and viscous friction. Session 16 (one NLP per multistart "
+        "candidate): unchanged, 317 N, shrink 0.594",
     ("entrained-air",): "measured (session 12, whole library): nothing selected. Nominal "
         "gap 1.07, at the noise level (sessions 5-8: 1.36): the calibration of E absorbs "
         "1.2 % free air at the operating pressures. The entrained-air refit finds 1.13 % "
@@ -324,7 +325,10 @@ KNOWN: dict[tuple[str, ...], str] = {
         "237 L/min for a constant supply). Not resolved; a likely cause, not checked: at "
         "the large run's peak flows through 6 m lines the pressure at the valve falls with "
         "the flow more than the lumped lines give, which a loss term (a sagging supply, "
-        "seal friction) imitates. Session 6 selected line-dynamics alone (0.975)",
+        "seal friction) imitates. Session 6 selected line-dynamics alone (0.975). Session "
+        "16 (one NLP per multistart candidate): line-dynamics 6.03 m, shrink 0.974, then "
+        "supply-sag in round 2 (Q_max 232 L/min, p_0 122 bar, V_0 9.9 L; gap 2.59 -> 0.555) "
+        "ahead of coulomb-friction (100 N, 1.11)",
 }
 
 

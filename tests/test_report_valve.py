@@ -16,6 +16,10 @@ import pytest
 
 pypdf = pytest.importorskip("pypdf")
 
+# CPU seconds: the tests share the machine's two cores (tests/conftest.py), so wall time
+# would measure the other tests too
+from test_report import _cpu  # noqa: E402
+
 from hydrodesign.modelfile import load_model  # noqa: E402
 from hydrodesign.report.chapters import title_page  # noqa: E402
 from hydrodesign.report.chapters.valve import valve_nonlinearities  # noqa: E402
@@ -42,10 +46,6 @@ def rendered(tmp_path_factory):
         return kept["content"]
 
     chapter.__name__ = "valve_nonlinearities"
-    # CPU seconds: the tests share the machine's two cores (tests/conftest.py), so wall time
-    # would measure the other tests too
-    from test_report import _cpu
-
     c0 = _cpu()
     out = render_report(system, info, tmp / "valve.pdf", progress=lambda *a: None,
                         chapters=[title_page, chapter], workdir=tmp / "work")

@@ -442,7 +442,6 @@ class _Group:
     rows: ca.SX
     jac: ca.Function  # d(trim residuals)/dw (w, θ, restartable starts)
     w_num: ca.Function  # (X, Z, U) of (w, θ, restartable starts)
-    fixed_x: dict[int, float]
     fixed_u: dict[int, float]
     free_u: list[int]
     x_free: list[int]
@@ -780,7 +779,7 @@ class GreyBoxFit:
             entries[self.dae.kind_of(t)[1]] = entries[idx[n]]
         return ca.vertcat(*entries)
 
-    def _group(self, key: tuple, theta: ca.SX, p: ca.SX) -> tuple[_Group, ca.SX]:
+    def _group(self, key: tuple, theta: ca.SX, p: ca.SX) -> _Group:
         """The symbolic part of one operating point: the scaled trim unknowns w, the state,
         algebraic and input expressions in w, and the trim residuals divided by row scales
         that are NLP data (:meth:`_start_values`: the row maxima of their Jacobian at the
@@ -819,8 +818,8 @@ class GreyBoxFit:
         grp = _Group(key, dae, X, U, w, res / rows, Z, rows,
                      ca.Function("J", [w, theta, self._start_vec], [ca.jacobian(res, w)]),
                      ca.Function("wn", [w, theta, self._start_vec], [X, Z, U]),
-                     fixed_x, fixed_u, free_u, x_free)
-        return grp, Z
+                     fixed_u, free_u, x_free)
+        return grp
 
     def _group_start(self, grp: _Group, p_start: np.ndarray, start_vec: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -880,7 +879,8 @@ class GreyBoxFit:
         self._static_rows: list[tuple[int, str]] = []
         static_expr: list[ca.SX] = []
         for key in keys:
-            grp, Z = self._group(key, theta, p)
+            grp = self._group(key, theta, p)
+            Z = grp.z_expr
             self._groups.append(grp)
             row_syms.append(grp.rows)
             starts_here: list[_LiftedStart] = []

@@ -22,13 +22,14 @@ import numpy as np
 import pytest
 
 from hydrodesign.cli import main
-from hydrodesign.diagnosis import LIBRARY, build_extended, diagnose
+from hydrodesign.diagnosis import LIBRARY, build_extended, core, diagnose
 from hydrodesign.diagnosis import timedomain as td
 from hydrodesign.diagnosis.core import (
     GAP_NOISE,
     Score,
     combine,
     explained_by,
+    forward_selection,
     nominal_model_text,
     significant,
     spread,
@@ -148,6 +149,87 @@ def test_significance_rule_and_explained_on_hand_made_scores():
     # one at the noise level is not a gap
     assert not explained_by(even, attributed=False)
     assert explained_by(quiet, attributed=False)
+
+
+def _refit_result(units: dict[str, float], params: dict[str, float]) -> dict:
+    """A hand-made :func:`~hydrodesign.diagnosis.core.refit` result: its held-out score of
+    ``units``, converged inside its ranges."""
+    score = _score(units)
+    return {"params": params, "score": score, "gap_after": score.gap, "gap_train": score.gap,
+            "converged": True, "at_bound": [], "refined_in_time": [], "status": "ok"}
+
+
+#: per-unit held-out gaps after each hand-made refit, by the candidates already selected.
+#: Each alone barely reduces the uneven gap of the calibrated model (16.5 -> 14.9 and 16.9,
+#: both within the spread), the two together close it: two effects masking each other
+MASKED = {(): {"leakage": {"a": 4.0, "b": 23.6}, "sensor-dynamics": {"a": 4.0, "b": 20.7},
+               "coulomb-friction": {"a": 20.0, "b": 30.0}},
+          ("sensor-dynamics",): {"leakage": {"a": 0.5, "b": 0.6},
+                                 "coulomb-friction": {"a": 4.0, "b": 20.0}}}
+
+
+def _round(table: dict, calls: list):
+    def refit_round(selected, hold, pool, rnd):
+        calls.append((tuple(selected), tuple(pool)))
+        # a refit fits the parameters of every candidate in its model
+        return [_refit_result(table[tuple(selected)][n],
+                              {k: float(rnd) for m in (*selected, n) for k in LIBRARY[m].params})
+                for n in pool]
+    return refit_round
+
+
+def test_forward_selection_looks_ahead_for_two_effects_that_mask_each_other(monkeypatch):
+    """Nothing is significant alone, the best (sensor-dynamics) does reduce the gap: the
+    others are refitted on top of it, and the pair, significant on top of it and against
+    the calibrated model, is selected; both are scored as the pair. Without the lookahead
+    nothing is selected (the plain greedy rule)."""
+    score0 = _score({"a": 4.0, "b": 23.0})
+    calls: list = []
+    sel = forward_selection(["leakage", "sensor-dynamics", "coulomb-friction"], {}, score0,
+                            1.0, _round(MASKED, calls))
+    assert calls == [((), ("leakage", "sensor-dynamics", "coulomb-friction")),
+                     (("sensor-dynamics",), ("leakage", "coulomb-friction"))]
+    assert sel.selected == ["sensor-dynamics", "leakage"]
+    pair_gap = _score(MASKED[("sensor-dynamics",)]["leakage"]).gap
+    assert sel.score.gap == pytest.approx(pair_gap)
+    for n in sel.selected:
+        c = sel.scores[n]
+        assert c.significant and c.gap_after == pytest.approx(pair_gap)
+        assert c.shrink == pytest.approx(1 - pair_gap / score0.gap)
+        assert c.params == {next(iter(LIBRARY[n].params)): 2.0}  # the pair's refit
+    # the others keep their own score, alone on the calibrated model
+    assert sel.scores["coulomb-friction"].round == 1
+    assert not sel.scores["coulomb-friction"].significant
+    monkeypatch.setattr(core, "LOOKAHEAD", False)
+    calls.clear()
+    plain = forward_selection(["leakage", "sensor-dynamics", "coulomb-friction"], {}, score0,
+                              1.0, _round(MASKED, calls))
+    assert plain.selected == [] and len(calls) == 1 and plain.score is score0
+
+
+def test_forward_selection_without_a_partner_or_a_gap_selects_nothing():
+    """The lookahead finds no partner: nothing is selected and every candidate keeps its
+    score alone (not the one on top of the tentative first); a calibrated model at the
+    noise level is not looked ahead of."""
+    no_partner = {(): MASKED[()],
+                  ("sensor-dynamics",): {"leakage": {"a": 4.0, "b": 20.0},
+                                         "coulomb-friction": {"a": 3.0, "b": 22.0}}}
+    score0 = _score({"a": 4.0, "b": 23.0})
+    calls: list = []
+    sel = forward_selection(["leakage", "sensor-dynamics", "coulomb-friction"], {"x": 1.0},
+                            score0, 1.0, _round(no_partner, calls))
+    assert len(calls) == 2
+    assert sel.selected == [] and sel.score is score0 and sel.params == {"x": 1.0}
+    assert all(c.round == 1 and not c.significant for c in sel.scores.values())
+    assert sel.scores["leakage"].gap_after == pytest.approx(_score(MASKED[()]["leakage"]).gap)
+    # at the noise level: one round only
+    quiet = _score({"a": 1.0, "b": 1.3})
+    assert quiet.gap < GAP_NOISE
+    calls.clear()
+    flat = {(): {n: {"a": 0.9, "b": 1.2} for n in ("leakage", "sensor-dynamics")}}
+    assert forward_selection(["leakage", "sensor-dynamics"], {}, quiet, 1.0,
+                             _round(flat, calls)).selected == []
+    assert len(calls) == 1
 
 
 def test_time_domain_noise_floor_is_the_white_noise_std():

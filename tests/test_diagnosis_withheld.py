@@ -276,8 +276,8 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 #: the default run (≈ 80 s CPU): the pair of effects at once on the small TEST_CAMPAIGN (the
 #: clean campaign is in the default run of ``tests/test_diagnosis.py`` on a larger
 #: virtual-rig campaign); the slow run: every candidate alone, the clean campaign and the
-#: pair on STUDY_CAMPAIGN (entrained-air and the pair strict xfails, see KNOWN: kept out of
-#: the default run because an expected failure costs minutes of CI each and asserts nothing
+#: pair on STUDY_CAMPAIGN (the failing cases strict xfails, see KNOWN: kept out of the
+#: default run because an expected failure costs minutes of CI each and asserts nothing
 #: that passes)
 DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: cases measured to fail with the whole library on STUDY_CAMPAIGN (strict xfails). Measured
@@ -298,12 +298,19 @@ DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: 20 um); supply-sag 0.836 (Q_max 17.1 / 20 L/min, V_0 9.8 / 10 L, p_0 115 / 120 bar);
 #: valve-saturation 0.991 (x_open 21.5 / 20 um). The clean campaign's nominal gap is 0.65,
 #: below the noise level, so nothing can be selected. line-dynamics, entrained-air and the
-#: pair on STUDY_CAMPAIGN fail (below); the pair passes on TEST_CAMPAIGN (default run).
+#: pair on STUDY_CAMPAIGN failed (below; the pair passes since session 17); the pair passes
+#: on TEST_CAMPAIGN (default run).
 #: Session 14, in a fresh environment (casadi 3.8.2, numpy 2.4.6, scipy 1.17.1), with the
 #: warm-started defect-corrected refit (``core._refit``): the clean campaign's nominal gap is
 #: 1.37 (below the noise level still, nothing selected), base-compliance 0.930 (4.004e6
 #: N/m); the coulomb-friction case fails, with that engine and with the one before it alike
-#: (below). The other cases were not re-run in session 14.
+#: (below). The other cases were not re-run in session 14. Session 17, with the one-step
+#: lookahead of the forward selection (``core.LOOKAHEAD``), the pair on STUDY_CAMPAIGN
+#: passes (it selected nothing before, nominal gap 16.5: sensor-dynamics alone 46.9 Hz,
+#: shrink 0.095; leakage alone at the end of its range): sensor-dynamics alone 14.9 joins
+#: tentatively, leakage on top of it closes the gap: 16.5 -> 0.557 (shrink 0.966), 40.2 /
+#: 40 Hz, C_li 5.75e-12 / 6e-12, 240 s. The lookahead leaves example_c as it was (every
+#: candidate that lowers its gap is at a bound: nothing selected, 8.14, 255 s).
 KNOWN: dict[tuple[str, ...], str] = {
     ("coulomb-friction",): "measured (session 14, whole library, two workers; the engine "
         "of f2f9911 and the warm-started one alike): coulomb-friction alone selected, but "
@@ -317,7 +324,13 @@ KNOWN: dict[tuple[str, ...], str] = {
     ("entrained-air",): "measured (session 12, whole library): nothing selected. Nominal "
         "gap 1.07, at the noise level (sessions 5-8: 1.36): the calibration of E absorbs "
         "1.2 % free air at the operating pressures. The entrained-air refit finds 1.13 % "
-        "(withheld 1.2 %) but shrinks the gap by 0.13 only; supply-sag 0.26, not significant",
+        "(withheld 1.2 %) but shrinks the gap by 0.13 only; supply-sag 0.26, not "
+        "significant. Session 17 (entrained-air alone, its start raised to 2 %, range "
+        "0.5-8 %): with 5 % withheld the nominal gap is 1.67 (SIDF 2.18, time 0.89), the "
+        "refit runs to 8 % and raises it to 3.07; with 10 %, 1.96 and a refit of 0.54 % "
+        "(3.31). The campaign cannot show the air: with the gravity load every run holds "
+        "the chambers at about 68 and 133 bar (E_eff/E 0.87 and 0.96 at 5 %), so E_eff(p) "
+        "is one E for the data; it needs runs at another load or supply pressure",
     ("line-dynamics",): "measured (session 12, whole library, two workers): line-dynamics "
         "is found (6.03 / 6 m, gap 101 -> 2.6, shrink 0.974) and then coulomb-friction as "
         "well (F_c 100 N for none; round 2 cuts the gap to 1.11, shrink 0.989). Session 8 "
@@ -330,20 +343,6 @@ KNOWN: dict[tuple[str, ...], str] = {
         "supply-sag in round 2 (Q_max 232 L/min, p_0 122 bar, V_0 9.9 L; gap 2.59 -> 0.555) "
         "ahead of coulomb-friction (100 N, 1.11)",
 }
-
-
-#: the pair on STUDY_CAMPAIGN (the default run has it on TEST_CAMPAIGN, where it passes)
-KNOWN_STUDY_PAIR = (
-    "measured (session 12, whole library, two workers): nothing selected, nominal gap 16.5 "
-    "(sessions 5-8: 37.3), even over the held-out units; reported unexplained since the "
-    "rule that a gap above noise which no candidate closed is unexplained (session 13, "
-    "measured again with a trial engine that discards a non-converged defect-corrected "
-    "refit, which changed only spool-overlap's: the same selection and the same "
-    "sensor-dynamics and leakage refits). "
-    "Sensor-dynamics alone refits to 46.9 Hz (40 withheld) and shrinks the gap by 0.095; "
-    "leakage alone refits to the lower end of its range (C_li 5e-13 for 6e-12), shrink "
-    "-0.025: the calibration (bearing and null leakage, E) absorbs the leakage when the "
-    "sensor lag is not yet in the model, so greedy forward selection adds neither")
 
 
 def _case(case: tuple[str, ...], known: dict[tuple[str, ...], str] = KNOWN):
@@ -364,8 +363,7 @@ def test_withheld_effect_is_diagnosed(case, nominal_text, size=TEST_CAMPAIGN):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", [_case(c, {**KNOWN, DEFAULT_CASES[0]: KNOWN_STUDY_PAIR})
-                                  for c in ALL_CASES])
+@pytest.mark.parametrize("case", [_case(c) for c in ALL_CASES])
 def test_withheld_effect_is_diagnosed_every_candidate(case, nominal_text):
     """As :func:`test_withheld_effect_is_diagnosed`, for every candidate of the library alone,
     the clean campaign and the pair, on the study's campaign (the structure of the example

@@ -55,6 +55,10 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    refitted on top of it) while the best one is *significant* (:func:`significant`) and its
    parameters are inside their ranges (one at a bound, :data:`BOUND_TOL`, is not identified);
    alternatives sharing a parameter (overlap / underlap) leave the pool with the selected one;
+   when the first round selects nothing although the gap is above the noise level, a
+   one-step lookahead (:data:`LOOKAHEAD`) refits the others on top of the best candidate and
+   selects the pair if it is significant (two effects that mask each other); both members of
+   such a pair are scored as the pair;
 6. explained: see :func:`explained_by`.
 
 Cost: one refit per candidate and round (one SIDF NLP, built once and solved twice: on the
@@ -151,6 +155,16 @@ MOTION_DISTORTION = False
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)
 GAP_NOISE = 1.5
+#: one-step lookahead of the forward selection (module docstring, item 5): when no candidate
+#: is significant on the calibrated model although its gap is above the noise level, the
+#: best one (if it reduces the gap at all) joins tentatively and the others are refitted on
+#: top of it; the pair is selected when its second is significant on top of the first and
+#: the pair against the calibrated model, both candidates' parameters counted. Why: two
+#: effects can mask each other, each refitted alone to a compromise (measured on the study's
+#: pair, a 40 Hz ΔP-transducer lag with a 6e-12 m³/(s Pa) piston leakage, session 12:
+#: sensor-dynamics alone 46.9 Hz, shrink 0.095; leakage alone at the end of its range,
+#: −0.025; nothing selected). Costs one round more on a campaign whose gap nothing closes
+LOOKAHEAD = True
 
 
 # ---- data split ---------------------------------------------------------------------------------
@@ -752,6 +766,120 @@ class Diagnosis:
                 "explained": bool(self.explained)}
 
 
+@dataclasses.dataclass
+class Selection:
+    """What :func:`forward_selection` ends with: the selected candidates, every candidate's
+    score, the final model's held-out score, its parameters (the calibration's and the
+    selected candidates') and its training gap."""
+
+    selected: list[str]
+    scores: dict[str, CandidateScore]
+    score: Score
+    params: dict[str, float]
+    train_gap: float
+
+
+def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0: Score,
+                      train_gap0: float,
+                      refit_round: Callable[[list[str], dict[str, float], list[str], int],
+                                            list[dict]],
+                      max_effects: int = 2,
+                      say: Callable[[str], None] = lambda s: None) -> Selection:
+    """Greedy forward selection with a one-step lookahead (module docstring, item 5;
+    :func:`significant`, :data:`LOOKAHEAD`). ``calibrated``: the calibrated model's
+    parameters, ``score0`` its held-out score and ``train_gap0`` its training gap;
+    ``refit_round(selected, hold, pool, round)``: one :func:`refit` result per candidate of
+    ``pool`` on top of ``selected`` (``hold``: parameters held at their values)."""
+    pool = list(pool)
+    nominal_gap = score0.gap
+    valve_fixed = {k: v for k, v in calibrated.items() if stage_of(k) == "valve"}
+    selected: list[str] = []
+    # the selected candidates' parameters that the time domain fitted: held in later rounds
+    hold: dict[str, float] = {}
+    fixed = dict(calibrated)
+    current = score0
+    final_train_gap = train_gap0
+    scores: dict[str, CandidateScore] = {}
+    tentative: tuple[str, dict] | None = None
+    scores_alone: dict[str, CandidateScore] = {}
+    rnd = 0
+    while pool and len(selected) < max_effects:
+        rnd += 1
+        say(f"round {rnd}: refitting {len(pool)} candidates on top of "
+            f"{', '.join(selected) or 'the calibrated model'}")
+        results = refit_round(list(selected), dict(hold), list(pool), rnd)
+        for n, r in zip(pool, results, strict=True):
+            say(f"  {n}: gap {r['gap_after']:.3g} (SIDF {r['score'].g_f:.3g}, time "
+                f"{r['score'].g_t:.3g}), spread {spread(r['score'].units):.3g}"
+                + (f"; {r['status']}" if str(r["status"]).startswith("failed")
+                   or "discarded" in str(r["status"]) else ""))
+        ranked = sorted(zip(pool, results, strict=True), key=lambda t: t[1]["gap_after"]
+                        * (1 + PENALTY * len(LIBRARY[t[0]].params)))
+        for n, r in ranked:
+            k = len(LIBRARY[n].params)
+            own = {p: v for p, v in r["params"].items() if p in LIBRARY[n].params}
+            sig = (bool(r["converged"]) and not r["at_bound"]
+                   and significant(current.gap, r["score"], k))
+            if rnd == 1 or sig:  # each candidate's own score: alone on the calibrated model
+                scores[n] = CandidateScore(n, own, r["gap_after"],
+                                           1 - r["gap_after"] / nominal_gap, sig,
+                                           bool(r["converged"]), rnd, r["score"].g_f,
+                                           r["score"].g_t, spread(r["score"].units))
+        # the best candidate whose fit converged inside its parameter ranges
+        eligible = [(n, r) for n, r in ranked if r["converged"] and not r["at_bound"]]
+        best, res = eligible[0] if eligible else (None, None)
+        k_best = len(LIBRARY[best].params) if best else 0
+        if tentative is not None:
+            # the lookahead round: the pair stands only if its second is significant on top
+            # of the first and the pair against the calibrated model with both
+            # candidates' parameters counted
+            first, res_first = tentative
+            k_pair = k_best + len(LIBRARY[first].params)
+            if best is None or not (significant(current.gap, res["score"], k_best)
+                                    and significant(nominal_gap, res["score"], k_pair)):
+                say(f"lookahead: no partner makes {first} significant; it is not selected")
+                selected, hold, fixed, scores = [], {}, dict(calibrated), scores_alone
+                current, final_train_gap, tentative = score0, train_gap0, None
+                break
+            # both members are scored as the pair (neither alone closed the gap)
+            own = {p: v for p, v in res["params"].items() if p in LIBRARY[first].params}
+            scores[first] = dataclasses.replace(
+                scores[first], params=own, gap_after=res["gap_after"],
+                shrink=1 - res["gap_after"] / nominal_gap, round=rnd,
+                gap_sidf=res["score"].g_f, gap_time=res["score"].g_t,
+                threshold=spread(res["score"].units))
+            say(f"lookahead: {first} with {best} is significant (gap {nominal_gap:.3g} -> "
+                f"{res['gap_after']:.3g}; {first} alone {res_first['gap_after']:.3g})")
+            tentative = None
+        elif best is None:
+            break
+        elif not significant(current.gap, res["score"], k_best):
+            if best in scores and scores[best].round == rnd:
+                scores[best].significant = False
+            if not (LOOKAHEAD and not selected and max_effects >= 2 and len(pool) > 1
+                    and current.gap > GAP_NOISE and res["gap_after"] < current.gap):
+                break
+            # masked pair (module docstring, item 5): the best, which does reduce the gap,
+            # joins tentatively and the others are refitted on top of it
+            say(f"lookahead: {best} ({current.gap:.3g} -> {res['gap_after']:.3g}) is not "
+                f"significant alone; refitting the others on top of it")
+            tentative = (best, res)
+            scores_alone = {n: dataclasses.replace(c) for n, c in scores.items()}
+        selected.append(best)
+        hold = {**hold, **{k: res["params"][k] for k in res["refined_in_time"]}}
+        fixed = {**valve_fixed, **res["params"]}
+        current = res["score"]
+        final_train_gap = res["gap_train"]
+        pool = [n for n in pool if n != best and not any(best in s and n in s
+                                                         for s in EXCLUSIVE)]
+    if tentative is not None:  # the pool ran out before the lookahead round
+        selected, fixed, scores = [], dict(calibrated), scores_alone
+        current, final_train_gap = score0, train_gap0
+    for n, c in scores.items():
+        c.significant = n in selected
+    return Selection(selected, scores, current, fixed, final_train_gap)
+
+
 def nominal_model_text(campaign: Campaign) -> str:
     """The diagnosis's default nominal model (issue 5 item 2): the campaign's ``[rig]`` facts
     with the default nominal structure — reduced three-stage valve with *ideal critical-centre
@@ -890,60 +1018,20 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     base = {"model": model_text, "where": where, "nominal_params": act_params,
             "train": pts_train, "held": pts_held, "windows": wins, "runs": sim_runs,
             "sample_rate": campaign.sample_rate}
-    selected: list[str] = []
     # refits start from the model's own values of the actuator-stage parameters and from the
     # candidates' start values (GreyBoxFit bounds each parameter to [1/4, 4] × its start, so
     # starting from an earlier fit would let the bounds drift); the valve stage stays fixed
     valve_fixed = {k: v for k, v in cal.params.items() if stage_of(k) == "valve"}
-    # the selected candidates' parameters that the time domain fitted: held in later rounds
-    hold: dict[str, float] = {}
-    fixed = dict(cal.params)
-    current = score0
-    final_train_gap = cal.train_gap
-    scores: dict[str, CandidateScore] = {}
-    rnd = 0
-    while pool and len(selected) < max_effects:
-        rnd += 1
-        say(f"round {rnd}: refitting {len(pool)} candidates on top of "
-            f"{', '.join(selected) or 'the calibrated model'}")
+
+    def refit_round(selected: list[str], hold: dict[str, float], pool: list[str],
+                    rnd: int) -> list[dict]:
         grid = [{**base, "names": [*selected, n], "fixed": valve_fixed, "hold": hold}
                 for n in pool]
-        results = _sweep(refit, grid, scheduler, workers, f"diagnose round {rnd}")
-        for n, r in zip(pool, results, strict=True):
-            say(f"  {n}: gap {r['gap_after']:.3g} (SIDF {r['score'].g_f:.3g}, time "
-                f"{r['score'].g_t:.3g}), spread {spread(r['score'].units):.3g}"
-                + (f"; {r['status']}" if str(r["status"]).startswith("failed")
-                   or "discarded" in str(r["status"]) else ""))
-        ranked = sorted(zip(pool, results, strict=True), key=lambda t: t[1]["gap_after"]
-                        * (1 + PENALTY * len(LIBRARY[t[0]].params)))
-        for n, r in ranked:
-            k = len(LIBRARY[n].params)
-            own = {p: v for p, v in r["params"].items() if p in LIBRARY[n].params}
-            sig = (bool(r["converged"]) and not r["at_bound"]
-                   and significant(current.gap, r["score"], k))
-            if rnd == 1 or sig:  # each candidate's own score: alone on the calibrated model
-                scores[n] = CandidateScore(n, own, r["gap_after"],
-                                           1 - r["gap_after"] / nominal_gap, sig,
-                                           bool(r["converged"]), rnd, r["score"].g_f,
-                                           r["score"].g_t, spread(r["score"].units))
-        # the best candidate whose fit converged inside its parameter ranges
-        eligible = [(n, r) for n, r in ranked if r["converged"] and not r["at_bound"]]
-        if not eligible:
-            break
-        best, res = eligible[0]
-        if not significant(current.gap, res["score"], len(LIBRARY[best].params)):
-            if best in scores and scores[best].round == rnd:
-                scores[best].significant = False
-            break
-        selected.append(best)
-        hold = {**hold, **{k: res["params"][k] for k in res["refined_in_time"]}}
-        fixed = {**valve_fixed, **res["params"]}
-        current = res["score"]
-        final_train_gap = res["gap_train"]
-        pool = [n for n in pool if n != best and not any(best in s and n in s
-                                                         for s in EXCLUSIVE)]
-    for n, c in scores.items():
-        c.significant = n in selected
+        return _sweep(refit, grid, scheduler, workers, f"diagnose round {rnd}")
+    sel = forward_selection(pool, cal.params, score0, cal.train_gap, refit_round,
+                            max_effects, say)
+    selected, scores, current, fixed = sel.selected, sel.scores, sel.score, sel.params
+    final_train_gap = sel.train_gap
     steps = [w for w in wins if w.role == "report"]
     steps_nominal = steps_final = []
     if steps:

@@ -341,7 +341,16 @@ KNOWN: dict[tuple[str, ...], str] = {
         "seal friction) imitates. Session 6 selected line-dynamics alone (0.975). Session "
         "16 (one NLP per multistart candidate): line-dynamics 6.03 m, shrink 0.974, then "
         "supply-sag in round 2 (Q_max 232 L/min, p_0 122 bar, V_0 9.9 L; gap 2.59 -> 0.555) "
-        "ahead of coulomb-friction (100 N, 1.11)",
+        "ahead of coulomb-friction (100 N, 1.11). Session 17, the cause measured: after the "
+        "line-dynamics refit the SIDF part is 0.48 and the time part 3.64; of its "
+        "parameters the bearing leakage is off (C_lb 8.1e-13 for 3e-13; L 6.03, E, M, "
+        "G_m within 3 %, b 0.86x). C_lb set to the truth alone brings the held-out time "
+        "part to 1.24 (all to the truth: 0.41). The SIDF does not see C_lb (it trades with "
+        "b and the null leakage in the damping), and neither does the large run's training "
+        "window reliably: refined there alone 2.0e-13 (held-out 1.12), jointly with b at "
+        "its bound (1.32). Rest values (the command and ΔP that hold the load: "
+        "``fit.StaticPoint``, which identify fits) would determine it; the diagnosis and "
+        "this campaign have none yet",
 }
 
 

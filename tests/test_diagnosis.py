@@ -210,7 +210,8 @@ def test_forward_selection_looks_ahead_for_two_effects_that_mask_each_other(monk
 def test_forward_selection_without_a_partner_or_a_gap_selects_nothing():
     """The lookahead finds no partner: nothing is selected and every candidate keeps its
     score alone (not the one on top of the tentative first); a calibrated model at the
-    noise level is not looked ahead of."""
+    noise level is not looked ahead of; a selected effect that brings the gap to the noise
+    level ends the selection."""
     no_partner = {(): MASKED[()],
                   ("sensor-dynamics",): {"leakage": {"a": 4.0, "b": 20.0},
                                          "coulomb-friction": {"a": 3.0, "b": 22.0}}}
@@ -229,6 +230,12 @@ def test_forward_selection_without_a_partner_or_a_gap_selects_nothing():
     flat = {(): {n: {"a": 0.9, "b": 1.2} for n in ("leakage", "sensor-dynamics")}}
     assert forward_selection(["leakage", "sensor-dynamics"], {}, quiet, 1.0,
                              _round(flat, calls)).selected == []
+    assert len(calls) == 1
+    # one effect that brings the gap to the noise level: no second round
+    calls.clear()
+    one = {(): {"leakage": {"a": 0.9, "b": 1.1}, "sensor-dynamics": {"a": 4.0, "b": 20.0}}}
+    assert forward_selection(["leakage", "sensor-dynamics"], {}, score0, 1.0,
+                             _round(one, calls)).selected == ["leakage"]
     assert len(calls) == 1
 
 

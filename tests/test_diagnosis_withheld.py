@@ -76,7 +76,9 @@ class CampaignSize:
     """The runs of a withheld-effect campaign: valve-alone stepped sines (amplitudes,
     frequencies), actuator stepped sines at (piston position, ΔP amplitude target) and,
     optionally, a large-amplitude actuator run at mid-stroke (command amplitude, frequencies;
-    one period settling, two measured, as the example campaigns' large run)."""
+    one period settling, two measured, as the example campaigns' large run) and a rest
+    before the stepped sines of each other actuator run (``rest_s``: the rig holding the
+    load, whose means the diagnosis fits, ``core.STATIC_REST``)."""
 
     valve_amplitudes: Sequence[float]
     valve_hz: Sequence[float]
@@ -87,6 +89,8 @@ class CampaignSize:
     kp: float = KP_STABLE
     large_amplitude: float = 0.0
     large_hz: Sequence[float] = ()
+    #: rest before the first segment of each small actuator run [s] (its rest values)
+    rest_s: float = 0.0
 
 
 TEST_CAMPAIGN = CampaignSize((0.05,), (5.0, 20.0, 80.0, 200.0),
@@ -95,12 +99,13 @@ TEST_CAMPAIGN = CampaignSize((0.05,), (5.0, 20.0, 80.0, 200.0),
 #: the study's campaign: the structure of the example campaigns of ``../shared/data`` (their
 #: README), shortened: valve alone at three amplitudes, the actuator at three ΔP levels at
 #: mid-stroke and one level at two other positions, and a large-amplitude run at low
-#: frequencies (what shows the large-signal effects: a sagging supply, an opening limit)
+#: frequencies (what shows the large-signal effects: a sagging supply, an opening limit);
+#: each small actuator run begins with 0.3 s at rest (the rig holding the load: rest values)
 STUDY_CAMPAIGN = CampaignSize((0.02, 0.05, 0.15), tuple(np.geomspace(5.0, 200.0, 6)),
                               ((0.575, 5e5), (0.575, 10e5), (0.575, 20e5), (0.3, 10e5),
                                (0.85, 10e5)),
                               tuple(np.geomspace(1.0, 60.0, 6)), large_amplitude=0.5,
-                              large_hz=(0.5, 1.0, 2.0))
+                              large_hz=(0.5, 1.0, 2.0), rest_s=0.3)
 
 ALL_CASES: list[tuple[str, ...]] = [(), *[(n,) for n in sorted(TRUTH)],
                                     ("leakage", "sensor-dynamics")]
@@ -122,7 +127,7 @@ def campaign_runs(nominal, size: CampaignSize) -> list:
         runs.append(rig.stepped_sine_run(f"runs/act_x{x}_{dp:.0f}.csv", "actuator",
                                          size.actuator_hz, a, ["x_m", "dp", "x_p", "a_p"], x,
                                          kp=size.kp, t_min_settle=size.settle_s,
-                                         t_min_measure=size.measure_s))
+                                         t_min_measure=size.measure_s, t_rest=size.rest_s))
     if size.large_amplitude > 0:
         runs.append(rig.stepped_sine_run("runs/act_large.csv", "actuator", size.large_hz,
                                          size.large_amplitude, ["x_m", "dp", "x_p", "a_p"],
@@ -311,46 +316,38 @@ DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: tentatively, leakage on top of it closes the gap: 16.5 -> 0.557 (shrink 0.966), 40.2 /
 #: 40 Hz, C_li 5.75e-12 / 6e-12, 240 s. The lookahead leaves example_c as it was (every
 #: candidate that lowers its gap is at a bound: nothing selected, 8.14, 255 s).
+#: Session 17, the study campaign with a 0.3 s rest before each small actuator run and the
+#: diagnosis fitting the training runs' rest values (``core.STATIC_REST``), every case run
+#: whole on two workers (shrink; identified / withheld): coulomb-friction 0.875 (388 / 400 N;
+#: it failed since session 14: 317 N, 0.594, the friction trading with the leakages),
+#: line-dynamics 0.985 (6.03 / 6 m, remaining 1.48, at the noise level: no second round;
+#: before, supply-sag joined it), clean nothing (0.521), base-compliance 0.986 (4.006e6),
+#: flow-forces 0.992 (K_ff 1.24e-3), leakage 0.969 (5.89e-12), sensor-dynamics 0.930
+#: (40.4 Hz), spool-underlap 0.896 (16.5 / 20 um), supply-sag 0.971 (Q_max 21.1 / 20
+#: L/min), valve-saturation 0.948 (21.1 / 20 um), the pair through the lookahead (leakage
+#: first, 3.3e-12; 39.5 Hz; 16.4 -> 2.02, shrink 0.877); 135-280 s each. spool-overlap
+#: now fails and entrained-air still does (KNOWN).
 KNOWN: dict[tuple[str, ...], str] = {
-    ("coulomb-friction",): "measured (session 14, whole library, two workers; the engine "
-        "of f2f9911 and the warm-started one alike): coulomb-friction alone selected, but "
-        "F_c 317 N for 400 and shrink 0.595 < 0.6 (nominal gap 7.94, remaining 3.21; "
-        "session 12 measured 398 N, 0.836). Tried, not landed: a second defect-correction "
-        "pass (325 N, shrink 0.632, the diagnosis 21 % slower) and an SIDF refit with the "
-        "time-calibrated viscous friction held (338 N, 0.599). With a leakage across the "
-        "piston held at 5e-13 (round 2) the refit gives 399.5 N: F_c trades with the "
-        "calibrated leakage and viscous friction. Session 16 (one NLP per multistart "
-        "candidate): unchanged, 317 N, shrink 0.594",
     ("entrained-air",): "measured (session 12, whole library): nothing selected. Nominal "
         "gap 1.07, at the noise level (sessions 5-8: 1.36): the calibration of E absorbs "
-        "1.2 % free air at the operating pressures. The entrained-air refit finds 1.13 % "
-        "(withheld 1.2 %) but shrinks the gap by 0.13 only; supply-sag 0.26, not "
-        "significant. Session 17 (entrained-air alone, its start raised to 2 %, range "
-        "0.5-8 %): with 5 % withheld the nominal gap is 1.67 (SIDF 2.18, time 0.89), the "
-        "refit runs to 8 % and raises it to 3.07; with 10 %, 1.96 and a refit of 0.54 % "
-        "(3.31). The campaign cannot show the air: with the gravity load every run holds "
-        "the chambers at about 68 and 133 bar (E_eff/E 0.87 and 0.96 at 5 %), so E_eff(p) "
-        "is one E for the data; it needs runs at another load or supply pressure",
-    ("line-dynamics",): "measured (session 12, whole library, two workers): line-dynamics "
-        "is found (6.03 / 6 m, gap 101 -> 2.6, shrink 0.974) and then coulomb-friction as "
-        "well (F_c 100 N for none; round 2 cuts the gap to 1.11, shrink 0.989). Session 8 "
-        "(nominal without null leakage and cavitation) added supply-sag instead (Q_max "
-        "237 L/min for a constant supply). Not resolved; a likely cause, not checked: at "
-        "the large run's peak flows through 6 m lines the pressure at the valve falls with "
-        "the flow more than the lumped lines give, which a loss term (a sagging supply, "
-        "seal friction) imitates. Session 6 selected line-dynamics alone (0.975). Session "
-        "16 (one NLP per multistart candidate): line-dynamics 6.03 m, shrink 0.974, then "
-        "supply-sag in round 2 (Q_max 232 L/min, p_0 122 bar, V_0 9.9 L; gap 2.59 -> 0.555) "
-        "ahead of coulomb-friction (100 N, 1.11). Session 17, the cause measured: after the "
-        "line-dynamics refit the SIDF part is 0.48 and the time part 3.64; of its "
-        "parameters the bearing leakage is off (C_lb 8.1e-13 for 3e-13; L 6.03, E, M, "
-        "G_m within 3 %, b 0.86x). C_lb set to the truth alone brings the held-out time "
-        "part to 1.24 (all to the truth: 0.41). The SIDF does not see C_lb (it trades with "
-        "b and the null leakage in the damping), and neither does the large run's training "
-        "window reliably: refined there alone 2.0e-13 (held-out 1.12), jointly with b at "
-        "its bound (1.32). Rest values (the command and ΔP that hold the load: "
-        "``fit.StaticPoint``, which identify fits) would determine it; the diagnosis and "
-        "this campaign have none yet",
+        "1.2 % free air at the operating pressures. Session 17 (entrained-air alone, its "
+        "start raised to 2 %, range 0.5-8 %): with 5 % withheld the nominal gap is 1.67 "
+        "(SIDF 2.18, time 0.89), the refit runs to 8 % and raises it to 3.07; with 10 %, "
+        "1.96 and a refit of 0.54 % (3.31). The campaign cannot show the air: with the "
+        "gravity load every run holds the chambers at about 68 and 133 bar (E_eff/E 0.87 "
+        "and 0.96 at 5 %), so E_eff(p) is one E for the data; it needs runs at another load "
+        "or supply pressure. With the rest values (session 17, whole library): nominal gap "
+        "0.899, nothing selected",
+    ("spool-overlap",): "measured (session 17, whole library, two workers, the rest values "
+        "fitted, core.STATIC_REST): nothing selected, nominal gap 75.8 (SIDF 0.49, time "
+        "107); the overlap refit runs to its bound (-40 um for -30) and raises it to 118. "
+        "Cause: the overlapped spool holds the load only opened past its land, the rest "
+        "command 0.0315 with the piston 63 mm from x_ref, which the critical-centre "
+        "nominal misses by about 140 sigma: the calibration is dragged (h_m 1/4, E and M "
+        "2x, C_lb at its bound), and so is the overlap refit from its starts (h_m 4x, E "
+        "2.8e9, M 1990 kg). Without the rest values (session 16) this case passed (d -30.7 "
+        "um, shrink 0.954). Likely remedy, not tried: the rest values added after the SIDF "
+        "fit (from its optimum), or with a weight that does not let one value dominate",
 }
 
 

@@ -521,6 +521,32 @@ def test_example_a_overlap_from_the_amplitude_dependence():
     assert res.params["valve.d_m1"] == pytest.approx(-0.025e-3, rel=0.10)
 
 
+def test_rest_prelude_of_a_stepped_sine_run_gives_the_rest_values(nominal_plain):
+    """A stepped-sine actuator run of the virtual rig that begins at rest (``t_rest``): its
+    rest values are the model's equilibrium at the measured rest position (the trim that
+    holds the load, within 3σ), ΔP standing in for the chamber pressures it does not record:
+    A·ΔP carries the 9.81 kN gravity load. Step runs only (identify's default): none."""
+    from hydrodesign.core.trim import trim
+    from hydrodesign.identification.fit import static_points
+
+    c0, nom = nominal_plain
+    run = rig.stepped_sine_run("runs/rest.csv", "actuator", [5.0], 0.01, ["x_m", "dp", "x_p"],
+                               0.575, kp=0.5, t_min_settle=0.1, t_min_measure=0.2,
+                               t_rest=0.3)
+    assert run.segments[0].t_start == pytest.approx(0.3)
+    camp = rig.virtual_campaign(nom, [run], {}, name="rest", sensors=rig.Sensors(seed=3))
+    assert static_points(camp) == []
+    (st,) = static_points(camp, excitations=("stepped-sine",))
+    assert set(st.values) == {"u", "dp"}
+    op = trim(nom, at={"x": st.position, "F": 0.0})
+    for col, model in (("u", "valve.u"), ("dp", "actuator.dp")):
+        assert abs(op.value(model) - st.values[col]) < 3 * st.sigma[col], col
+    assert st.values["dp"] * c0.rig["actuator.area_1"] == pytest.approx(9810.0, rel=0.01)
+    with pytest.raises(ValueError, match="t_rest"):
+        rig.stepped_sine_run("runs/x.csv", "actuator", [5.0], 0.01, ["x_p"], 0.5,
+                             t_rest=-1.0)
+
+
 # ---- example_c: every stepped-sine run and the step runs (issue 4, must show) ----------------
 def test_example_c_rest_values_need_the_radial_clearance(nominal_plain):
     """The chamber pressures at rest of example_c's step runs (121.6 / 56.1 bar, command

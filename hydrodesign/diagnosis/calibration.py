@@ -20,7 +20,7 @@ import numpy as np
 
 from hydrodesign.commands.identify import ACTUATOR_PARAMETERS, VALVE_PARAMETERS
 from hydrodesign.core.system import Dae
-from hydrodesign.identification.fit import FitPoint, FitResult, GreyBoxFit
+from hydrodesign.identification.fit import FitPoint, FitResult, GreyBoxFit, StaticPoint
 from hydrodesign.identification.valve_stage import fit_valve_stage
 
 #: the parameters calibrated by default: both stages of ``hydrodesign identify``
@@ -69,7 +69,8 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
               max_iter: int = 200,
               correct: Callable[[Dae, Sequence[FitPoint], np.ndarray], list[FitPoint]]
               | None = None,
-              refine: Callable[[Dae], dict[str, float]] | None = None) -> Calibration:
+              refine: Callable[[Dae], dict[str, float]] | None = None,
+              statics: Sequence[StaticPoint] = ()) -> Calibration:
     """The two-stage fit of ``params`` on the training ``points`` (module docstring). A stage
     without points or parameters is skipped. ``correct(dae, points, model_gain)``: the
     actuator stage is refitted once, from the same start, on the points it returns for the
@@ -82,7 +83,8 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
     7.3), so the valve stage stays as measured. ``refine(dae)``: after that, values of
     actuator-stage parameters fitted elsewhere (the diagnosis: the viscous friction on the
     large-amplitude run, :data:`hydrodesign.diagnosis.core.TIME_CALIBRATED`); the stage's
-    other parameters are refitted with them held."""
+    other parameters are refitted with them held. ``statics``: rest values fitted with the
+    actuator stage (:class:`~hydrodesign.identification.fit.StaticPoint`)."""
     current = dae
     out: dict[str, float] = {}
     stages: list[tuple[str, FitResult]] = []
@@ -98,7 +100,7 @@ def calibrate(dae: Dae, points: Sequence[FitPoint], params: Sequence[str],
         if setup == "valve":
             res, fit, current = fit_valve_stage(current, pts, names, max_iter, EPS_FLOOR)
         else:
-            fit = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR)
+            fit = GreyBoxFit(current, pts, names, eps_floor=EPS_FLOOR, statics=statics)
             res = fit.solve(max_iter=max_iter)
         # what the stage's fit held (a pilot-flow limit its points do not show)
         kept = {n: current.parameter_value(n) for n in names if n not in res.params}

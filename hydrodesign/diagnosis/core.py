@@ -16,7 +16,9 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    on defect-corrected points (:func:`defect_corrected`: the measured SIDF less the
    quasi-linear model's describing-function error, as a simulation of the training runs
    shows it), and the viscous friction is fitted on the large run's training window instead
-   (:data:`TIME_CALIBRATED`), the rest of the stage refitted with it held;
+   (:data:`TIME_CALIBRATED`), the rest of the stage refitted with it held; the rest values
+   of the training runs that begin at rest (the holding command and pressures,
+   :data:`STATIC_REST`) are fitted with the actuator stage and with every refit;
 3. the gap (one dimensionless measure, in units of the measurement noise, ≈ 1 for a perfect
    model): the frequency-domain part g_f = RMS over the held-out SIDF points of the
    noise-normalised log-complex error r = log(G_model/G_meas)/ε (magnitude [Np] and phase
@@ -58,7 +60,8 @@ Procedure (built on ``hydrodesign.identification``, PHYSICS.md §5):
    when the first round selects nothing although the gap is above the noise level, a
    one-step lookahead (:data:`LOOKAHEAD`) refits the others on top of the best candidate and
    selects the pair if it is significant (two effects that mask each other); both members of
-   such a pair are scored as the pair;
+   such a pair are scored as the pair; once the selected model's gap is at the noise level,
+   no further round is refitted (nothing could be significant);
 6. explained: see :func:`explained_by`.
 
 Cost: one refit per candidate and round (one SIDF NLP, built once and solved twice: on the
@@ -84,7 +87,9 @@ from hydrodesign.identification.fit import (
     FitPoint,
     FitResult,
     GreyBoxFit,
+    StaticPoint,
     fit_points,
+    static_points,
 )
 from hydrodesign.identification.sidf import estimate_sidf
 
@@ -155,6 +160,23 @@ MOTION_DISTORTION = False
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has
 #: nothing left that the data can attribute (a perfect model scores ≈ 1, see item 3)
 GAP_NOISE = 1.5
+#: fit the training runs' rest values (the rest prelude of a stepped-sine actuator run,
+#: :func:`~hydrodesign.identification.fit.static_points`: the command and the pressures that
+#: hold the load) with the SIDF, in the calibration and every refit, as ``identify`` fits the
+#: step runs' rest values. Why: the holding command carries the leakage flows (bearing
+#: leakage, the valve's null leakage, a leakage across the piston) at the load pressure, which
+#: the SIDF sees only through the damping of the hydraulic mode, where they trade with the
+#: viscous friction and with the candidates' parameters. Measured on the study's
+#: line-dynamics case (session 17): the SIDF refit put the bearing leakage at 2.7x its truth
+#: and left a held-out time-domain gap of 3.64 (1.24 with it at the truth), which a sagging
+#: supply then "explained"; with the rest values 1.97, the whole gap 2.59 -> 1.43. On the
+#: whole study (``tests/test_diagnosis_withheld.py``, KNOWN) the coulomb-friction and
+#: line-dynamics cases then pass, and spool-overlap fails: an overlapped spool holds the load
+#: only opened past its land (rest command 0.0315), which the critical-centre nominal misses
+#: by some 140 σ, and that one value drags the calibration and the overlap refit. The step
+#: runs' rest windows are not used by the diagnosis (not measured on the example campaigns,
+#: whose stepped-sine runs have no rest: they are diagnosed as before)
+STATIC_REST = True
 #: one-step lookahead of the forward selection (module docstring, item 5): when no candidate
 #: is significant on the calibrated model although its gap is above the noise level, the
 #: best one (if it reduces the gap at all) joins tentatively and the others are refitted on
@@ -503,9 +525,10 @@ REFIT_MAX_ITER = 150
 
 
 def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
-                    newest: str | None, starts: dict[str, float]
-                    ) -> tuple[FitResult, GreyBoxFit]:
-    """The training fit and its NLP; for a candidate with start factors
+                    newest: str | None, starts: dict[str, float],
+                    statics: Sequence[StaticPoint] = ()) -> tuple[FitResult, GreyBoxFit]:
+    """The training fit (with the rest values ``statics``) and its NLP; for a candidate with
+    start factors
     (``Candidate.starts``) one fit per factor of its parameters' start, within the same
     bounds (start/4 … 4·start, as additive parameters), the converged one with the lowest
     training cost kept. One NLP serves all the factors (``GreyBoxFit.solve_starts``: the
@@ -513,13 +536,13 @@ def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
     candidate reuse."""
     factors = LIBRARY[newest].starts if newest is not None else ()
     if not factors:
-        fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR)
+        fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR, statics=statics)
         return fit.solve(max_iter=REFIT_MAX_ITER), fit
     own = [k for k in LIBRARY[newest].params if k in fitted]
     tries = [({k: f * starts[k] for k in own},
               {k: (f * starts[k], *factor_range(starts[k])) for k in own}) for f in factors]
     fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR, start=tries[0][0],
-                     additive=tries[0][1], restart=own)
+                     additive=tries[0][1], restart=own, statics=statics)
     return fit.solve_starts(tries, max_iter=REFIT_MAX_ITER), fit
 
 
@@ -620,7 +643,8 @@ def _refit(point: dict) -> dict:
     fitted = [k for k in fitted if k in set(dae.parameter_names) and k not in hold
               and dae.uses(k)]
     newest = names[-1] if names else None
-    res, fit = _fit_multistart(dae, point["train"], fitted, newest, starts)
+    res, fit = _fit_multistart(dae, point["train"], fitted, newest, starts,
+                               point.get("statics") or ())
     params = {**dict(res.params), **hold}
     fdae = res.fitted_dae
     wins = point.get("windows") or []
@@ -803,7 +827,10 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
     tentative: tuple[str, dict] | None = None
     scores_alone: dict[str, CandidateScore] = {}
     rnd = 0
-    while pool and len(selected) < max_effects:
+    # a selected effect that brings the gap to the noise level leaves nothing significant to
+    # add (significant()): no further round is refitted. The first round always runs (every
+    # candidate's own score is reported)
+    while pool and len(selected) < max_effects and (rnd == 0 or current.gap > GAP_NOISE):
         rnd += 1
         say(f"round {rnd}: refitting {len(pool)} candidates on top of "
             f"{', '.join(selected) or 'the calibrated model'}")
@@ -1007,8 +1034,15 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
 
     def refine(d) -> dict[str, float]:
         return time_calibrated(d, dae0, nominal_params, train_w, campaign.sample_rate)
+    # the rest values of the training runs (the rest prelude of a stepped-sine run: the
+    # command and the pressures that hold the load), fitted with the SIDF (STATIC_REST)
+    statics = (static_points(campaign, train, excitations=("stepped-sine",))
+               if STATIC_REST else [])
+    if statics:
+        say(f"rest values of {len(statics)} training runs fitted with the SIDF")
     cal = calibrate(dae0, pts_train, nominal_params,
-                    correct=correct if DEFECT_ITERATIONS else None, refine=refine)
+                    correct=correct if DEFECT_ITERATIONS else None, refine=refine,
+                    statics=statics)
     act_params = [n for n in nominal_params if stage_of(n) == "actuator"]
     say("scoring the calibrated model on the held-out data")
     held_runs = {r.file: r for r in campaign.runs if r.file in set(held)}
@@ -1017,7 +1051,7 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     say(f"nominal gap {nominal_gap:.3g} (SIDF {score0.g_f:.3g}, time {score0.g_t:.3g})")
     base = {"model": model_text, "where": where, "nominal_params": act_params,
             "train": pts_train, "held": pts_held, "windows": wins, "runs": sim_runs,
-            "sample_rate": campaign.sample_rate}
+            "sample_rate": campaign.sample_rate, "statics": statics}
     # refits start from the model's own values of the actuator-stage parameters and from the
     # candidates' start values (GreyBoxFit bounds each parameter to [1/4, 4] × its start, so
     # starting from an earlier fit would let the bounds drift); the valve stage stays fixed

@@ -145,29 +145,42 @@ STATIC_FLOOR: dict[str, float] = {"p_1": 1e5, "p_2": 1e5, "dp": 1e5, "u": 2e-4}
 
 def static_points(campaign: Campaign, runs: Iterable[str] | None = None,
                   columns: Sequence[str] = ("p_1", "p_2", "u"), min_duration: float = 0.05,
-                  floor: Mapping[str, float] | None = None) -> list[StaticPoint]:
-    """Rest windows of the actuator step runs (the samples before the first reference step,
-    at least ``min_duration`` long): per run the mean of ``columns`` and of x_p (the position),
-    with σ = max(standard error of the mean, ``floor`` (default :data:`STATIC_FLOOR`))."""
+                  floor: Mapping[str, float] | None = None,
+                  excitations: Sequence[str] = ("step",)) -> list[StaticPoint]:
+    """Rest windows of the actuator runs of the kinds ``excitations``: the samples before the
+    first reference step of a step run, or before the first segment of a stepped-sine run
+    (its rest prelude), at least ``min_duration`` long: per run the mean of ``columns`` and
+    of x_p (the position), with σ = max(standard error of the mean, ``floor`` (default
+    :data:`STATIC_FLOOR`)). A run that records ΔP but not both chamber pressures gives the
+    mean ΔP instead (with both, ΔP would count the same information twice)."""
     floor = dict(STATIC_FLOOR if floor is None else floor)
     chosen = set(runs) if runs is not None else None
     out: list[StaticPoint] = []
-    for run in campaign.runs_of("actuator", "step"):
-        if (chosen is not None and run.file not in chosen) or not run.steps \
-                or "x_p" not in run.data:
-            continue
-        t = run.t
-        k = t < min(s.t for s in run.steps)
-        if not k.any() or t[k][-1] - t[0] < min_duration:
-            continue
-        vals, sig = {}, {}
-        for c in columns:
-            if c in run.data:
-                y = run.data[c][k]
-                vals[c] = float(np.mean(y))
-                sig[c] = max(float(np.std(y)) / math.sqrt(y.size), floor.get(c, 0.0))
-        if vals:
-            out.append(StaticPoint(run.file, float(np.mean(run.data["x_p"][k])), vals, sig))
+    for kind in excitations:
+        for run in campaign.runs_of("actuator", kind):
+            if (chosen is not None and run.file not in chosen) or "x_p" not in run.data:
+                continue
+            starts = ([s.t for s in run.steps] if kind == "step"
+                      else [s.t_start for s in run.segments])
+            if not starts:
+                continue
+            t = run.t
+            k = t < min(starts)
+            if not k.any() or t[k][-1] - t[0] < min_duration:
+                continue
+            cols = list(columns)
+            if "dp" in run.data and not {"p_1", "p_2"} <= set(run.data) \
+                    and {"p_1", "p_2"} & set(cols) and "dp" not in cols:
+                cols = [c for c in cols if c not in ("p_1", "p_2")] + ["dp"]
+            vals, sig = {}, {}
+            for c in cols:
+                if c in run.data:
+                    y = run.data[c][k]
+                    vals[c] = float(np.mean(y))
+                    sig[c] = max(float(np.std(y)) / math.sqrt(y.size), floor.get(c, 0.0))
+            if vals:
+                out.append(StaticPoint(run.file, float(np.mean(run.data["x_p"][k])), vals,
+                                       sig))
     return out
 
 

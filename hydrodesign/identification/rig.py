@@ -292,13 +292,18 @@ def stepped_sine_run(file: str, setup: str, frequencies: Sequence[float],
                      amplitude: float | Sequence[float], outputs: Sequence[str],
                      piston_position: float | None = None, kp: float = 2.0,
                      periods_settle: int = 4, periods_measure: int = 8,
-                     t_min_measure: float = 0.2, t_min_settle: float = 0.6) -> Run:
+                     t_min_measure: float = 0.2, t_min_settle: float = 0.6,
+                     t_rest: float = 0.0) -> Run:
     """A stepped-sine Run description (no samples) in the campaign's conventions: per
     frequency a settling part and a measured part of whole periods. The settling part is at
     least ``t_min_settle``: the hydraulic resonance is lightly damped (ζ ≈ 0.1, transient
-    decay ~ e^(−ζω_h t)), and a transient left in the measured part biases the SIDF there."""
+    decay ~ e^(−ζω_h t)), and a transient left in the measured part biases the SIDF there.
+    ``t_rest`` [s]: the rig at rest (no excitation) before the first segment, whose means
+    are the run's rest values (:func:`~hydrodesign.identification.fit.static_points`)."""
+    if not (math.isfinite(t_rest) and t_rest >= 0.0):
+        raise ValueError(f"stepped_sine_run {file}: t_rest must be >= 0, got {t_rest}")
     amps = np.broadcast_to(np.asarray(amplitude, dtype=float), (len(frequencies),))
-    segs, t0 = [], 0.0
+    segs, t0 = [], float(t_rest)
     for f, a in zip(frequencies, amps, strict=True):
         per = 1.0 / f
         settle = max(periods_settle * per, np.ceil(t_min_settle / per) * per)

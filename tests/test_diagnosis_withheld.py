@@ -346,8 +346,12 @@ KNOWN: dict[tuple[str, ...], str] = {
         "nominal misses by about 140 sigma: the calibration is dragged (h_m 1/4, E and M "
         "2x, C_lb at its bound), and so is the overlap refit from its starts (h_m 4x, E "
         "2.8e9, M 1990 kg). Without the rest values (session 16) this case passed (d -30.7 "
-        "um, shrink 0.954). Likely remedy, not tried: the rest values added after the SIDF "
-        "fit (from its optimum), or with a weight that does not let one value dominate",
+        "um, shrink 0.954; with the rest prelude campaign and the rest values off, the "
+        "overlap alone: -30.7 um, 15.0 -> 0.73). Tried: the refit's rest values added in a "
+        "second NLP started at the SIDF fit's optimum (-30.7 um): it still ends at -40 um, "
+        "h_m 4x. The rest values are consistent with the truth (its trim at the rest "
+        "position gives the measured 0.03152) and pin d (du/dd about 1000 1/m, sigma_u "
+        "2e-4: 0.2 um); why the refit leaves it is not found",
 }
 
 

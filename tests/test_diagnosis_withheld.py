@@ -93,9 +93,11 @@ class CampaignSize:
     rest_s: float = 0.0
 
 
+#: the default run's campaign: one valve run, the actuator at three positions, each beginning
+#: at rest (its rest values: the holding command carries the leakage), no large run
 TEST_CAMPAIGN = CampaignSize((0.05,), (5.0, 20.0, 80.0, 200.0),
                              ((0.3, 10e5), (0.575, 10e5), (0.85, 10e5)),
-                             (2.0, 6.0, 18.0, 50.0))
+                             (2.0, 6.0, 18.0, 50.0), rest_s=0.3)
 #: the study's campaign: the structure of the example campaigns of ``../shared/data`` (their
 #: README), shortened: valve alone at three amplitudes, the actuator at three ΔP levels at
 #: mid-stroke and one level at two other positions, and a large-amplitude run at low

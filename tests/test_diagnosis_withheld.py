@@ -347,7 +347,7 @@ KNOWN: dict[tuple[str, ...], str] = {
         "command 0.0315 with the piston 63 mm from x_ref, which the critical-centre "
         "nominal misses by about 140 sigma: the calibration is dragged (h_m 1/4, E and M "
         "2x, C_lb at its bound), and so is the overlap refit from its starts (h_m 4x, E "
-        "2.8e9, M 1990 kg). Without the rest values (session 16) this case passed (d -30.7 "
+        "2.8e9, M 1990 kg). Without the rest values (session 12) this case passed (d -30.7 "
         "um, shrink 0.954; with the rest prelude campaign and the rest values off, the "
         "overlap alone: -30.7 um, 15.0 -> 0.73). Tried: the refit's rest values added in a "
         "second NLP started at the SIDF fit's optimum (-30.7 um): it still ends at -40 um, "

@@ -328,7 +328,16 @@ DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: (40.4 Hz), spool-underlap 0.896 (16.5 / 20 um), supply-sag 0.971 (Q_max 21.1 / 20
 #: L/min), valve-saturation 0.948 (21.1 / 20 um), the pair through the lookahead (leakage
 #: first, 3.3e-12; 39.5 Hz; 16.4 -> 2.02, shrink 0.877); 135-280 s each. spool-overlap
-#: now fails and entrained-air still does (KNOWN).
+#: failed then (nothing selected, nominal gap 75.8, the overlap refit at its -40 um bound):
+#: its actuator runs give x_m points only, every x_p and dP point distorted by the dead band
+#: beyond the admission limits, so only the rest values saw the actuator parameters, and the
+#: holding command (0.0315: the overlap plus the opening that passes the bearing leakage)
+#: pins one combination of them: the calibration put the port width at 1/4 and the bearing
+#: leakage at its bound, the overlap refit ended anywhere along the valley (from the starts
+#: -4, -10, -25 um: -22.9, -29.5, -29.5 um at the same cost, the port width 0.61-1.81x).
+#: Session 18, a parameter that no SIDF point depends on held at its start (``GreyBoxFit``
+#: ``hold_unseen``): spool-overlap passes, nominal gap 14.6 -> 0.713 (shrink 0.951), d
+#: -29.99 / -30 um, 152 s. entrained-air still fails (KNOWN).
 KNOWN: dict[tuple[str, ...], str] = {
     ("entrained-air",): "measured (session 12, whole library): nothing selected. Nominal "
         "gap 1.07, at the noise level (sessions 5-8: 1.36): the calibration of E absorbs "
@@ -340,20 +349,6 @@ KNOWN: dict[tuple[str, ...], str] = {
         "and 0.96 at 5 %), so E_eff(p) is one E for the data; it needs runs at another load "
         "or supply pressure. With the rest values (session 17, whole library): nominal gap "
         "0.899, nothing selected",
-    ("spool-overlap",): "measured (session 17, whole library, two workers, the rest values "
-        "fitted, core.STATIC_REST): nothing selected, nominal gap 75.8 (SIDF 0.49, time "
-        "107); the overlap refit runs to its bound (-40 um for -30) and raises it to 118. "
-        "Cause: the overlapped spool holds the load only opened past its land, the rest "
-        "command 0.0315 with the piston 63 mm from x_ref, which the critical-centre "
-        "nominal misses by about 140 sigma: the calibration is dragged (h_m 1/4, E and M "
-        "2x, C_lb at its bound), and so is the overlap refit from its starts (h_m 4x, E "
-        "2.8e9, M 1990 kg). Without the rest values (session 12) this case passed (d -30.7 "
-        "um, shrink 0.954; with the rest prelude campaign and the rest values off, the "
-        "overlap alone: -30.7 um, 15.0 -> 0.73). Tried: the refit's rest values added in a "
-        "second NLP started at the SIDF fit's optimum (-30.7 um): it still ends at -40 um, "
-        "h_m 4x. The rest values are consistent with the truth (its trim at the rest "
-        "position gives the measured 0.03152) and pin d (du/dd about 1000 1/m, sigma_u "
-        "2e-4: 0.2 um); why the refit leaves it is not found",
 }
 
 

@@ -547,6 +547,52 @@ def test_rest_prelude_of_a_stepped_sine_run_gives_the_rest_values(nominal_plain)
                              t_rest=-1.0)
 
 
+def test_parameters_only_the_rest_values_see_are_held(nominal_plain):
+    """A spool overlapped by 30 µm on every land holds the load opened just past the edge of
+    land P→A: the holding command is the overlap plus the opening that passes the bearing
+    leakage, one combination of the overlap, the bearing leakage and the port width. The
+    spool-position response x_m/u of the three-stage valve does not depend on the actuator
+    (its main-stage position loop, no flow forces), so x_m points say nothing of any of them.
+    Fitted to x_m points and the rest values alone, two starts end at different parameters
+    with the same cost (the valley); with ``hold_unseen`` (the default) they stay at their
+    start with an infinite uncertainty; with the x_p and ΔP points nothing is held."""
+    from hydrodesign.identification.fit import static_points
+
+    _, nom = nominal_plain
+    d = -3e-5
+    lands = {k: d for k in LANDS}
+    truth = nom.with_parameters(**lands)
+    run = rig.stepped_sine_run("runs/rest.csv", "actuator", [2.0, 6.0], 0.08,
+                               ["x_m", "dp", "x_p"], 0.575, kp=0.5, t_min_settle=0.3,
+                               t_min_measure=0.3, t_rest=0.3)
+    camp = rig.virtual_campaign(truth, [run], {}, sample_rate=2000.0,
+                                sensors=rig.Sensors(seed=5))
+    statics = static_points(camp, excitations=("stepped-sine",))
+    pts = fit_points(camp, estimate_sidf(camp), distortion_max=1.0, motion_distortion=False)
+    spool = [p for p in pts if p.output == "x_m"]
+    assert spool and len(spool) < len(pts)
+    names = ["valve.d_m1", "actuator.C_lb", "valve.h_m"]
+    tied = {k: "valve.d_m1" for k in LANDS[1:]}
+
+    def fit(points, c_lb: float, hold: bool):
+        start = nom.with_parameters(**lands, **{"actuator.C_lb": c_lb})
+        return GreyBoxFit(start, points, names, additive={"valve.d_m1": (d, 4 * d, d / 4)},
+                          tied=tied, statics=statics, hold_unseen=hold).solve()
+
+    c_lb = nom.parameter_value("actuator.C_lb")
+    free = [fit(spool, f * c_lb, hold=False) for f in (0.5, 2.0)]
+    assert all(r.converged for r in free)
+    assert free[0].cost == pytest.approx(free[1].cost, rel=1e-3, abs=1e-3)
+    assert abs(free[0].params["valve.d_m1"] - free[1].params["valve.d_m1"]) > 1e-6
+    held = fit(spool, 2.0 * c_lb, hold=True)
+    assert held.converged and set(held.unseen) == set(names)
+    assert held.params["valve.d_m1"] == pytest.approx(d)
+    assert held.params["actuator.C_lb"] == pytest.approx(2.0 * c_lb)
+    assert all(math.isinf(held.uncertainty[k]) for k in names)
+    seen = fit(pts, c_lb, hold=True)
+    assert seen.unseen == [] and seen.converged
+
+
 # ---- example_c: every stepped-sine run and the step runs (issue 4, must show) ----------------
 def test_example_c_rest_values_need_the_radial_clearance(nominal_plain):
     """The chamber pressures at rest of example_c's step runs (121.6 / 56.1 bar, command

@@ -171,11 +171,15 @@ GAP_NOISE = 1.5
 #: and left a held-out time-domain gap of 3.64 (1.24 with it at the truth), which a sagging
 #: supply then "explained"; with the rest values 1.97, the whole gap 2.59 -> 1.43. On the
 #: whole study (``tests/test_diagnosis_withheld.py``, KNOWN) the coulomb-friction and
-#: line-dynamics cases then pass, and spool-overlap fails: an overlapped spool holds the load
-#: only opened past its land (rest command 0.0315), which the critical-centre nominal misses
-#: by some 140 σ, and that one value drags the calibration and the overlap refit. The step
-#: runs' rest windows are not used by the diagnosis (not measured on the example campaigns,
-#: whose stepped-sine runs have no rest: they are diagnosed as before)
+#: line-dynamics cases then pass. The rest values pin only combinations (the holding command:
+#: an overlap plus the opening that passes the bearing leakage through the port width), so a
+#: parameter no SIDF point sees is held at its start (``GreyBoxFit`` ``hold_unseen``): on the
+#: study's spool-overlap case, whose actuator runs give x_m points only, the calibration had
+#: otherwise put the port width at ¼ and the bearing leakage at its bound to open the
+#: critical-centre spool by the measured 31.5 µm, and the overlap refit ran to its bound
+#: along that valley (nominal gap 75.8; held: 14.6, the overlap −30.0 µm, shrink 0.951). The
+#: step runs' rest windows are not used by the diagnosis (not measured on the example
+#: campaigns, whose stepped-sine runs have no rest: they are diagnosed as before)
 STATIC_REST = True
 #: one-step lookahead of the forward selection (module docstring, item 5): when no candidate
 #: is significant on the calibrated model although its gap is above the noise level, the

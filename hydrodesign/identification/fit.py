@@ -35,7 +35,9 @@ dynamics of the reduced, physically structured model in the frequency domain. He
   and C is replaced by its 2cos²θ-weighted average over y = A sin θ;
 - rest values (:class:`StaticPoint`: the chamber pressures and the holding command before
   the first step of a step run) are residuals of the trim at their position: they carry the
-  valve's null leakage (radial clearance, under/overlap) and the bearing leakage;
+  valve's null leakage (radial clearance, under/overlap) and the bearing leakage; they pin
+  only combinations of them, so a parameter that no SIDF point depends on is held at its
+  start rather than moved along that valley (``GreyBoxFit`` ``hold_unseen``);
 - parameters that may be zero or change sign (land widths) are fitted additively
   (``additive``), parameters may be tied to a fitted one (``tied``: four lands of one width);
 - residual per point: the log-complex error log(G_model/G_meas) = ln|ratio| + j·arg(ratio),
@@ -87,6 +89,10 @@ PRIOR_WEIGHT = 1e-3
 #: an eigen-direction of the column-normalised information matrix below this fraction of the
 #: largest eigenvalue is not identified (condition number 10¹²)
 IDENTIFIABLE_RTOL = 1e-12
+#: a fitted parameter whose column of the SIDF residuals' sensitivity (noise units per unit
+#: of the scaled parameter, i.e. per 100 % change) has a norm below this at the start is not
+#: seen by the SIDF points (``GreyBoxFit`` ``hold_unseen``)
+UNSEEN_TOL = 1e-6
 
 #: parameters fitted by default (those of the nominal model that a rig's facts do not pin down;
 #: dead volumes, areas and stroke are drawing facts and stay fixed, see PHYSICS.md §3)
@@ -221,6 +227,9 @@ class FitResult:
     at_bound: list[str] = dataclasses.field(default_factory=list)
     #: per static run and column: measured, model (trim at the fit) and σ
     statics: dict[str, dict[str, dict[str, float]]] = dataclasses.field(default_factory=dict)
+    #: parameters held at their start because no SIDF point depends on them (only the rest
+    #: values do: ``GreyBoxFit`` ``hold_unseen``); reported with an infinite uncertainty
+    unseen: list[str] = dataclasses.field(default_factory=list)
 
     @property
     def fitted_dae(self) -> Dae:
@@ -234,7 +243,7 @@ class FitResult:
                 "converged": self.converged, "status": self.status,
                 "iterations": self.iterations, "cost": self.cost, "sigma2": self.sigma2,
                 "at_bound": list(self.at_bound), "seconds": self.seconds,
-                "statics": self.statics}
+                "statics": self.statics, "unseen": list(self.unseen)}
 
     def errors(self) -> tuple[np.ndarray, np.ndarray]:
         """(dB, deg) error of the model FRF against each measured point."""
@@ -707,6 +716,20 @@ class GreyBoxFit:
     construction (:meth:`restart`, :meth:`solve_starts`): their starts and every row scale
     of the constraints are data of the NLP instead of numbers in it, so that one NLP serves
     a multistart. The values it computes are those of a fit built at that start.
+
+    ``hold_unseen``: with ``statics``, a fitted parameter that no SIDF point depends on at the
+    start of a solve (the norm of its sensitivity column below :data:`UNSEEN_TOL`) is held
+    there and reported in ``FitResult.unseen`` with an infinite uncertainty. The rest values
+    pin only combinations: the holding command the spool opening that passes the leakage,
+    i.e. an overlap plus an opening set by the bearing leakage over the port width; the
+    pressures the ratio of the leakages. Alone they would move the parameters along that
+    valley, which no SIDF point bounds and the weak prior does not hold. Measured on the
+    study's spool-overlap campaign, whose actuator runs give x_m points only (every ΔP and
+    x_p point distorted by the dead band beyond the admission limits): from the overlap
+    starts −4, −10, −25 µm the fit ended at −22.9, −29.5, −29.5 µm with port width 0.61,
+    1.16, 1.81 ×, bulk modulus 0.88, 1.45, 2.50 × and the same cost (4.617); the calibration
+    of the critical-centre nominal put the port width at ¼ and the bearing leakage at its
+    bound to open the spool by the measured 31.5 µm.
     """
 
     def __init__(self, dae: Dae, points: Sequence[FitPoint],
@@ -719,7 +742,7 @@ class GreyBoxFit:
                  additive: Mapping[str, tuple[float, float, float]] | None = None,
                  tied: Mapping[str, str] | None = None, df_pilot: bool = True,
                  df_centre: str = "trim", df_velocity: bool = True,
-                 restart: Sequence[str] = ()):
+                 restart: Sequence[str] = (), hold_unseen: bool = True):
         if not points and not statics:
             raise ValueError("no SIDF points to fit")
         self.dae = dae
@@ -741,6 +764,7 @@ class GreyBoxFit:
             raise ValueError(f"df_centre: 'trim' or 'measured', not {df_centre!r}")
         self.df_centre = df_centre
         self.statics = list(statics)
+        self.hold_unseen = hold_unseen
         self.additive = {dae.canonical(k): tuple(map(float, v))
                          for k, v in (additive or {}).items()}
         self.tied = {dae.canonical(k): dae.canonical(v) for k, v in (tied or {}).items()}
@@ -1234,6 +1258,10 @@ class GreyBoxFit:
                 th0[k] = lo[k] = hi[k] = self._theta_of(k, fixed[name])
         w0 = self._consistent_w(th0, self._last_w if warm else None) if (fixed or warm) \
             else self._w0
+        unseen = self._unseen(th0, w0, target, lo, hi) if (self.statics
+                                                           and self.hold_unseen) else []
+        for k in unseen:
+            lo[k] = hi[k] = th0[k]
         lbx = np.concatenate([lo, np.full(w0.size, -np.inf)])
         ubx = np.concatenate([hi, np.full(w0.size, np.inf)])
         t0 = time.perf_counter()
@@ -1245,7 +1273,19 @@ class GreyBoxFit:
         th, w = x[:n], x[n:]
         self._last_w = w
         return self._result(th, w, bool(stats.get("success")), str(stats.get("return_status")),
-                            int(stats.get("iter_count", -1)), seconds, points, fixed)
+                            int(stats.get("iter_count", -1)), seconds, points, fixed,
+                            unseen=[self.names[k] for k in unseen])
+
+    def _unseen(self, th: np.ndarray, w: np.ndarray, target: np.ndarray, lo: np.ndarray,
+                hi: np.ndarray) -> list[int]:
+        """Indices of the free parameters (lo < hi) that no SIDF point depends on at (θ, w):
+        the norm of their column of dr_SIDF/dθ below :data:`UNSEEN_TOL` (``hold_unseen``).
+        None in a fit of rest values alone (no SIDF points: what was asked for)."""
+        rows = 2 * len(self.points)
+        if rows == 0:
+            return []
+        norms = np.linalg.norm(self._sensitivity(th, w, target)[:rows], axis=0)
+        return [k for k in range(len(self.names)) if lo[k] < hi[k] and norms[k] < UNSEEN_TOL]
 
     def _consistent_w(self, th: np.ndarray, near: np.ndarray | None = None) -> np.ndarray:
         """The trim and lifted FRF variables that satisfy the constraints at ``th`` (Newton
@@ -1305,7 +1345,7 @@ class GreyBoxFit:
     def _result(self, th: np.ndarray, w: np.ndarray, converged: bool, status: str,
                 iterations: int, seconds: float, points: Sequence[FitPoint] | None = None,
                 fixed: Mapping[str, float] | None = None,
-                uncertainty: bool = True) -> FitResult:
+                uncertainty: bool = True, unseen: Sequence[str] = ()) -> FitResult:
         n = len(self.names)
         points = list(self.points if points is None else points)
         fixed = dict(fixed or {})
@@ -1315,11 +1355,14 @@ class GreyBoxFit:
         # held parameters (``fixed``) are not fitted: no column, no uncertainty, not reported
         free = [k for k in range(n) if self.names[k] not in fixed]
         names = [self.names[k] for k in free]
-        dof = max(r.size - len(free), 1)
+        dof = max(r.size - len(free) + len(unseen), 1)
         sigma2 = float(np.sum(r ** 2) / dof)
         scale = np.array([self._scale(k) for k in free])
         if uncertainty:
-            std, corr = _covariance(self._sensitivity(th, w, target)[:, free], sigma2)
+            S = self._sensitivity(th, w, target)[:, free]
+            # a held unseen parameter was not fitted: a zero column, an infinite deviation
+            S[:, [i for i, k in enumerate(names) if k in set(unseen)]] = 0.0
+            std, corr = _covariance(S, sigma2)
         else:
             std, corr = np.full(len(free), np.inf), np.full((len(free), len(free)), np.nan)
         g = np.ravel(g)
@@ -1367,7 +1410,7 @@ class GreyBoxFit:
             model_gain=gains, converged=converged, status=status, iterations=iterations,
             cost=float(0.5 * np.sum(r ** 2)), sigma2=sigma2, seconds=seconds,
             dae=self.dae.with_parameters(**fixed) if fixed else self.dae,
-            at_bound=at_bound, statics=statics)
+            at_bound=at_bound, statics=statics, unseen=list(unseen))
 
     # -- a plain residual function (for the least-squares baseline of the benchmark) --
     def reduced_residual(self):

@@ -7,7 +7,10 @@ M +4 %) and ONE effect of the candidate library switched on at a stated value; p
 campaign (no effect) and one with two effects at once. Each campaign is diagnosed without being
 told (``hydrodesign.diagnosis.diagnose``: the campaign and the nominal model only, the whole
 library). The check of issue 5: ``selected`` equals the injected effects, the shrink of each
-selected effect is at least 0.6, and the clean campaign selects nothing.
+selected effect is at least 0.6, and the clean campaign selects nothing. Every case is measured
+on the same campaign structure but the entrained-air case, which adds two runs at a ΔP target
+of 80 bar (``study_campaign``): free air lowers the bulk modulus only at low pressure, which
+the other runs, the chambers held near 68 and 133 bar by the gravity load, never reach.
 
 The campaign generation and the check are those of ``tests/test_diagnosis_withheld.py``
 (loaded from there, one copy); the test runs a few cases on tiny campaigns by default and all
@@ -59,7 +62,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     rows, heat = [], np.full((len(cases), len(LIBRARY)), np.nan)
     names = list(LIBRARY)
     for i, case in enumerate(cases):
-        d = w.diagnose_case(text, case, w.STUDY_CAMPAIGN)
+        d = w.diagnose_case(text, case, w.study_campaign(case))
         problems = w.problems(d, case)
         first = {c.name: c for c in d.candidates if c.round == 1 or not c.significant}
         for c in d.candidates:

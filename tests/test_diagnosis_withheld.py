@@ -109,6 +109,26 @@ STUDY_CAMPAIGN = CampaignSize((0.02, 0.05, 0.15), tuple(np.geomspace(5.0, 200.0,
                               tuple(np.geomspace(1.0, 60.0, 6)), large_amplitude=0.5,
                               large_hz=(0.5, 1.0, 2.0), rest_s=0.3)
 
+#: the entrained-air case's campaign: the study's plus two runs at a ΔP target of 80 bar (at
+#: mid-stroke and at x = 0.3). Free air lowers the bulk modulus only where the pressure is
+#: low (``components/fluid.effective_bulk_modulus``): at the study's ΔP levels (5–20 bar) the
+#: gravity load holds the chambers near 68 and 133 bar, where 1.2 % of air at 1 bar lowers it
+#: by about 3.6 and 1 %, one bulk modulus for the data (measured, session 18: nominal gap
+#: 0.898, at the noise level, nothing selected); the 80-bar runs swing a chamber far below its
+#: mean. Measured (session 18, whole library, two workers): nominal gap 2.35, entrained-air
+#: alone selected, 0.699 shrink, air 1.55 % (withheld 1.2 %, range 0.1–1.6 %), 379 s; the
+#: clean campaign of this size selects nothing (nominal gap 0.75, 371 s)
+AIR_CAMPAIGN = dataclasses.replace(STUDY_CAMPAIGN, actuator_points=(
+    *STUDY_CAMPAIGN.actuator_points, (0.575, 80e5), (0.3, 80e5)))
+#: the campaign of a study case: the study's, but for a case whose effect needs runs it lacks
+CASE_CAMPAIGNS: dict[tuple[str, ...], CampaignSize] = {("entrained-air",): AIR_CAMPAIGN}
+
+
+def study_campaign(case: Sequence[str]) -> CampaignSize:
+    """The campaign the study diagnoses ``case`` on (:data:`CASE_CAMPAIGNS`)."""
+    return CASE_CAMPAIGNS.get(tuple(case), STUDY_CAMPAIGN)
+
+
 ALL_CASES: list[tuple[str, ...]] = [(), *[(n,) for n in sorted(TRUTH)],
                                     ("leakage", "sensor-dynamics")]
 QUICK_CASES: list[tuple[str, ...]] = [(), ("leakage",), ("leakage", "sensor-dynamics")]
@@ -337,19 +357,19 @@ DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
 #: -4, -10, -25 um: -22.9, -29.5, -29.5 um at the same cost, the port width 0.61-1.81x).
 #: Session 18, a parameter that no SIDF point depends on held at its start (``GreyBoxFit``
 #: ``hold_unseen``): spool-overlap passes, nominal gap 14.6 -> 0.713 (shrink 0.951), d
-#: -29.99 / -30 um, 152 s. entrained-air still fails (KNOWN).
-KNOWN: dict[tuple[str, ...], str] = {
-    ("entrained-air",): "measured (session 12, whole library): nothing selected. Nominal "
-        "gap 1.07, at the noise level (sessions 5-8: 1.36): the calibration of E absorbs "
-        "1.2 % free air at the operating pressures. Session 17 (entrained-air alone, its "
-        "start raised to 2 %, range 0.5-8 %): with 5 % withheld the nominal gap is 1.67 "
-        "(SIDF 2.18, time 0.89), the refit runs to 8 % and raises it to 3.07; with 10 %, "
-        "1.96 and a refit of 0.54 % (3.31). The campaign cannot show the air: with the "
-        "gravity load every run holds the chambers at about 68 and 133 bar (E_eff/E 0.87 "
-        "and 0.96 at 5 %), so E_eff(p) is one E for the data; it needs runs at another load "
-        "or supply pressure. With the rest values (session 17, whole library): nominal gap "
-        "0.899, nothing selected",
-}
+#: -29.99 / -30 um, 152 s. entrained-air failed on STUDY_CAMPAIGN in every session (session
+#: 12: nominal gap 1.07, the calibration of E absorbing the air at the operating pressures;
+#: session 17, with 5 % / 10 % withheld and a wider range: nominal gap 1.67 / 1.96, the
+#: refits worse; session 18: 0.898): it is diagnosed on AIR_CAMPAIGN, whose two 80-bar runs
+#: show the air (study_campaign). Session 18, every other case run again whole with
+#: hold_unseen (nothing else changed: only the radial clearance, which starts at 0, is unseen
+#: in them) on two workers, sharing the machine with other runs (150-325 s each): every one
+#: passes with the values of session 17 (clean nothing, 0.515; base-compliance 29.6 -> 0.412;
+#: coulomb-friction 4.0 -> 0.502; flow-forces 103 -> 0.805; leakage 15.8 -> 0.482;
+#: line-dynamics 101 -> 1.48; sensor-dynamics 9.15 -> 0.641; spool-underlap 16.5 um, 0.896;
+#: supply-sag 21.1 L/min, 0.971; valve-saturation 21.1 um, 0.948; the pair 16.4 -> 2.02,
+#: 3.3e-12 and 39.5 Hz).
+KNOWN: dict[tuple[str, ...], str] = {}
 
 
 def _case(case: tuple[str, ...], known: dict[tuple[str, ...], str] = KNOWN):
@@ -376,4 +396,11 @@ def test_withheld_effect_is_diagnosed_every_candidate(case, nominal_text):
     the clean campaign and the pair, on the study's campaign (the structure of the example
     campaigns, with a large-amplitude run; the full set is also the study
     ``studies/diagnosis_withheld.py``)."""
-    test_withheld_effect_is_diagnosed(case, nominal_text, STUDY_CAMPAIGN)
+    test_withheld_effect_is_diagnosed(case, nominal_text, study_campaign(case))
+
+
+@pytest.mark.slow
+def test_clean_campaign_with_large_pressure_swings_selects_nothing(nominal_text):
+    """The clean campaign of the entrained-air case's size (:data:`AIR_CAMPAIGN`: the 80-bar
+    runs swing the chamber pressures far from the load's): nothing selected."""
+    test_withheld_effect_is_diagnosed((), nominal_text, AIR_CAMPAIGN)

@@ -720,9 +720,9 @@ class GreyBoxFit:
     ``hold_unseen``: with ``statics``, a fitted parameter that no SIDF point depends on at the
     start of a solve (the norm of its sensitivity column below :data:`UNSEEN_TOL`) is held
     there and reported in ``FitResult.unseen`` with an infinite uncertainty. The rest values
-    pin only combinations: the holding command the spool opening that passes the leakage,
-    i.e. an overlap plus an opening set by the bearing leakage over the port width; the
-    pressures the ratio of the leakages. Alone they would move the parameters along that
+    pin only combinations: the holding command pins the spool opening that passes the
+    leakage, i.e. an overlap plus an opening set by the bearing leakage over the port width,
+    and the pressures pin the ratio of the leakages. Alone they would move the parameters along that
     valley, which no SIDF point bounds and the weak prior does not hold. Measured on the
     study's spool-overlap campaign, whose actuator runs give x_m points only (every ΔP and
     x_p point distorted by the dead band beyond the admission limits): from the overlap
@@ -1280,7 +1280,7 @@ class GreyBoxFit:
                 hi: np.ndarray) -> list[int]:
         """Indices of the free parameters (lo < hi) that no SIDF point depends on at (θ, w):
         the norm of their column of dr_SIDF/dθ below :data:`UNSEEN_TOL` (``hold_unseen``).
-        None in a fit of rest values alone (no SIDF points: what was asked for)."""
+        None in a fit of rest values alone (no SIDF points: such a fit was asked for)."""
         rows = 2 * len(self.points)
         if rows == 0:
             return []

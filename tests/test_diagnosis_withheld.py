@@ -394,8 +394,8 @@ def test_withheld_effect_is_diagnosed(case, nominal_text, size=TEST_CAMPAIGN):
 def test_withheld_effect_is_diagnosed_every_candidate(case, nominal_text):
     """As :func:`test_withheld_effect_is_diagnosed`, for every candidate of the library alone,
     the clean campaign and the pair, on the study's campaign (the structure of the example
-    campaigns, with a large-amplitude run; the full set is also the study
-    ``studies/diagnosis_withheld.py``)."""
+    campaigns, with a large-amplitude run; the entrained-air case with two 80-bar runs more,
+    :func:`study_campaign`; the full set is also the study ``studies/diagnosis_withheld.py``)."""
     test_withheld_effect_is_diagnosed(case, nominal_text, study_campaign(case))
 
 

@@ -507,7 +507,8 @@ def _example(name: str):
 #: nominal gap 104 (SIDF 9.7, time 146), after it 19.5, Q_max 28.6 L/min, V_0 2.7 L, p_0
 #: 68 bar; example_c (session 12, 301 s) selects nothing, nominal gap 8.18 (SIDF 11.5, time
 #: 1.04) unexplained. example_a and example_b end within issue 5's ten minutes here since
-#: session 16, without a margin.
+#: session 16, without a margin; session 18, back to back on the idle machine (the same
+#: selections and gaps): example_a 548 s, example_b 469 s, example_c 256 s.
 @pytest.mark.slow
 @pytest.mark.parametrize("name, effect", [
     ("example_a", "spool-overlap"),

@@ -722,10 +722,10 @@ class GreyBoxFit:
     there and reported in ``FitResult.unseen`` with an infinite uncertainty. The rest values
     pin only combinations: the holding command pins the spool opening that passes the
     leakage, i.e. an overlap plus an opening set by the bearing leakage over the port width,
-    and the pressures pin the ratio of the leakages. Alone they would move the parameters along that
-    valley, which no SIDF point bounds and the weak prior does not hold. Measured on the
-    study's spool-overlap campaign, whose actuator runs give x_m points only (every ΔP and
-    x_p point distorted by the dead band beyond the admission limits): from the overlap
+    and the pressures pin the ratio of the leakages. Alone they would move the parameters
+    along that valley, which no SIDF point bounds and the weak prior does not hold. Measured
+    on the study's spool-overlap campaign, whose actuator runs give x_m points only (every
+    ΔP and x_p point distorted by the dead band beyond the admission limits): from the overlap
     starts −4, −10, −25 µm the fit ended at −22.9, −29.5, −29.5 µm with port width 0.61,
     1.16, 1.81 ×, bulk modulus 0.88, 1.45, 2.50 × and the same cost (4.617); the calibration
     of the critical-centre nominal put the port width at ¼ and the bearing leakage at its

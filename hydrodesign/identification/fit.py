@@ -1361,7 +1361,7 @@ class GreyBoxFit:
         if uncertainty:
             S = self._sensitivity(th, w, target)[:, free]
             # a held unseen parameter was not fitted: a zero column, an infinite deviation
-            S[:, [i for i, k in enumerate(names) if k in set(unseen)]] = 0.0
+            S[:, [i for i, k in enumerate(names) if k in unseen]] = 0.0
             std, corr = _covariance(S, sigma2)
         else:
             std, corr = np.full(len(free), np.inf), np.full((len(free), len(free)), np.nan)

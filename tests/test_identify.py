@@ -694,31 +694,63 @@ def test_example_c_chamber_pressures_stay_above_zero_as_the_rigs():
     assert lowest(False) < -10e5
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (session 11: identify on every stepped-sine "
-                   "run; x_p/ΔP/a_p points admitted by the piston velocity's distortion; the "
-                   "valve's laminar null leakage fitted and the cavitation floor on: E 1.30e9, "
-                   "M 1044 kg, b 2246 N s/m, G_m 4.0e-13, C_lb 1.9e-13). Simulated SIDF "
-                   "(frf_check, up to 100 Hz): every output of every run within 1 dB / 5 deg "
-                   "but x085's x_p (1.36 dB at 15.4 Hz, above its resonance; its ΔP 0.79 dB, "
-                   "x030's x_p 0.44 dB) and a015's chamber pressures one by one at 1 Hz (p_1 "
-                   "18.9 deg / 0.91 dB, p_2 1.45 dB: the chambers' common mode). Step runs: "
-                   "the rig limit-cycles (10.93 Hz, kp = 5 1/m beyond the loop's margin, "
-                   "growing from the start of the record), the model at 11.04 Hz, its cycle "
-                   "drifts in phase: NRMSE x_p 52 % / 7 %, ΔP 69 % / 43 %")
-def test_example_c_fits_every_run_and_validates_the_steps():
-    """Issue 4 on example_c: the fitted model's FRFs (its simulated SIDF, which is its
-    describing function however non-linear the run) within 1 dB and 5° of the measured SIDF
-    up to 100 Hz for every stepped-sine run and output, and the step runs' NRMSE of x_p and
-    ΔP below 10 %."""
+@pytest.fixture(scope="module")
+def example_c_every_run():
+    """identify on every stepped-sine run of example_c, with validation."""
     from hydrodesign.commands.identify import identify
 
     camp = read_campaign(f"{DATA}/example_c")
     runs = [r.file for r in camp.runs if r.excitation == "stepped-sine"]
-    out = identify(camp, model_from_campaign(camp), "nominal", runs, validation=True)
+    return camp, runs, identify(camp, model_from_campaign(camp), "nominal", runs,
+                                validation=True)
+
+
+#: the one output pair of example_c that misses 1 dB / 5° (the xfail below)
+COMMON_MODE = ("runs/act_sine_x057_a015.csv.gz", ("p_1", "p_2"))
+
+
+@pytest.mark.slow
+def test_example_c_model_sidf_fits_but_the_smallest_runs_chamber_pressures(
+        example_c_every_run):
+    """Issue 4 on example_c, what is met: the fitted model's describing function from its
+    periodic steady state is within 1 dB and 5° of the measured SIDF up to 100 Hz for every
+    output of every stepped-sine run but the smallest run's chamber pressures one by one,
+    with an orbit at every point (measured, session 19: largest x030's p_2 0.61 dB and
+    a150's ΔP 4.1° at 95 Hz; x085's x_p 0.29 dB / 3.9°, which the SIDF of a simulation of
+    the run put at 1.36 dB at 15.4 Hz, the loop's ringing)."""
+    camp, runs, out = example_c_every_run
+    assert out["converged"]
     assert set(out["frf_check"]) == set(runs)
     for run, rows in out["frf_check"].items():
         for sig, r in rows.items():
+            assert r["failed"] == 0 and r["points"] >= 7, (run, sig, r)
+            if run == COMMON_MODE[0] and sig in COMMON_MODE[1]:
+                continue
+            assert r["max_db"] < 1.0 and r["max_deg"] < 5.0, (run, sig, r)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured (session 19: identify on every stepped-sine "
+                   "run: E 1.30e9, M 1044 kg, b 2246 N s/m, G_m 4.0e-13, C_lb 1.86e-13). "
+                   "Model SIDF from the periodic steady state (frf_check, up to 100 Hz): "
+                   "every output of every run within 1 dB / 5 deg but a015's chamber "
+                   "pressures one by one at 1 Hz (p_1 18.9 deg / 0.92 dB, p_2 1.46 dB: their "
+                   "common mode is 30 % too small, 0.97 against 1.40 bar; C_lb 2.45e-13 "
+                   "instead of the fitted 1.86e-13 brings it to 5.2 deg / 0.91 dB and moves "
+                   "the rest pressures 3 bar). Step runs: the rig limit-cycles (10.93 Hz, kp "
+                   "= 5 1/m beyond the loop's margin, oscillating from the first sample), the "
+                   "model at 11.05 Hz, its cycle drifts in phase: NRMSE x_p 52 % / 7 %, ΔP "
+                   "69 % / 43 %")
+def test_example_c_fits_every_run_and_validates_the_steps(example_c_every_run):
+    """Issue 4 on example_c: the fitted model's FRFs (its describing function from its
+    periodic steady state, however non-linear the run) within 1 dB and 5° of the measured
+    SIDF up to 100 Hz for every stepped-sine run and output, every orbit found, and the step
+    runs' NRMSE of x_p and ΔP below 10 %."""
+    camp, runs, out = example_c_every_run
+    assert set(out["frf_check"]) == set(runs)
+    for run, rows in out["frf_check"].items():
+        for sig, r in rows.items():
+            assert r["failed"] == 0, (run, sig, r)
             assert r["max_db"] < 1.0 and r["max_deg"] < 5.0, (run, sig, r)
     for r in camp.runs_of(excitation="step"):
         assert out["validation"][r.file]["x_p"] < 0.10

@@ -317,7 +317,7 @@ def test_report_with_a_campaign_has_identification_then_diagnosis(tmp_path, monk
     assert text.rindex("1 Identification") < text.rindex("2 Sim-to-real gap diagnosis")
     for phrase in PLACEHOLDERS:
         assert phrase not in text, phrase
-    assert "Simulated SIDF against the measured" in text  # identify's frf_check
+    assert "Model SIDF (periodic response) against the measured" in text  # frf_check
     (d,) = seen
     for sub in ("Where the gap lies", "Which effect", "How far the gap shrinks", "Gap after",
                 "Shrink", "Spread", "Selected", "training runs", "held-out runs"):

@@ -29,7 +29,9 @@ converged, status), ``validation`` (per held-out run and signal: NRMSE), ``cycle
 step run that limit-cycles and signal: ``frequency_hz`` and ``amplitude``, [rig, model],
 :func:`~hydrodesign.identification.validate.sustained_oscillation`), ``frf_check`` (per
 stepped-sine run, fitted or held out, and output: the largest dB and degree errors up to
-100 Hz of the fitted model's simulated SIDF against the measured one,
+100 Hz of the fitted model's describing function, from its periodic steady state at each
+segment (:mod:`~hydrodesign.identification.periodic`), against the measured SIDF, and the
+points checked, noisy and without an orbit,
 :func:`~hydrodesign.identification.validate.frf_check`), ``reconstruction``.
 ``--out`` writes the model file with the fitted values (sources say "identified from ...").
 A stage that does not converge is reported (``converged = false``, exit status 1).
@@ -40,7 +42,9 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import sys
 from collections import Counter
+from collections.abc import Callable
 
 from ..errors import InputError
 from ..io import write_text
@@ -86,13 +90,18 @@ def default_fit_runs(campaign) -> list[str]:
 
 
 def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None = None,
-             validation: bool = True) -> dict:
+             validation: bool = True, progress: Callable[[str], None] | None = None) -> dict:
     """The whole procedure; returns the JSON-able result and keeps the objects under
-    ``"_objects"`` (fits, validations, fitted DAE)."""
+    ``"_objects"`` (fits, validations, fitted DAE). ``progress(message)`` is told each step
+    (the fits, the cross-validation, each run's model SIDF)."""
+    def say(message: str) -> None:
+        if progress is not None:
+            progress(message)
+
     from ..identification.fit import GreyBoxFit, fit_points, static_points
     from ..identification.reconstruct import reconstruct
     from ..identification.sidf import estimate_sidf
-    from ..identification.validate import cross_validate, frf_check, model_sidf
+    from ..identification.validate import cross_validate, frf_check, model_frf
     from ..identification.valve_stage import fit_valve_stage
     from ..modelfile import loads_model
 
@@ -121,6 +130,7 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         pts = fit_points(campaign, table, runs=chosen)
         if not pts:
             continue
+        say(f"{label} fit: {len(pts)} SIDF points")
         # the rest values of the step runs (chamber pressures, holding command) carry the
         # valve's null leakage and the bearing leakage (module fit, StaticPoint)
         statics = static_points(campaign) if setup == "actuator" else []
@@ -153,15 +163,18 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
     vals = {}
     if validation:
         held = [r.file for r in campaign.runs if r.file not in runs]
+        say(f"cross-validation: simulating {len(held)} held-out runs")
         vals = cross_validate(current, campaign, held)
         out["validation"] = {k: v.nrmse for k, v in vals.items()}
         out["cycles"] = {k: v.cycles_dict() for k, v in vals.items() if v.cycles}
-        # every stepped-sine run, fitted or held out: the simulated model's SIDF
-        sims = {**vals, **cross_validate(current, campaign,
-                                         [r for r in runs if by_file[r].excitation ==
-                                          "stepped-sine"])}
-        out["frf_check"] = {k: frf_check(*model_sidf(v, campaign.sample_rate))
-                            for k, v in sims.items() if by_file[k].excitation == "stepped-sine"}
+        # every stepped-sine run, fitted or held out: the model's describing function from
+        # its periodic steady state per segment against the measured SIDF
+        sines = [r for r in campaign.runs if r.excitation == "stepped-sine"]
+        out["frf_check"] = {}
+        for k, r in enumerate(sines, start=1):
+            say(f"model SIDF [{k}/{len(sines)}] {r.file}: periodic orbits of "
+                f"{len(r.segments)} segments")
+            out["frf_check"][r.file] = frf_check(*model_frf(current, r, campaign.sample_rate))
     act = campaign.runs_of("actuator")
     if act and "actuator.E" in current.parameter_names:
         pos = float(act[0].piston_position or 0.5 * current.parameter_value("actuator.stroke"))
@@ -214,7 +227,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
         where = args.model
     else:
         text, where = model_from_campaign(campaign), f"nominal model of {args.campaign}"
-    result = identify(campaign, text, where, args.fit_runs, not args.no_validation)
+    result = identify(campaign, text, where, args.fit_runs, not args.no_validation,
+                      progress=lambda m: print(f"identify: {m}", file=sys.stderr, flush=True))
     objs = result.pop("_objects")
     for label, res in objs["stages"]:
         state = "converged" if res.converged else f"DID NOT CONVERGE ({res.status})"
@@ -238,7 +252,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
     for run, rows in result.get("frf_check", {}).items():
         worst = ", ".join(f"{s} {r['max_db']:.2f} dB / {r['max_deg']:.1f}°"
                           for s, r in rows.items() if r["points"])
-        print(f"  simulated SIDF {run} (up to 100 Hz, largest errors): {worst}")
+        failed = sum(r.get("failed", 0) for r in rows.values())
+        note = f" ({failed} points without a periodic orbit)" if failed else ""
+        print(f"  model SIDF {run} (periodic response, up to 100 Hz, largest errors): "
+              f"{worst}{note}")
     if args.json:
         write_text(args.json, json.dumps(result, indent=2, default=float) + "\n")
         print(f"wrote {args.json}")

@@ -252,16 +252,8 @@ def simulate_run(dae: Dae, run: Run, sample_rate: float = 2000.0,
         if run.controller is None:
             raise ValueError(f"run {run.file}: an actuator run needs its controller")
         cl = closed_loop(dae, run.controller.kp, cols["u"], cols["x_p"])
-        x_ref0 = run.controller.x_ref
         if op is None:
-            op_open = trim(dae, at={cols["x_p"]: x_ref0, **_fixed_inputs(dae, cols["u"])},
-                           free=[cols["u"]])
-            op = trim(cl, at={R_NAME: 0.0, XREF_NAME: x_ref0, **_fixed_inputs(cl, None)},
-                      free=[], guess=OperatingPoint(cl, op_open.x, op_open.z,
-                                                    np.concatenate([[0.0, x_ref0],
-                                                                    _others(dae, op_open,
-                                                                            cols["u"])]),
-                                                    op_open.p))
+            op = loop_rest(dae, cl, run, cols)
         res = simulate(cl, t, inputs={R_NAME: r_in, XREF_NAME: reference(run)}, x0=op,
                        max_step=h_max, outputs=[U_NAME, *(cols[c] for c in out_cols)])
         data = {"t": t.copy(), "r": res[R_NAME].copy(), "u": res[U_NAME].copy()}
@@ -273,6 +265,24 @@ def simulate_run(dae: Dae, run: Run, sample_rate: float = 2000.0,
         rng = rng or np.random.default_rng(sensors.seed)
         sensors.measure(data, rng)
     return dataclasses.replace(run, data=data)
+
+
+def loop_rest(dae: Dae, cl: Dae, run: Run, columns: Mapping[str, str] | None = None
+              ) -> OperatingPoint:
+    """The rest state of the closed loop ``cl`` (:func:`closed_loop` of ``dae``) at the run's
+    reference with r = 0: the open-loop trim that holds the piston there (the valve command
+    free), then the loop's own trim from it."""
+    cols = dict(COLUMNS if columns is None else columns)
+    assert run.controller is not None
+    x_ref0 = run.controller.x_ref
+    op_open = trim(dae, at={cols["x_p"]: x_ref0, **_fixed_inputs(dae, cols["u"])},
+                   free=[cols["u"]])
+    return trim(cl, at={R_NAME: 0.0, XREF_NAME: x_ref0, **_fixed_inputs(cl, None)},
+                free=[], guess=OperatingPoint(cl, op_open.x, op_open.z,
+                                              np.concatenate([[0.0, x_ref0],
+                                                              _others(dae, op_open,
+                                                                      cols["u"])]),
+                                              op_open.p))
 
 
 def _fixed_inputs(dae: Dae, exclude: str | None) -> dict[str, float]:

@@ -10,7 +10,11 @@ with the measured time responses:
 i.e. the RMS error relative to the signal's own variation (0: perfect; 1: no better than the
 measured mean; the complement of MATLAB's ``compare`` fit). For stepped-sine runs the same
 simulation also gives the model's SIDF, compared point by point with the measured one
-(:func:`model_sidf`), which keeps the run's transients, amplitudes and non-linearity in both.
+(:func:`model_sidf`), which keeps the run's transients, amplitudes and non-linearity in both;
+or, without the transients, from the model's periodic steady state per segment
+(:func:`model_frf`, module :mod:`.periodic`), what ``identify``'s ``frf_check`` uses: a
+position loop that rings with a damping ratio near zero carries into each segment a ringing
+set by the whole run before it, which the model reproduces only in kind.
 
 A loop beyond its stability margin does not settle after a step: it limit-cycles (example_c's
 step runs, kp = 5 1/m: ±150 bar at 10.9 Hz to the end of the record). The phase of such a
@@ -194,6 +198,21 @@ def cross_validate(dae: Dae, campaign: Campaign, runs: Iterable[str] | None = No
     return {r.file: validate_run(dae, r, campaign.sample_rate, signals) for r in chosen}
 
 
+def model_frf(dae: Dae, run: Run, sample_rate: float,
+              outputs: Iterable[str] | None = None) -> tuple[SidfTable, SidfTable]:
+    """(measured, model) SIDF of the stepped-sine ``run``: the measured one
+    (:func:`~.sidf.sidf_of_run`, free response removed) and the model's describing function
+    from its periodic steady state at each segment (:mod:`.periodic`), which no transient of
+    the run's history biases; rows in the same order, for :func:`frf_check`."""
+    from .periodic import run_describing_function
+
+    outs = [o for o in (outputs if outputs is not None else run.outputs)
+            if o not in ("t", "r", "u") and o in run.data]
+    meas = SidfTable(sidf_of_run(run, sample_rate, outs))
+    model, _ = run_describing_function(dae, run, sample_rate, outs)
+    return meas, model
+
+
 def model_sidf(validation: RunValidation, sample_rate: float,
                outputs: Iterable[str] | None = None) -> tuple[SidfTable, SidfTable]:
     """(measured, model) SIDF of a validated stepped-sine run, same windows and input."""
@@ -210,21 +229,27 @@ FRF_CHECK_NOISE = 0.05
 
 def frf_check(meas: SidfTable, sim: SidfTable, f_max: float = 100.0,
               noise_max: float = FRF_CHECK_NOISE) -> dict[str, dict]:
-    """The fitted model's SIDF, by simulation of the measured run (:func:`model_sidf`),
-    against the measured one, per output up to ``f_max`` [Hz]: ``max_db`` / ``max_deg`` (the
-    largest absolute errors) and the frequencies where they occur, over the points whose
-    measured relative noise is at most ``noise_max``; ``points`` checked and ``noisy`` left
-    out. The describing function of a non-linear run is what its simulation gives, so this
-    judges the model where the quasi-linear fit's own describing function is approximate
-    (a saturating pilot, a large motion)."""
+    """A model's SIDF (:func:`model_frf`: its periodic steady state per segment; or
+    :func:`model_sidf`: the SIDF of its simulation of the measured run) against the measured
+    one, per output up to ``f_max`` [Hz]: ``max_db`` / ``max_deg`` (the largest absolute
+    errors) and the frequencies where they occur, over the points whose measured relative
+    noise is at most ``noise_max``; ``points`` checked, ``noisy`` left out and ``failed``
+    (the model gives no gain there: an orbit that did not converge). The describing function
+    of a non-linear run is what the model's periodic response gives, so this judges the model
+    where the quasi-linear fit's own describing function is approximate (a saturating pilot,
+    a large motion)."""
     out: dict[str, dict] = {}
     for a, b in zip(meas.rows, sim.rows, strict=True):
         if a.frequency_hz > f_max:
             continue
         row = out.setdefault(a.output, {"max_db": 0.0, "at_db_hz": None, "max_deg": 0.0,
-                                        "at_deg_hz": None, "points": 0, "noisy": 0})
+                                        "at_deg_hz": None, "points": 0, "noisy": 0,
+                                        "failed": 0})
+        if not np.isfinite(b.gain) or b.gain == 0:
+            row["failed"] += 1
+            continue
         eps = a.gain_db_std / (20.0 / np.log(10.0))
-        if not eps <= noise_max or b.gain == 0:
+        if not eps <= noise_max:
             row["noisy"] += 1
             continue
         ratio = b.gain / a.gain

@@ -19,7 +19,8 @@ TITLE = "Identification"
 
 def identification(ctx: ReportContext) -> ChapterContent:
     """Fitted parameters with uncertainty, per-run fit residuals, fit plots, NRMSE of the
-    cross-validation with overlay plots, the simulated SIDF's errors per run and signal,
+    cross-validation with overlay plots, the model SIDF's errors per run and signal (periodic
+    response),
     reconstruction of E, M and the leakage coefficient."""
     campaign = ctx.cache.get("campaign")
     if campaign is None:
@@ -89,25 +90,29 @@ def identification(ctx: ReportContext) -> ChapterContent:
     frf = result.get("frf_check", {})
     if frf:
         body.append(paragraph(
-            "The fitted model's describing functions by simulation: every stepped-sine run, "
-            "fitted or held out, simulated with its measured excitation and controller and "
-            "put through the same SIDF estimator as the measurement; the largest errors up "
-            "to 100 Hz over the points whose measured noise allows a check (relative noise "
-            "≤ 5 %). This judges the model where the fit's own describing function is "
-            "approximate (a saturating pilot, a large motion)."))
+            "The fitted model's describing functions from its periodic steady state: for "
+            "every segment of every stepped-sine run, fitted or held out, the periodic "
+            "orbit of the non-linear model under the segment's sine and the run's "
+            "controller (single shooting, Newton with CasADi's integrator sensitivities), "
+            "against the measured SIDF; the largest errors up to 100 Hz over the points "
+            "whose measured noise allows a check (relative noise ≤ 5 %). This judges the "
+            "model where the fit's own describing function is approximate (a saturating "
+            "pilot, a large motion), without the ringing that a position loop near its "
+            "margin carries from one segment into the next."))
         rows = [[code(run), code(sig), f"{r['max_db']:.2f}",
                  "–" if r["at_db_hz"] is None else f"{r['at_db_hz']:.3g}",
                  f"{r['max_deg']:.1f}",
                  "–" if r["at_deg_hz"] is None else f"{r['at_deg_hz']:.3g}",
-                 f"{r['points']} ({r['noisy']})"]
+                 f"{r['points']} ({r['noisy']}, {r.get('failed', 0)})"]
                 for run, rows_ in frf.items() for sig, r in rows_.items()]
         body.append(table([Column("Run"), Column("Signal"),
                            Column("max |error|", "dB", align="right"),
                            Column("at", "Hz", align="right"),
                            Column("max |error|", "deg", align="right"),
                            Column("at", "Hz", align="right"),
-                           Column("Points (noisy)", align="right")], rows,
-                          "Simulated SIDF against the measured, per run and signal",
+                           Column("Points (noisy, no orbit)", align="right")], rows,
+                          "Model SIDF (periodic response) against the measured, per run and "
+                          "signal",
                           "tab:id-frf"))
     rec = result.get("reconstruction")
     if rec:

@@ -1,0 +1,91 @@
+"""The model's describing function from its periodic steady state (identification.periodic):
+against the closed-form describing function of a saturation followed by a lag, and against
+the linearised FRF of example_c's nominal model in the campaign's position loop, which is
+unstable at rest (the orbit is found all the same)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from hydrodesign.core.frequency import bode
+from hydrodesign.core.linearise import linearise
+from hydrodesign.core.system import Dae, Signal
+from hydrodesign.core.trim import trim
+from hydrodesign.identification.campaign import read_campaign
+from hydrodesign.identification.periodic import PeriodicResponse, run_describing_function
+from hydrodesign.identification.rig import closed_loop, loop_rest, stepped_sine_run
+from hydrodesign.identification.rig_model import model_from_campaign
+from hydrodesign.identification.sidf import describing_function_saturation
+from hydrodesign.modelfile import loads_model
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+needs_data = pytest.mark.skipif(not (DATA / "example_c").is_dir(),
+                                reason=f"shared campaigns not found at {DATA}")
+
+
+def _saturation_lag(limit: float, w_c: float) -> Dae:
+    """ẋ = ω_c (sat(u) − x), y = x: a hard saturation at ±``limit`` before a first-order lag."""
+    x, u, p, t = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("w_c"), ca.SX.sym("t")
+    sat = ca.fmin(ca.fmax(u, -limit), limit)
+    return Dae(name="sat_lag", x=x, z=ca.SX(0, 1), u=u, p=p, t=t, f=p * (sat - x),
+               g=ca.SX(0, 1), h=x, states=[Signal("lag.x", "1", "lag output")],
+               algebraics=[], inputs=[Signal("lag.u", "1", "input")],
+               outputs=[Signal("lag.y", "1", "output")],
+               parameters=[Signal("lag.w_c", "1/s", "corner frequency")],
+               p_values=np.array([w_c]))
+
+
+@pytest.mark.parametrize("amplitude", [0.5, 2.0, 5.0])
+def test_orbit_of_a_saturation_before_a_lag_has_the_closed_form_df(amplitude):
+    """A static non-linearity followed by a linear lag passes each harmonic of its output on
+    by the lag's FRF, so the describing function from u to y is N_sat(a)·ω_c/(jω + ω_c)
+    exactly, N_sat of Gelb & Vander Velde (1968) in closed form: the orbit's first harmonics
+    within 0.1 %, at and away from the corner. Below the limit the output is a pure sine
+    (distortion ~ 0), above it the third harmonic shows."""
+    limit, w_c = 1.0, 2 * math.pi * 5.0
+    resp = PeriodicResponse(_saturation_lag(limit, w_c), "lag.u", ["lag.y"])
+    for f in (1.0, 5.0, 40.0):
+        orb = resp.orbit(f, amplitude, 0.0, resp.linear_guess(np.zeros(1), f, amplitude))
+        assert orb.converged, orb
+        u_k, y_k = resp.harmonics(orb, f, amplitude, 0.0, 5)
+        ref = (describing_function_saturation(amplitude, limit)
+               * w_c / (1j * 2 * math.pi * f + w_c))
+        assert abs(y_k["lag.y"][0] / u_k[0] / ref - 1.0) < 1e-3, (f, amplitude)
+        assert abs(abs(u_k[0]) - amplitude) < 1e-9 * amplitude
+        dist = abs(y_k["lag.y"][2]) / abs(y_k["lag.y"][0])
+        assert (dist < 1e-6) if amplitude < limit else (dist > 1e-3)
+
+
+@needs_data
+def test_periodic_df_of_a_loop_unstable_at_rest_is_the_linearised_frf():
+    """example_c's nominal model in a position loop of kp = 3 1/m is unstable at rest (its
+    11 Hz mode has a negative damping ratio; at the campaign's 2 1/m it is just stable, ζ ≈
+    0.0006: the valve at null damps the resonance little); at a small excitation the
+    periodic orbit still exists and is found by Newton, and its describing function Y₁/U₁
+    (U the valve command the loop makes) is the open-loop plant's linearised FRF (CasADi
+    Jacobians, python-control) within 0.05 dB and 0.3°, at and around that mode."""
+    camp = read_campaign(DATA / "example_c")
+    _, info = loads_model(model_from_campaign(camp), "nominal")
+    dae = info.dae
+    freqs = [2.0, 8.0, 11.0, 15.0, 20.0]
+    run = stepped_sine_run("small", "actuator", freqs, 1e-4, ["x_p", "dp"],
+                           piston_position=0.575, kp=3.0)
+    cl = closed_loop(dae, 3.0)
+    rest = loop_rest(dae, cl, run)
+    ss_cl = linearise(cl, rest, inputs=["rig.r"], outputs=["actuator.x"])
+    assert np.max(np.linalg.eigvals(np.asarray(ss_cl.A)).real) > 0.0
+    table, orbits = run_describing_function(dae, run, 2000.0, ["x_p", "dp"])
+    assert all(o.converged for o in orbits)
+    op = trim(dae, at={"actuator.x": 0.575, "actuator.F_ext": 0.0}, free=["valve.u"])
+    ss = linearise(dae, op, inputs=["valve.u"], outputs=["actuator.x", "actuator.dp"])
+    for out, name in (("x_p", "actuator.x"), ("dp", "actuator.dp")):
+        ref = bode(ss, "valve.u", name, np.array(freqs)).h
+        got = np.array([p.gain for p in table.select(output=out)])
+        ratio = got / ref
+        assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 0.05, (out, ratio)
+        assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 0.3, (out, ratio)

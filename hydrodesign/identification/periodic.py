@@ -159,10 +159,14 @@ class PeriodicResponse:
 
     def _newton_from(self, frequency: float, amplitude: float, offset: float,
                      x_guess: np.ndarray) -> Orbit:
+        """Damped Newton–chord iterations: the monodromy matrix (a forward-sensitivity
+        integration, some 60 times the cost of a plain period) is kept while a step at least
+        halves the residual, and recomputed at the current iterate when one does not."""
         p = np.array([frequency, amplitude, offset])
         z = np.asarray(x_guess, float) / self._sx
         r, jac = (np.array(v) for v in self._newton(z, p))
         r = r.ravel()
+        fresh = True
         norm = float(np.max(np.abs(r)))
         it = 0
         while norm >= ORBIT_TOL and it < ORBIT_MAX_ITER:
@@ -179,15 +183,18 @@ class PeriodicResponse:
                     n_new = float(np.max(np.abs(r_new)))
                 except RuntimeError:  # the integrator failed on a wild step
                     n_new = math.inf
-                if n_new < norm or lam < 1e-4:
+                if n_new < norm or lam < 1e-4 or not fresh:
                     break
                 lam *= 0.5
-            if not n_new < norm:
-                break
-            z = z_new
-            r, jac = (np.array(v) for v in self._newton(z, p))
-            r = r.ravel()
-            norm = float(np.max(np.abs(r)))
+            if n_new < 0.5 * norm or (fresh and n_new < norm):
+                z, r, norm = z_new, r_new, n_new
+                fresh = False
+            elif fresh:
+                break  # not even a fresh Jacobian's damped step lowers the residual
+            else:
+                r, jac = (np.array(v) for v in self._newton(z, p))
+                r = r.ravel()
+                fresh = True
         return Orbit(z * self._sx, it, norm, norm < ORBIT_TOL)
 
     def harmonics(self, orbit: Orbit, frequency: float, amplitude: float, offset: float,

@@ -1,5 +1,6 @@
 """Benchmark: a model's describing function from its periodic steady state by single shooting
-(``identification.periodic``: Newton on the period map, monodromy from CVODES sensitivities)
+(``identification.periodic``: Newton on the period map, the monodromy matrix from the
+variational equations)
 against the brute force, simulating from rest until the transient has died out and taking
 the first harmonics of the last periods.
 

@@ -89,3 +89,28 @@ def test_periodic_df_of_a_loop_unstable_at_rest_is_the_linearised_frf():
         ratio = got / ref
         assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 0.05, (out, ratio)
         assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 0.3, (out, ratio)
+
+
+def test_periodic_df_of_an_index1_dae_is_its_linearised_frf():
+    """The embedded default model is an index-1 DAE (its algebraic variables follow the
+    states; IDAS with a consistent start): in a position loop at a small excitation its
+    periodic describing function from the valve command is the linearised FRF with the
+    algebraic variables eliminated, within 0.05 dB and 0.3°."""
+    from hydrodesign.modelfile import load_model
+
+    _, info = load_model(None)
+    dae = info.dae
+    assert dae.z.numel() > 0
+    x0 = 0.5 * dae.parameter_value("actuator.stroke")
+    freqs = [2.0, 10.0, 30.0]
+    run = stepped_sine_run("small", "actuator", freqs, 1e-4, ["x_p", "dp"],
+                           piston_position=x0, kp=2.0)
+    table, orbits = run_describing_function(dae, run, 2000.0, ["x_p", "dp"])
+    assert all(o.converged for o in orbits)
+    op = trim(dae, at={"actuator.x": x0}, free=["valve.u"])
+    ss = linearise(dae, op, inputs=["valve.u"], outputs=["actuator.x", "actuator.dp"])
+    for out, name in (("x_p", "actuator.x"), ("dp", "actuator.dp")):
+        ratio = (np.array([p.gain for p in table.select(output=out)])
+                 / bode(ss, "valve.u", name, np.array(freqs)).h)
+        assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 0.05, (out, ratio)
+        assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 0.3, (out, ratio)

@@ -5,7 +5,8 @@ response that the transients decay to under r = r₀ + a sin ωt (Gelb & Vander 
 Ch. 1; PHYSICS.md §5). For a model it is computed here without a transient at all: the
 state x* at the start of a period with Φ_T(x*) = x*, where Φ_T is the flow of the ODE over
 one period T = 2π/ω, found by Newton on Φ_T(x) − x with the monodromy matrix ∂Φ_T/∂x from
-the forward sensitivities of CasADi's CVODES integrator (no finite differences). Time is
+the variational equations, their Jacobians from CasADi, integrated along by CVODES (IDAS for
+an index-1 DAE, whose algebraic variables follow the states; no finite differences). Time is
 scaled, τ = t/T ∈ [0, 1], so that one integrator, with (f, a, r₀) as its parameters, serves
 every segment of a run. Newton starts from the linearised model's periodic response at τ = 0
 (x₀ + Im X, X = (jωI − A)⁻¹ B a), steps are halved until the residual falls (damped Newton),
@@ -72,27 +73,30 @@ class Orbit:
 
 
 class PeriodicResponse:
-    """Periodic steady states of the ODE ``dae`` with its input ``drive`` = r₀ + a sin 2πft
-    and its other inputs held at ``held`` (name → value; default their defaults);
-    ``outputs``: the named quantities sampled along an orbit."""
+    """Periodic steady states of ``dae`` (an ODE or an index-1 DAE) with its input ``drive``
+    = r₀ + a sin 2πft and its other inputs held at ``held`` (name → value; default their
+    defaults); ``outputs``: the named quantities sampled along an orbit; ``z_guess``: the
+    algebraic variables near the orbit (SI; default their start values)."""
 
     def __init__(self, dae: Dae, drive: str, outputs: Sequence[str],
                  held: Mapping[str, float] | None = None,
+                 z_guess: np.ndarray | None = None,
                  rtol: float = 1e-9, atol: float = 1e-11):
-        if not dae.is_ode:
-            raise ValueError(f"{dae.name}: the periodic response needs an ODE model "
-                             f"(it has {dae.z.numel()} algebraic variables)")
         self.dae = dae
         self.outputs = list(outputs)
         kind, i_drive = dae.kind_of(drive)
         if kind != "input":
             raise ValueError(f"'{drive}' is not an input of {dae.name}")
         held = {dae.canonical(k): float(v) for k, v in (held or {}).items()}
-        n = dae.x.numel()
-        self._sx = dae.x_nominal()
+        n, nz = dae.x.numel(), dae.z.numel()
+        self._sx, self._sz = dae.x_nominal(), dae.z_nominal()
+        #: algebraic variables (an index-1 DAE): a guess for IDAS's consistent start, SI
+        self.z_guess = (np.asarray(z_guess, float) if z_guess is not None
+                        else dae.z_start())
         prm = ca.SX.sym("fao", 3)  # frequency [Hz], amplitude, offset
         tau = ca.SX.sym("tau")
         xs = ca.SX.sym("xs", n)
+        zs = ca.SX.sym("zs", nz)
         u_vals = []
         for k, s in enumerate(dae.inputs):
             if k == i_drive:
@@ -102,41 +106,66 @@ class PeriodicResponse:
         self._u_of = ca.Function("u", [tau, prm], [ca.vertcat(*u_vals)])
         self._u_held = np.array([held.get(s.name, float(s.start)) for s in dae.inputs])
         self._i_drive = i_drive
-        subs = ca.vertcat(xs * ca.DM(self._sx), ca.vertcat(*u_vals), ca.DM(dae.p_values),
-                          tau / prm[0])
-        rhs = ca.substitute(dae.f, ca.vertcat(dae.x, dae.u, dae.p, dae.t), subs)
+        subs = ca.vertcat(xs * ca.DM(self._sx), zs * ca.DM(self._sz), ca.vertcat(*u_vals),
+                          ca.DM(dae.p_values), tau / prm[0])
+        frm = ca.vertcat(dae.x, dae.z, dae.u, dae.p, dae.t)
+        rhs = ca.substitute(dae.f, frm, subs)
         ode = {"x": xs, "t": tau, "p": prm, "ode": rhs / ca.DM(self._sx) / prm[0]}
         opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 50000,
                 "disable_internal_warnings": True}
-        period = ca.integrator("period", "cvodes", ode, 0.0, 1.0, opts)
+
+        plugin = "cvodes"
+        if nz:
+            ode.update({"z": zs, "alg": ca.substitute(dae.g, frm, subs)})
+            plugin = "idas"
+            opts["calc_ic"] = True
+        period = ca.integrator("period", plugin, ode, 0.0, 1.0, opts)
         x0 = ca.MX.sym("x0", n)
         p_mx = ca.MX.sym("p", 3)
-        xf = period(x0=x0, p=p_mx)["xf"]
-        self._newton = ca.Function("shoot", [x0, p_mx],
-                                   [xf - x0, ca.jacobian(xf, x0) - ca.DM.eye(n)])
+        self._z0 = ca.DM(self.z_guess / self._sz) if nz else ca.DM(0, 1)
+        xf = period(x0=x0, z0=self._z0, p=p_mx)["xf"]
         self._residual = ca.Function("res", [x0, p_mx], [xf - x0])
         self._flow = ca.Function("flow", [x0, p_mx], [xf])
+        # the monodromy matrix from the variational equations integrated along the orbit,
+        # Φ' = f_x Φ + f_z Ψ, 0 = g_x Φ + g_z Ψ (Ψ = ∂z/∂x₀), Φ(0) = I: exact derivatives
+        # from CasADi, 7× faster here than the integrator's own forward sensitivities
+        # (example_c's loop, 9 states: 0.12 s against 0.8 s a period)
+        phi = ca.SX.sym("Phi", n, n)
+        var = {"x": ca.vertcat(xs, ca.vec(phi)), "t": tau, "p": prm,
+               "ode": ca.vertcat(ode["ode"], ca.vec(ca.jacobian(ode["ode"], xs) @ phi))}
+        if nz:
+            psi = ca.SX.sym("Psi", nz, n)
+            var["ode"] = ca.vertcat(ode["ode"], ca.vec(ca.jacobian(ode["ode"], xs) @ phi
+                                                       + ca.jacobian(ode["ode"], zs) @ psi))
+            var.update({"z": ca.vertcat(zs, ca.vec(psi)),
+                        "alg": ca.vertcat(ode["alg"], ca.vec(
+                            ca.jacobian(ode["alg"], xs) @ phi
+                            + ca.jacobian(ode["alg"], zs) @ psi))})
+        self._variational = ca.integrator("monodromy", plugin, var, 0.0, 1.0, opts)
+        self._n = n
         grid = (np.arange(1, SAMPLES_PER_PERIOD) / SAMPLES_PER_PERIOD).tolist()
-        self._sample = ca.integrator("samples", "cvodes", ode, 0.0, grid, opts)
+        self._sample = ca.integrator("samples", plugin, ode, 0.0, grid, opts)
         h = ca.vertcat(*[dae.expr(o) for o in self.outputs])
-        self._h = ca.Function("h", [dae.x, dae.u, dae.t], [ca.substitute(
+        self._h = ca.Function("h", [dae.x, dae.z, dae.u, dae.t], [ca.substitute(
             h, dae.p, ca.DM(dae.p_values))]).map(SAMPLES_PER_PERIOD)
 
     def linear_guess(self, x_rest: np.ndarray, frequency: float, amplitude: float
                      ) -> np.ndarray:
         """The linearised model's periodic state at τ = 0 (x_rest + Im X, X = (jωI − A)⁻¹B a)
-        about the rest state ``x_rest``."""
-        from ..core.trim import OperatingPoint
+        about the rest state ``x_rest`` (the algebraic variables eliminated at the rest)."""
+        from ..core.trim import OperatingPoint, consistent_algebraics
 
         u = self._u_held.copy()
-        op = OperatingPoint(self.dae, np.asarray(x_rest, float), np.zeros(0), u,
-                            np.asarray(self.dae.p_values, float))
+        p = np.asarray(self.dae.p_values, float)
+        x_rest = np.asarray(x_rest, float)
+        z = consistent_algebraics(self.dae, x_rest, u, p, self.z_guess)
+        op = OperatingPoint(self.dae, x_rest, z, u, p)
         name = self.dae.inputs[self._i_drive].name
         ss = linearise(self.dae, op, inputs=[name], outputs=[self.dae.states[0].name])
         a, b = np.asarray(ss.A), np.asarray(ss.B)[:, 0]
         w = 2 * math.pi * frequency
         x = np.linalg.solve(1j * w * np.eye(a.shape[0]) - a, b * amplitude)
-        return np.asarray(x_rest, float) + x.imag
+        return x_rest + x.imag
 
     def orbit(self, frequency: float, amplitude: float, offset: float, x_guess: np.ndarray,
               x_rest: np.ndarray | None = None) -> Orbit:
@@ -159,13 +188,13 @@ class PeriodicResponse:
 
     def _newton_from(self, frequency: float, amplitude: float, offset: float,
                      x_guess: np.ndarray) -> Orbit:
-        """Damped Newton–chord iterations: the monodromy matrix (a forward-sensitivity
-        integration, some 60 times the cost of a plain period) is kept while a step at least
-        halves the residual, and recomputed at the current iterate when one does not."""
+        """Damped Newton–chord iterations: the monodromy matrix (an integration of the
+        variational equations, some 20 times the cost of a plain period) is kept while a
+        step at least halves the residual, and recomputed at the current iterate when one
+        does not."""
         p = np.array([frequency, amplitude, offset])
         z = np.asarray(x_guess, float) / self._sx
-        r, jac = (np.array(v) for v in self._newton(z, p))
-        r = r.ravel()
+        r, jac = self._shoot(z, p)
         fresh = True
         norm = float(np.max(np.abs(r)))
         it = 0
@@ -192,22 +221,40 @@ class PeriodicResponse:
             elif fresh:
                 break  # not even a fresh Jacobian's damped step lowers the residual
             else:
-                r, jac = (np.array(v) for v in self._newton(z, p))
-                r = r.ravel()
+                r, jac = self._shoot(z, p)
                 fresh = True
         return Orbit(z * self._sx, it, norm, norm < ORBIT_TOL)
+
+    def _shoot(self, z: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Φ_T(x) − x and its Jacobian M − I at the scaled state ``z`` (the variational
+        equations; algebraic sensitivities started at zero, made consistent by IDAS)."""
+        n = self._n
+        nz = self.dae.z.numel()
+        z0 = (ca.vertcat(self._z0, ca.DM.zeros(nz * n)) if nz else ca.DM(0, 1))
+        res = self._variational(x0=np.concatenate([z, np.eye(n).ravel(order="F")]), z0=z0,
+                                p=p)
+        xf = np.array(res["xf"]).ravel()
+        return xf[:n] - z, xf[n:].reshape(n, n, order="F") - np.eye(n)
 
     def harmonics(self, orbit: Orbit, frequency: float, amplitude: float, offset: float,
                   k_max: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """First ``k_max`` complex Fourier coefficients (Y_k, the convention of
         :func:`~hydrodesign.core.frequency.fourier_coefficient`: y ≈ Re Σ Y_k e^{jkωt}) of the
         driving input and of each output along ``orbit``."""
+        from ..core.trim import consistent_algebraics
+
         p = np.array([frequency, amplitude, offset])
-        zs = np.array(self._sample(x0=orbit.x0 / self._sx, p=p)["xf"])
-        x = np.column_stack([orbit.x0 / self._sx, zs]) * self._sx[:, None]
         tau = np.arange(SAMPLES_PER_PERIOD) / SAMPLES_PER_PERIOD
         u = np.column_stack([np.array(self._u_of(tk, p)).ravel() for tk in tau])
-        y = np.array(self._h(x, u, tau[None, :] / frequency))
+        nz = self.dae.z.numel()
+        z0 = consistent_algebraics(self.dae, orbit.x0, u[:, 0], np.asarray(
+            self.dae.p_values, float), self.z_guess) if nz else np.zeros(0)
+        res = self._sample(x0=orbit.x0 / self._sx, z0=z0 / self._sz if nz else ca.DM(0, 1),
+                           p=p)
+        x = np.column_stack([orbit.x0 / self._sx, np.array(res["xf"])]) * self._sx[:, None]
+        z = (np.column_stack([z0 / self._sz, np.array(res["zf"])]) * self._sz[:, None]
+             if nz else np.zeros((0, tau.size)))
+        y = np.array(self._h(x, z, u, tau[None, :] / frequency))
         k = np.arange(1, k_max + 1)
         e = np.exp(-2j * np.pi * np.outer(k, tau))  # (k_max, N)
         u_k = 2.0 / tau.size * (e @ u[self._i_drive])
@@ -241,8 +288,10 @@ def run_describing_function(dae: Dae, run: Run, sample_rate: float,
             raise ValueError(f"run {run.file}: an actuator run needs its controller")
         model = closed_loop(dae, run.controller.kp, cols["u"], cols["x_p"])
         x_ref = float(run.controller.x_ref)
-        response = PeriodicResponse(model, R_NAME, [U_NAME, *wanted], {XREF_NAME: x_ref})
-        x_rest = loop_rest(dae, model, run, cols).x
+        rest = loop_rest(dae, model, run, cols)
+        response = PeriodicResponse(model, R_NAME, [U_NAME, *wanted], {XREF_NAME: x_ref},
+                                    z_guess=rest.z)
+        x_rest = rest.x
         u_name = U_NAME
     else:
         raise ValueError(f"run {run.file}: unknown setup '{run.setup}'")

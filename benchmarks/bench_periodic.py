@@ -1,8 +1,7 @@
 """Benchmark: a model's describing function from its periodic steady state by single shooting
 (``identification.periodic``: Newton on the period map, the monodromy matrix from the
-variational equations)
-against the brute force, simulating from rest until the transient has died out and taking
-the first harmonics of the last periods.
+variational equations) against the brute force, simulating from rest until the transient has
+died out and taking the first harmonics of the last periods.
 
 Problem: the nominal model of ``../shared/data/example_c`` in the campaign's position loop
 (kp = 2 1/m, x = 0.575 m), driven at the 9.75 and 15.4 Hz segments of its ``x057_a050`` run.

@@ -114,3 +114,23 @@ def test_periodic_df_of_an_index1_dae_is_its_linearised_frf():
                  / bode(ss, "valve.u", name, np.array(freqs)).h)
         assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 0.05, (out, ratio)
         assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 0.3, (out, ratio)
+
+
+def test_a_point_without_an_orbit_is_counted_as_failed(monkeypatch):
+    """A point whose orbit is not reached (here: a tolerance no residual meets) gives a NaN
+    describing function, which ``frf_check`` counts as ``failed`` instead of checking or
+    dropping it."""
+    import hydrodesign.identification.periodic as periodic
+    from hydrodesign.identification.validate import frf_check
+
+    dae = _saturation_lag(1.0, 2 * math.pi * 5.0)
+    run = stepped_sine_run("sat", "valve", [1.0, 5.0], 2.0, ["x_m"])
+    cols = {"u": "lag.u", "x_m": "lag.y"}
+    good, _ = run_describing_function(dae, run, 2000.0, ["x_m"], columns=cols)
+    assert frf_check(good, good)["x_m"]["points"] == 2
+    monkeypatch.setattr(periodic, "ORBIT_TOL", 0.0)
+    bad, orbits = run_describing_function(dae, run, 2000.0, ["x_m"], columns=cols)
+    assert not any(o.converged for o in orbits)
+    assert all(math.isnan(p.gain.real) for p in bad.rows)
+    row = frf_check(good, bad)["x_m"]
+    assert row["failed"] == 2 and row["points"] == 0

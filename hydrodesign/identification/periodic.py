@@ -9,9 +9,10 @@ the variational equations, their Jacobians from CasADi, integrated along by CVOD
 an index-1 DAE, whose algebraic variables follow the states; no finite differences). Time is
 scaled, τ = t/T ∈ [0, 1], so that one integrator, with (f, a, r₀) as its parameters, serves
 every segment of a run. Newton starts from the linearised model's periodic response at τ = 0
-(x₀ + Im X, X = (jωI − A)⁻¹ B a), steps are halved until the residual falls (damped Newton),
-and the orbit is converged when the largest residual, in the states' nominal units, is below
-:data:`ORBIT_TOL`.
+(x₀ + Im X, X = (jωI − A)⁻¹ B a); steps are limited to :data:`ORBIT_MAX_STEP` and halved
+until the residual falls (damped Newton), the monodromy matrix is kept while steps halve the
+residual (chord), and the orbit is converged when the largest residual, in the states'
+nominal units, is below :data:`ORBIT_TOL`.
 
 Why not the SIDF of a simulation of the measured run (:func:`~.validate.model_sidf`): the
 position loop of example_c's runs (kp = 2 1/m) rings at 11–12 Hz with a damping ratio near
@@ -20,7 +21,7 @@ and +0.01 in most segments). The amplitude of that ringing in a segment integrat
 whole run before it, so the model's record rings up to three times as much as the rig's
 (x = 0.85 m, 15.4 Hz: the plain Fourier estimates differ by 10 dB), and the free-mode
 regression (:mod:`.sidf`) takes out a ring within 1.3× of the excitation frequency only
-approximately (1.4 dB of x_p left there). The orbit has no ringing; an orbit that is
+approximately (1.36 dB of x_p left there). The orbit has no ringing; an orbit that is
 unstable (ζ < 0 under some excitations) is found all the same, and its first harmonic is
 the forced response the free-mode regression estimates from the measurement.
 
@@ -51,7 +52,7 @@ ORBIT_TOL = 1e-7
 #: 4 Hz, where the linear guess puts a chamber at −79 bar and the cavitating chamber recovers
 #: from there by a tenth of its nominal per period)
 SETTLE_PERIODS = 6
-#: Newton iterations at most (each one integration with sensitivities over a period)
+#: Newton iterations at most (each one or two integrations over a period)
 ORBIT_MAX_ITER = 20
 #: largest Newton step, in the states' nominal units (a trust region: a full step from a poor
 #: guess can leave the physical range, e.g. a spool far beyond its stroke, where the
@@ -304,20 +305,28 @@ def run_describing_function(dae: Dae, run: Run, sample_rate: float,
         guess = response.linear_guess(x_rest, seg.frequency, seg.amplitude)
         orb = response.orbit(seg.frequency, seg.amplitude, offset, guess, x_rest)
         orbits.append(orb)
-        u_k, y_k = response.harmonics(orb, seg.frequency, seg.amplitude, offset, k_max)
-        if run.setup == "actuator":
-            u_k = y_k[u_name]
+        nan = np.full(k_max, complex(math.nan, math.nan))
+        if orb.converged:
+            u_k, y_k = response.harmonics(orb, seg.frequency, seg.amplitude, offset, k_max)
+            if run.setup == "actuator":
+                u_k = y_k[u_name]
+        else:  # no orbit: no describing function (frf_check counts the point as failed)
+            u_k, y_k = nan, dict.fromkeys(wanted, nan)
         for o, name in zip(outs, wanted, strict=True):
             yk = y_k[name]
-            gain = complex(yk[0] / u_k[0]) if orb.converged else complex(math.nan, math.nan)
-            ratios = tuple(float(v) for v in np.abs(yk[1:]) / abs(yk[0])) if k_max >= 2 else ()
+            if not orb.converged:
+                gain, ratios = complex(math.nan, math.nan), ()
+            else:
+                gain = complex(yk[0] / u_k[0])
+                ratios = (tuple(float(v) for v in np.abs(yk[1:]) / abs(yk[0]))
+                          if k_max >= 2 else ())
             rows[o].append(SidfPoint(
                 run=run.file, output=o, frequency_hz=seg.frequency, amplitude=seg.amplitude,
                 gain=gain, phase_deg=math.degrees(np.angle(gain)),
                 distortion=float(np.sqrt(np.sum(np.square(ratios)))) if ratios else math.nan,
                 input_amplitude=float(abs(u_k[0])),
                 input_distortion=(float(np.sqrt(np.sum(np.abs(u_k[1:]) ** 2)) / abs(u_k[0]))
-                                  if k_max >= 2 else math.nan),
+                                  if k_max >= 2 and orb.converged else math.nan),
                 output_amplitude=float(abs(yk[0])), gain_db_std=0.0, phase_deg_std=0.0,
                 periods=1, harmonic_ratios=ratios))
     out: list[SidfPoint] = []

@@ -129,6 +129,7 @@ def test_a_point_without_an_orbit_is_counted_as_failed(monkeypatch):
     good, _ = run_describing_function(dae, run, 2000.0, ["x_m"], columns=cols)
     assert frf_check(good, good)["x_m"]["points"] == 2
     monkeypatch.setattr(periodic, "ORBIT_TOL", 0.0)
+    monkeypatch.setattr(periodic, "ORBIT_MAX_ITER", 2)
     bad, orbits = run_describing_function(dae, run, 2000.0, ["x_m"], columns=cols)
     assert not any(o.converged for o in orbits)
     assert all(math.isnan(p.gain.real) for p in bad.rows)

@@ -114,7 +114,6 @@ class PeriodicResponse:
         ode = {"x": xs, "t": tau, "p": prm, "ode": rhs / ca.DM(self._sx) / prm[0]}
         opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 50000,
                 "disable_internal_warnings": True}
-
         plugin = "cvodes"
         if nz:
             ode.update({"z": zs, "alg": ca.substitute(dae.g, frm, subs)})
@@ -132,16 +131,16 @@ class PeriodicResponse:
         # from CasADi, 7× faster here than the integrator's own forward sensitivities
         # (example_c's loop, 9 states: 0.12 s against 0.8 s a period)
         phi = ca.SX.sym("Phi", n, n)
-        var = {"x": ca.vertcat(xs, ca.vec(phi)), "t": tau, "p": prm,
-               "ode": ca.vertcat(ode["ode"], ca.vec(ca.jacobian(ode["ode"], xs) @ phi))}
+        psi = ca.SX.sym("Psi", nz, n)
+        dphi = ca.jacobian(ode["ode"], xs) @ phi
+        var = {"x": ca.vertcat(xs, ca.vec(phi)), "t": tau, "p": prm}
         if nz:
-            psi = ca.SX.sym("Psi", nz, n)
-            var["ode"] = ca.vertcat(ode["ode"], ca.vec(ca.jacobian(ode["ode"], xs) @ phi
-                                                       + ca.jacobian(ode["ode"], zs) @ psi))
+            dphi = dphi + ca.jacobian(ode["ode"], zs) @ psi
             var.update({"z": ca.vertcat(zs, ca.vec(psi)),
                         "alg": ca.vertcat(ode["alg"], ca.vec(
                             ca.jacobian(ode["alg"], xs) @ phi
                             + ca.jacobian(ode["alg"], zs) @ psi))})
+        var["ode"] = ca.vertcat(ode["ode"], ca.vec(dphi))
         self._variational = ca.integrator("monodromy", plugin, var, 0.0, 1.0, opts)
         self._n = n
         grid = (np.arange(1, SAMPLES_PER_PERIOD) / SAMPLES_PER_PERIOD).tolist()

@@ -1,7 +1,8 @@
 """The model's describing function from its periodic steady state (identification.periodic):
-against the closed-form describing function of a saturation followed by a lag, and against
-the linearised FRF of example_c's nominal model in the campaign's position loop, which is
-unstable at rest (the orbit is found all the same)."""
+against the closed-form describing function of a saturation followed by a lag; against the
+linearised FRF of example_c's nominal model in a position loop beyond its margin at rest
+(the orbit is found all the same) and of the embedded default model, an index-1 DAE; and a
+point without an orbit is counted as failed."""
 
 from __future__ import annotations
 

@@ -39,6 +39,7 @@ from collections.abc import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
+from ..core.frequency import fourier_coefficient
 from ..core.linearise import linearise
 from ..core.system import Dae
 from .data import Run
@@ -238,9 +239,9 @@ class PeriodicResponse:
 
     def harmonics(self, orbit: Orbit, frequency: float, amplitude: float, offset: float,
                   k_max: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """First ``k_max`` complex Fourier coefficients (Y_k, the convention of
-        :func:`~hydrodesign.core.frequency.fourier_coefficient`: y ≈ Re Σ Y_k e^{jkωt}) of the
-        driving input and of each output along ``orbit``."""
+        """First ``k_max`` complex Fourier coefficients Y_k
+        (:func:`~hydrodesign.core.frequency.fourier_coefficient` over the closed period) of
+        the driving input and of each output along ``orbit``."""
         from ..core.trim import consistent_algebraics
 
         p = np.array([frequency, amplitude, offset])
@@ -255,11 +256,16 @@ class PeriodicResponse:
         z = (np.column_stack([z0 / self._sz, np.array(res["zf"])]) * self._sz[:, None]
              if nz else np.zeros((0, tau.size)))
         y = np.array(self._h(x, z, u, tau[None, :] / frequency))
-        k = np.arange(1, k_max + 1)
-        e = np.exp(-2j * np.pi * np.outer(k, tau))  # (k_max, N)
-        u_k = 2.0 / tau.size * (e @ u[self._i_drive])
-        y_k = {o: 2.0 / tau.size * (e @ y[i]) for i, o in enumerate(self.outputs)}
-        return u_k, y_k
+        # one closed period: the orbit's end sample is its start
+        t = np.append(tau, 1.0) / frequency
+
+        def coefficients(v: np.ndarray) -> np.ndarray:
+            closed = np.append(v, v[0])
+            return np.array([fourier_coefficient(t, closed, frequency, k)
+                             for k in range(1, k_max + 1)])
+
+        return (coefficients(u[self._i_drive]),
+                {o: coefficients(y[i]) for i, o in enumerate(self.outputs)})
 
 
 def run_describing_function(dae: Dae, run: Run, sample_rate: float,
@@ -304,21 +310,18 @@ def run_describing_function(dae: Dae, run: Run, sample_rate: float,
         guess = response.linear_guess(x_rest, seg.frequency, seg.amplitude)
         orb = response.orbit(seg.frequency, seg.amplitude, offset, guess, x_rest)
         orbits.append(orb)
-        nan = np.full(k_max, complex(math.nan, math.nan))
         if orb.converged:
             u_k, y_k = response.harmonics(orb, seg.frequency, seg.amplitude, offset, k_max)
             if run.setup == "actuator":
                 u_k = y_k[u_name]
         else:  # no orbit: no describing function (frf_check counts the point as failed)
+            nan = np.full(k_max, complex(math.nan, math.nan))
             u_k, y_k = nan, dict.fromkeys(wanted, nan)
         for o, name in zip(outs, wanted, strict=True):
             yk = y_k[name]
-            if not orb.converged:
-                gain, ratios = complex(math.nan, math.nan), ()
-            else:
-                gain = complex(yk[0] / u_k[0])
-                ratios = (tuple(float(v) for v in np.abs(yk[1:]) / abs(yk[0]))
-                          if k_max >= 2 else ())
+            gain = complex(yk[0] / u_k[0]) if orb.converged else complex(math.nan, math.nan)
+            ratios = (tuple(float(v) for v in np.abs(yk[1:]) / abs(yk[0]))
+                      if k_max >= 2 and orb.converged else ())
             rows[o].append(SidfPoint(
                 run=run.file, output=o, frequency_hz=seg.frequency, amplitude=seg.amplitude,
                 gain=gain, phase_deg=math.degrees(np.angle(gain)),

@@ -1,8 +1,9 @@
 """The model's describing function from its periodic steady state (identification.periodic):
 against the closed-form describing function of a saturation followed by a lag; against the
 linearised FRF of example_c's nominal model in a position loop beyond its margin at rest
-(the orbit is found all the same) and of the embedded default model, an index-1 DAE; and a
-point without an orbit is counted as failed."""
+(the orbit is found all the same) and of the embedded default model, an index-1 DAE; a
+point without an orbit is counted as failed; and the orbit's parameter sensitivities of that
+DAE against difference quotients."""
 
 from __future__ import annotations
 
@@ -136,3 +137,32 @@ def test_a_point_without_an_orbit_is_counted_as_failed(monkeypatch):
     assert all(math.isnan(p.gain.real) for p in bad.rows)
     row = frf_check(good, bad)["x_m"]
     assert row["failed"] == 2 and row["points"] == 0
+
+
+def test_orbit_sensitivities_of_an_index1_dae_are_the_difference_quotients():
+    """∂log G/∂θ of the periodic describing function (variational equations of the orbit
+    with the algebraic sensitivities, the orbit's start moving with θ) of the embedded
+    default model, an index-1 DAE, in a position loop at 10 Hz: against central difference
+    quotients of the gains (h = 1e-3 of b and E; measured within 5e-5 of derivatives of
+    order 0.1 and 3)."""
+    from hydrodesign.identification.periodic import run_gain_sensitivities
+    from hydrodesign.modelfile import load_model
+
+    _, info = load_model(None)
+    dae = info.dae
+    assert dae.z.numel() > 0
+    run = stepped_sine_run("small", "actuator", [10.0], 1e-3, ["x_p", "dp"],
+                           piston_position=0.5 * dae.parameter_value("actuator.stroke"),
+                           kp=2.0)
+    names = ["actuator.b", "actuator.E"]
+    values = [dae.parameter_value(n) for n in names]
+    base = run_gain_sensitivities(dae, run, ["x_p", "dp"], names, values)
+    assert set(base) == {("x_p", 10.0), ("dp", 10.0)}
+    h = 1e-3
+    for j, name in enumerate(names):
+        up, down = (run_gain_sensitivities(dae.with_parameters(**{name: values[j] * f}), run,
+                                           ["x_p", "dp"], [], []) for f in (1 + h, 1 - h))
+        for key, (_, d) in base.items():
+            quotient = np.log(up[key][0] / down[key][0]) / (2 * h)
+            assert abs(d[j] - quotient) < 5e-4, (name, key, d[j], quotient)
+            assert abs(d[j]) > 0.05, (name, key)

@@ -67,6 +67,10 @@ def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
     p.add_argument("--png", metavar="PREFIX", help="write PREFIX_fit.png and one "
                    "PREFIX_<run>.png overlay per validated run")
     p.add_argument("--no-validation", action="store_true", help="skip cross-validation")
+    p.add_argument("--orbit-passes", type=int, metavar="N", default=None,
+                   help="passes of the actuator fit on the model's periodic orbits, at most "
+                   "(default 10; 0: the quasi-linear fit alone, without the chamber "
+                   "pressures)")
     p.set_defaults(func=cmd_identify)
 
 
@@ -90,14 +94,23 @@ def default_fit_runs(campaign) -> list[str]:
 
 
 def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None = None,
-             validation: bool = True, progress: Callable[[str], None] | None = None) -> dict:
+             validation: bool = True, progress: Callable[[str], None] | None = None,
+             orbit_passes: int | None = None) -> dict:
     """The whole procedure; returns the JSON-able result and keeps the objects under
     ``"_objects"`` (fits, validations, fitted DAE). ``progress(message)`` is told each step
-    (the fits, the cross-validation, each run's model SIDF)."""
+    (the fits, the cross-validation, each run's model SIDF).
+
+    The actuator stage is fitted on the model's periodic orbits
+    (:mod:`~hydrodesign.identification.orbit_fit`: the quasi-linear fit, then passes of its
+    correction to the orbits, at most ``orbit_passes``, default ``ORBIT_PASSES``), with the
+    chamber pressures p_1, p_2 among its outputs; ``orbit_passes=0``: the quasi-linear fit
+    alone, without them (its describing function of the chambers' common mode is off where
+    the spool swings through its null region)."""
     def say(message: str) -> None:
         if progress is not None:
             progress(message)
 
+    from ..identification import orbit_fit as of
     from ..identification.fit import GreyBoxFit, fit_points, static_points
     from ..identification.reconstruct import reconstruct
     from ..identification.sidf import estimate_sidf
@@ -121,13 +134,18 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
     params: dict[str, float] = {}
     unc: dict[str, float] = {}
     fit_rows: dict[str, dict] = {}
+    orbit: dict[str, dict] = {}
+    passes = of.ORBIT_PASSES if orbit_passes is None else int(orbit_passes)
     for label, setup, names in (("valve", "valve", VALVE_PARAMETERS),
                                 ("actuator", "actuator", ACTUATOR_PARAMETERS)):
         chosen = [r for r in runs if by_file[r].setup == setup]
         names = [n for n in names if n in current.parameter_names and current.uses(n)]
         if not chosen or not names:
             continue
-        pts = fit_points(campaign, table, runs=chosen)
+        on_orbits = setup == "actuator" and passes > 0
+        pts = (fit_points(campaign, table, runs=chosen, outputs={setup: of.ORBIT_OUTPUTS},
+                          distortion_max=of.ORBIT_DISTORTION_MAX) if on_orbits
+               else fit_points(campaign, table, runs=chosen))
         if not pts:
             continue
         say(f"{label} fit: {len(pts)} SIDF points")
@@ -141,7 +159,16 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
             res, _, current = fit_valve_stage(current, pts, names, model_start=False,
                                               bounds_about="start")
         else:
-            res = GreyBoxFit(current, pts, names, statics=statics).solve()
+            fit = GreyBoxFit(current, pts, names, statics=statics)
+            res = fit.solve()
+            if on_orbits and res.converged:
+                say(f"{label} fit: quasi-linear optimum; now on the periodic "
+                    f"orbits of {len(chosen)} runs")
+                res, log, settled = of.orbit_fit(fit, res, by_file, passes, say)
+                orbit[label] = {"passes": len(log), "converged": settled,
+                                "step_sigma": [p.step_sigma for p in log],
+                                "defect_np": [p.defect for p in log],
+                                "no_orbit": [p.no_orbit for p in log]}
         stages.append((label, res))
         params.update(res.params)
         unc.update(res.uncertainty)
@@ -157,8 +184,10 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         "fit": {"runs": fit_rows, "stages": {lab: {
             "converged": r.converged, "status": r.status, "iterations": r.iterations,
             "cost": r.cost, "sigma2": r.sigma2, "at_bound": r.at_bound,
-            "seconds": r.seconds} for lab, r in stages}},
-        "converged": all(r.converged for _, r in stages),
+            "seconds": r.seconds, **({"orbit": orbit[lab]} if lab in orbit else {})}
+            for lab, r in stages}},
+        "converged": all(r.converged for _, r in stages)
+        and all(o["converged"] for o in orbit.values()),
     }
     vals = {}
     if validation:
@@ -217,6 +246,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from ..identification.rig_model import model_from_campaign
     from ..modelfile import loads_model
 
+    if args.orbit_passes is not None and args.orbit_passes < 0:
+        raise InputError(f"--orbit-passes: must be 0 or more, not {args.orbit_passes}")
     campaign = read_campaign(args.campaign)
     if args.model:
         try:
@@ -228,11 +259,16 @@ def cmd_identify(args: argparse.Namespace) -> int:
     else:
         text, where = model_from_campaign(campaign), f"nominal model of {args.campaign}"
     result = identify(campaign, text, where, args.fit_runs, not args.no_validation,
-                      progress=lambda m: print(f"identify: {m}", file=sys.stderr, flush=True))
+                      progress=lambda m: print(f"identify: {m}", file=sys.stderr, flush=True),
+                      orbit_passes=args.orbit_passes)
     objs = result.pop("_objects")
     for label, res in objs["stages"]:
         state = "converged" if res.converged else f"DID NOT CONVERGE ({res.status})"
-        print(f"{label} fit: {state}, {res.iterations} iterations, s² = {res.sigma2:.3g}")
+        orbit = result["fit"]["stages"][label].get("orbit")
+        on = "" if orbit is None else (
+            f"; on the periodic orbits: {orbit['passes']} passes, "
+            + ("converged" if orbit["converged"] else "DID NOT CONVERGE"))
+        print(f"{label} fit: {state}, {res.iterations} iterations, s² = {res.sigma2:.3g}{on}")
     width = max(len(k) for k in result["params"])
     bounds = {k for _, r in objs["stages"] for k in r.at_bound}
     for k, v in result["params"].items():

@@ -995,15 +995,27 @@ class GreyBoxFit:
         # the measured points enter as NLP parameters (target: per point 1/G_meas as
         # (re, im) and the weight 1/max(ε, floor)), so that one solver serves fits to other
         # targets at the same points (:meth:`solve` ``points``)
-        target = ca.SX.sym("target", 3 * len(self.points))
+        npt = len(self.points)
+        target = ca.SX.sym("target", 3 * npt)
+        # a first-order correction of the log gains, linear in θ about θ_k, in a second NLP
+        # built beside the plain one (:meth:`solve` ``correction``: the fit on the periodic
+        # orbits, module orbit_fit); the plain NLP stays as it was, since another sparsity
+        # pattern changes Ipopt's path, and a multi-modal fit its optimum
+        lin = ca.SX.sym("lin", 2 * npt, n)
+        theta_k = ca.SX.sym("theta_k", n)
+        shift = lin @ (theta - theta_k) if npt else ca.SX(0, 1)
         resid: list[ca.SX] = []
-        for i in range(len(self.points)):
+        shifted: list[ca.SX] = []
+        for i in range(npt):
             a, b, wgt = target[3 * i], target[3 * i + 1], target[3 * i + 2]
             rr = g_re[i] * a - g_im[i] * b  # Re(G_model / G_meas)
             ri = g_im[i] * a + g_re[i] * b  # Im(G_model / G_meas)
             resid += [0.5 * ca.log(rr ** 2 + ri ** 2) * wgt, ca.atan2(ri, rr) * wgt]
+            shifted += [shift[2 * i] * wgt, shift[2 * i + 1] * wgt]
         resid += static_r
+        shifted += [ca.SX(0)] * len(static_r)
         self._target = target
+        self._corr = ca.vertcat(ca.vec(lin), theta_k)
         self._target0 = self._targets(self.points)
         self._solvers: dict[tuple, ca.Function] = {}
         self._newton: ca.Function | None = None
@@ -1019,9 +1031,13 @@ class GreyBoxFit:
                                 *static_expr)
         self._values = ca.Function("fit", [theta, self._w, target, self._data],
                                    [self._r, self._cons, self._gain])
-        #: dr/d(θ, w) and dc/d(θ, w) for the uncertainty, built when first needed (a fit
-        #: only evaluated at its start, :meth:`at_start`, needs none)
-        self._jacobians: ca.Function | None = None
+        self._r_corr = self._r + ca.vertcat(*shifted) if shifted else self._r
+        self._values_corr = ca.Function(
+            "fit_corrected", [theta, self._w, target, self._corr, self._data],
+            [self._r_corr, self._cons, self._gain])
+        #: dr/d(θ, w) and dc/d(θ, w) for the uncertainty (plain and corrected), built when
+        #: first needed (a fit only evaluated at its start, :meth:`at_start`, needs none)
+        self._jacobians: dict[bool, ca.Function] = {}
         self._start_values()
 
     def _start_values(self) -> None:
@@ -1103,6 +1119,25 @@ class GreyBoxFit:
             inv = 1.0 / complex(pt.gain)
             out[3 * i:3 * i + 3] = inv.real, inv.imag, 1.0 / max(pt.eps, self.eps_floor)
         return out
+
+    def _correction(self, correction: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The corrected NLP's parameters of ``correction`` (D, θ_k): each point's model log
+        gain plus D_i (θ − θ_k), D complex (points × fitted parameters)."""
+        n, npt = len(self.names), len(self.points)
+        d, theta_k = np.asarray(correction[0], complex), np.asarray(correction[1], float)
+        if d.shape != (npt, n) or theta_k.shape != (n,):
+            raise ValueError(f"correction: D must be {npt} x {n} and θ_k {n}, not "
+                             f"{d.shape} and {theta_k.shape}")
+        lin = np.zeros((2 * npt, n))
+        lin[0::2], lin[1::2] = d.real, d.imag
+        return np.concatenate([lin.ravel(order="F"), theta_k])
+
+    def _evaluate(self, th: np.ndarray, w: np.ndarray, target: np.ndarray,
+                  correction: tuple[np.ndarray, np.ndarray] | None = None):
+        """(r, c, gains) of the plain NLP, or of the corrected one with ``correction``."""
+        if correction is None:
+            return self._values(th, w, target, self._data0)
+        return self._values_corr(th, w, target, self._correction(correction), self._data0)
 
     def _centre(self, dae: Dae, pt: FitPoint, xscale: float) -> dict[int, float]:
         """State index → measured window mean (state units) for ``df_centre="measured"``."""
@@ -1214,7 +1249,8 @@ class GreyBoxFit:
     def solve(self, max_iter: int = 200, tol: float = 1e-8, verbose: bool = False,
               hessian: str = "exact", points: Sequence[FitPoint] | None = None,
               fixed: Mapping[str, float] | None = None,
-              warm: Mapping[str, float] | None = None) -> FitResult:
+              warm: Mapping[str, float] | None = None,
+              correction: tuple[np.ndarray, np.ndarray] | None = None) -> FitResult:
         """Solve the NLP with Ipopt and return the :class:`FitResult`. Gradients and
         constraint Jacobians are exact (CasADi); ``hessian``: ``"exact"`` (CasADi) or
         ``"limited-memory"`` (Ipopt's L-BFGS).
@@ -1228,7 +1264,9 @@ class GreyBoxFit:
         SI values (bounds lb = ub, which Ipopt takes out of the problem): the result is that
         of a fit of the others on the model with these values. Either reuses the solver of
         an earlier call (its construction, the exact Hessian of the Lagrangian, costs more
-        than the solve)."""
+        than the solve). ``correction``: (D, θ_k), each point's model log gain corrected by
+        D_i·(θ − θ_k) (:meth:`_correction`; the fit on the periodic orbits makes the corrected
+        model's gains and their θ-derivatives those of the orbits at θ_k)."""
         n = len(self.names)
         target = self._target0 if points is None else self._targets(points)
         fixed = {self.dae.canonical(k): float(v) for k, v in (fixed or {}).items()}
@@ -1237,12 +1275,15 @@ class GreyBoxFit:
             for k in given:
                 if k not in self.names:
                     raise ValueError(f"{what}: '{k}' is not a fitted parameter of this fit")
-        key = (max_iter, tol, verbose, hessian)
+        corrected = correction is not None
+        key = (max_iter, tol, verbose, hessian, corrected)
         if key not in self._solvers:
             v = ca.vertcat(self._theta, self._w)
             prior = 0.5 * PRIOR_WEIGHT ** 2 * ca.sumsqr(self._theta - 1.0)
-            nlp = {"x": v, "p": ca.vertcat(self._target, self._data),
-                   "f": 0.5 * ca.sumsqr(self._r) + prior,
+            nlp = {"x": v,
+                   "p": (ca.vertcat(self._target, self._corr, self._data) if corrected
+                         else ca.vertcat(self._target, self._data)),
+                   "f": 0.5 * ca.sumsqr(self._r_corr if corrected else self._r) + prior,
                    "g": self._cons}
             opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": False,
                     "ipopt.sb": "yes", "ipopt.max_iter": max_iter, "ipopt.tol": tol,
@@ -1265,8 +1306,9 @@ class GreyBoxFit:
         lbx = np.concatenate([lo, np.full(w0.size, -np.inf)])
         ubx = np.concatenate([hi, np.full(w0.size, np.inf)])
         t0 = time.perf_counter()
-        sol = solver(x0=np.concatenate([th0, w0]), p=np.concatenate([target, self._data0]),
-                     lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+        pv = np.concatenate([target, self._correction(correction), self._data0]) if corrected \
+            else np.concatenate([target, self._data0])
+        sol = solver(x0=np.concatenate([th0, w0]), p=pv, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
         seconds = time.perf_counter() - t0
         stats = solver.stats()
         x = np.ravel(np.array(sol["x"]))
@@ -1274,7 +1316,7 @@ class GreyBoxFit:
         self._last_w = w
         return self._result(th, w, bool(stats.get("success")), str(stats.get("return_status")),
                             int(stats.get("iter_count", -1)), seconds, points, fixed,
-                            unseen=[self.names[k] for k in unseen])
+                            unseen=[self.names[k] for k in unseen], correction=correction)
 
     def _unseen(self, th: np.ndarray, w: np.ndarray, target: np.ndarray, lo: np.ndarray,
                 hi: np.ndarray) -> list[int]:
@@ -1318,19 +1360,89 @@ class GreyBoxFit:
         return self._result(np.ones(len(self.names)), self._w0, False, "not solved (start)",
                             0, 0.0, uncertainty=uncertainty)
 
-    def _sensitivity(self, th: np.ndarray, w: np.ndarray, target: np.ndarray) -> np.ndarray:
+    def scaled(self, params: Mapping[str, float]) -> np.ndarray:
+        """The NLP's scaled variables θ (1 at the start) of the fitted parameters ``params``
+        (SI; those not given at their start), and :meth:`unscaled` the inverse."""
+        return np.array([self._theta_of(k, float(params[n])) if n in params else 1.0
+                         for k, n in enumerate(self.names)])
+
+    def unscaled(self, theta: np.ndarray) -> dict[str, float]:
+        return {n: float(self._value(k, float(t)))
+                for k, (n, t) in enumerate(zip(self.names, theta, strict=True))}
+
+    def theta_scales(self) -> np.ndarray:
+        """∂p/∂θ of each fitted parameter (SI per unit of θ: its start, or an additive
+        parameter's scale)."""
+        return np.array([self._scale(k) for k in range(len(self.names))])
+
+    def quasi_linear(self, params: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The model's quasi-linear SIDF at the fit's points with the fitted parameters at
+        ``params`` (SI; those not given at their start), the trim and lifted variables
+        solved there (:meth:`_consistent_w`), and ∂log G/∂θ (complex, points × parameters,
+        θ of :meth:`scaled`; the trim eliminated, :meth:`_sensitivity`); NaN where the trim
+        and lifted variables cannot be made consistent."""
+        th = self.scaled(params)
+        w = self._consistent_w(th, self._last_w)
+        _, c, g = (np.ravel(np.array(ca.DM(a)))
+                   for a in self._values(th, w, self._target0, self._data0))
+        npt = len(self.points)
+        if np.max(np.abs(c), initial=0.0) > 1e-6:
+            return (np.full(npt, complex(math.nan, math.nan)),
+                    np.full((npt, len(self.names)), complex(math.nan, math.nan)))
+        sens = self._sensitivity(th, w, self._target0)[:2 * npt]
+        wgt = self._target0[2:3 * npt:3][:, None]
+        return g[0:2 * npt:2] + 1j * g[1:2 * npt:2], (sens[0::2] + 1j * sens[1::2]) / wgt
+
+    def evaluate(self, params: Mapping[str, float], points: Sequence[FitPoint] | None = None,
+                 correction: tuple[np.ndarray, np.ndarray] | None = None,
+                 converged: bool = True, status: str = "evaluated", iterations: int = 0
+                 ) -> FitResult:
+        """The :class:`FitResult` at ``params`` (SI) without solving, against ``points`` with
+        ``correction`` (:meth:`solve`), reported with the given status."""
+        th = self.scaled(params)
+        w = self._consistent_w(th, self._last_w)
+        return self._result(th, w, converged, status, iterations, 0.0, points,
+                            correction=correction)
+
+    def merit(self, params: Mapping[str, float], gains: np.ndarray) -> float:
+        """The NLP's objective at ``params`` (SI) with the model gains at the points given
+        (e.g. the orbits' describing functions in place of the quasi-linear ones): ½Σ of the
+        weighted log-complex residuals against the measured points and of the rest-value
+        residuals (trim at ``params``), plus the prior; ∞ where a gain or the trim is
+        missing."""
+        th = self.scaled(params)
+        w = self._consistent_w(th, self._last_w)
+        r, c, _ = (np.ravel(np.array(ca.DM(a)))
+                   for a in self._values(th, w, self._target0, self._data0))
+        npt = len(self.points)
+        gains = np.asarray(gains, complex)
+        if np.max(np.abs(c), initial=0.0) > 1e-6 or not np.all(np.isfinite(gains)):
+            return math.inf
+        e = np.log(gains / np.array([p.gain for p in self.points]))
+        wgt = self._target0[2:3 * npt:3]
+        return float(0.5 * np.sum((wgt * e.real) ** 2 + (wgt * e.imag) ** 2)
+                     + 0.5 * np.sum(r[2 * npt:] ** 2)
+                     + 0.5 * PRIOR_WEIGHT ** 2 * np.sum((th - 1.0) ** 2))
+
+    def _sensitivity(self, th: np.ndarray, w: np.ndarray, target: np.ndarray,
+                     correction: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """S = dr/dθ at (θ, w) with the trim and the lifted FRF eliminated by the implicit
-        function theorem (dw/dθ = −c_w⁻¹ c_θ)."""
+        function theorem (dw/dθ = −c_w⁻¹ c_θ); of the corrected residuals with
+        ``correction``."""
         n = len(self.names)
-        if self._jacobians is None:
+        corrected = correction is not None
+        if corrected not in self._jacobians:
             v = ca.vertcat(self._theta, self._w)
-            self._jacobians = ca.Function(
-                "fit_jac", [self._theta, self._w, self._target, self._data],
-                [ca.jacobian(self._r, v), ca.jacobian(self._cons, v)])
-        jr_dm, jc_dm = self._jacobians(th, w, target, self._data0)
+            r = self._r_corr if corrected else self._r
+            ins = [self._theta, self._w, self._target, *([self._corr] if corrected else []),
+                   self._data]
+            self._jacobians[corrected] = ca.Function(
+                "fit_jac", ins, [ca.jacobian(r, v), ca.jacobian(self._cons, v)])
+        extra = [self._correction(correction)] if corrected else []
+        jr_dm, jc_dm = self._jacobians[corrected](th, w, target, *extra, self._data0)
         jr, jc = csc_matrix(jr_dm.sparse()), csc_matrix(jc_dm.sparse())
         cw, ct = jc[:, n:], jc[:, :n].toarray()
-        dw = np.asarray(spsolve(cw.tocsc(), ct)).reshape(-1, n) if cw.shape[1] else \
+        dw = -np.asarray(spsolve(cw.tocsc(), ct)).reshape(-1, n) if cw.shape[1] else \
             np.zeros((0, n))
         return jr[:, :n].toarray() + jr[:, n:] @ dw
 
@@ -1345,13 +1457,14 @@ class GreyBoxFit:
     def _result(self, th: np.ndarray, w: np.ndarray, converged: bool, status: str,
                 iterations: int, seconds: float, points: Sequence[FitPoint] | None = None,
                 fixed: Mapping[str, float] | None = None,
-                uncertainty: bool = True, unseen: Sequence[str] = ()) -> FitResult:
+                uncertainty: bool = True, unseen: Sequence[str] = (),
+                correction: tuple[np.ndarray, np.ndarray] | None = None) -> FitResult:
         n = len(self.names)
         points = list(self.points if points is None else points)
         fixed = dict(fixed or {})
         target = self._targets(points)
         r, c, g = (np.ravel(np.array(ca.DM(a)))
-                   for a in self._values(th, w, target, self._data0))
+                   for a in self._evaluate(th, w, target, correction))
         # held parameters (``fixed``) are not fitted: no column, no uncertainty, not reported
         free = [k for k in range(n) if self.names[k] not in fixed]
         names = [self.names[k] for k in free]
@@ -1359,7 +1472,7 @@ class GreyBoxFit:
         sigma2 = float(np.sum(r ** 2) / dof)
         scale = np.array([self._scale(k) for k in free])
         if uncertainty:
-            S = self._sensitivity(th, w, target)[:, free]
+            S = self._sensitivity(th, w, target, correction)[:, free]
             # a held unseen parameter was not fitted: a zero column, an infinite deviation
             S[:, [i for i, k in enumerate(names) if k in unseen]] = 0.0
             std, corr = _covariance(S, sigma2)

@@ -61,6 +61,10 @@ ORBIT_MAX_ITER = 20
 ORBIT_MAX_STEP = 1.0
 #: samples per period for the harmonics of the orbit (K ≤ 5 harmonics: far from aliasing)
 SAMPLES_PER_PERIOD = 256
+#: relative tolerance of the integration of the orbit's parameter sensitivities
+#: (:meth:`PeriodicResponse.harmonic_sensitivities`; the orbit itself is integrated to
+#: ``rtol``, default 1e-9)
+SENSITIVITY_RTOL = 1e-7
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,6 +153,9 @@ class PeriodicResponse:
         h = ca.vertcat(*[dae.expr(o) for o in self.outputs])
         self._h = ca.Function("h", [dae.x, dae.z, dae.u, dae.t], [ca.substitute(
             h, dae.p, ca.DM(dae.p_values))]).map(SAMPLES_PER_PERIOD)
+        self._h_sym = h
+        self._sens: dict[tuple[int, ...], tuple[ca.Function, ca.Function]] = {}
+        self._g_jac: dict[tuple[int, ...], ca.Function] = {}
 
     def linear_guess(self, x_rest: np.ndarray, frequency: float, amplitude: float
                      ) -> np.ndarray:
@@ -237,6 +244,137 @@ class PeriodicResponse:
         xf = np.array(res["xf"]).ravel()
         return xf[:n] - z, xf[n:].reshape(n, n, order="F") - np.eye(n)
 
+    def _sensitivity_functions(self, idx: tuple[int, ...]) -> tuple[ca.Function, ca.Function]:
+        """For the parameters ``idx`` (indices into the DAE's p, each scaled by the integrator
+        parameter ``ps``: ∂/∂θ_j = ps_j ∂/∂p_j): the integrator of the orbit with its state
+        sensitivities along the sample grid, Φ (∂x/∂x₀) and S (∂x/∂θ from x₀ held), and
+        their algebraic counterparts, Φ' = f_x Φ + f_z Ψ, S' = f_x S + f_z R + f_θ,
+        0 = g_x Φ + g_z Ψ, 0 = g_x S + g_z R + g_θ; and the output Jacobians
+        (∂h/∂x, ∂h/∂z, ∂h/∂θ) mapped over the samples. Exact derivatives from CasADi."""
+        if idx in self._sens:
+            return self._sens[idx]
+        dae = self.dae
+        n, nz, m = self._n, dae.z.numel(), len(idx)
+        prm = ca.SX.sym("fao", 3)
+        pv = ca.SX.sym("pv", dae.p.numel())
+        ps = ca.SX.sym("ps", m)
+        tau = ca.SX.sym("tau")
+        xs, zs = ca.SX.sym("xs", n), ca.SX.sym("zs", nz)
+        u = self._u_of(tau, prm)
+        frm = ca.vertcat(dae.x, dae.z, dae.u, dae.p, dae.t)
+        subs = ca.vertcat(xs * ca.DM(self._sx), zs * ca.DM(self._sz), u, pv, tau / prm[0])
+        rhs = ca.substitute(dae.f, frm, subs) / ca.DM(self._sx) / prm[0]
+        cols = list(idx)
+        phi, psi = ca.SX.sym("Phi", n, n), ca.SX.sym("Psi", nz, n)
+        sx_, rz = ca.SX.sym("S", n, m), ca.SX.sym("R", nz, m)
+        fx, fz = ca.jacobian(rhs, xs), ca.jacobian(rhs, zs)
+        fth = ca.jacobian(rhs, pv)[:, cols] @ ca.diag(ps)
+        ode = {"x": ca.vertcat(xs, ca.vec(phi), ca.vec(sx_)), "t": tau,
+               "p": ca.vertcat(prm, pv, ps),
+               "ode": ca.vertcat(rhs, ca.vec(fx @ phi + fz @ psi),
+                                 ca.vec(fx @ sx_ + fz @ rz + fth))}
+        # derivatives to SENSITIVITY_RTOL: they set the fit's steps, not its residuals
+        opts = {"reltol": SENSITIVITY_RTOL, "abstol": SENSITIVITY_RTOL * 1e-2,
+                "max_num_steps": 50000, "disable_internal_warnings": True}
+        plugin = "cvodes"
+        if nz:
+            alg = ca.substitute(dae.g, frm, subs)
+            gx, gz = ca.jacobian(alg, xs), ca.jacobian(alg, zs)
+            gth = ca.jacobian(alg, pv)[:, cols] @ ca.diag(ps)
+            ode.update({"z": ca.vertcat(zs, ca.vec(psi), ca.vec(rz)),
+                        "alg": ca.vertcat(alg, ca.vec(gx @ phi + gz @ psi),
+                                          ca.vec(gx @ sx_ + gz @ rz + gth))})
+            plugin = "idas"
+            opts["calc_ic"] = True
+        grid = (np.arange(1, SAMPLES_PER_PERIOD + 1) / SAMPLES_PER_PERIOD).tolist()
+        integ = ca.integrator("orbit_sensitivity", plugin, ode, 0.0, grid, opts)
+        h = ca.substitute(self._h_sym, dae.p, pv)
+        jac = ca.Function("dh", [dae.x, dae.z, dae.u, dae.t, pv, ps],
+                          [ca.jacobian(h, dae.x), ca.jacobian(h, dae.z),
+                           ca.jacobian(h, pv)[:, cols] @ ca.diag(ps)])
+        self._sens[idx] = (integ, jac)
+        return self._sens[idx]
+
+    def harmonic_sensitivities(self, orbit: Orbit, frequency: float, amplitude: float,
+                               offset: float, k_max: int, parameters: Sequence[str],
+                               scales: Sequence[float]) -> dict[str, np.ndarray]:
+        """∂Y_k/∂θ (k = 1 … ``k_max``, one column per parameter) of every output's complex
+        Fourier coefficients along the periodic ``orbit``, θ_j the parameter
+        ``parameters[j]`` in units of ``scales[j]`` (p_j = p_j0 + scales_j·Δθ_j), the orbit
+        moving with θ: x₀ satisfies Φ_T(x₀, θ) = x₀, so ∂x₀/∂θ = (I − M)⁻¹ S(T) (M the
+        monodromy matrix), and along the period ∂x/∂θ = Φ(τ) ∂x₀/∂θ + S(τ). The input's
+        coefficients do not depend on θ (it is the drive)."""
+        from ..core.trim import consistent_algebraics
+
+        dae = self.dae
+        n, nz = self._n, dae.z.numel()
+        idx = tuple(dae.kind_of(q)[1] for q in parameters)
+        m = len(idx)
+        integ, jac = self._sensitivity_functions(idx)
+        p = np.array([frequency, amplitude, offset])
+        pv = np.asarray(dae.p_values, float)
+        ps = np.asarray(scales, float)
+        tau = np.arange(SAMPLES_PER_PERIOD) / SAMPLES_PER_PERIOD
+        u = np.column_stack([np.array(self._u_of(tk, p)).ravel() for tk in tau])
+        z0 = (consistent_algebraics(dae, orbit.x0, u[:, 0], pv, self.z_guess) / self._sz
+              if nz else np.zeros(0))
+        x0 = np.concatenate([orbit.x0 / self._sx, np.eye(n).ravel(order="F"),
+                             np.zeros(n * m)])
+        zz0 = np.concatenate([z0, np.zeros(nz * (n + m))]) if nz else ca.DM(0, 1)
+        res = integ(x0=x0, z0=zz0, p=np.concatenate([p, pv, ps]))
+        xf = np.array(res["xf"])  # (n + n² + n m) × samples at τ = 1/N … 1
+        zf = np.array(res["zf"]) if nz else np.zeros((0, SAMPLES_PER_PERIOD))
+        mono = xf[n:n + n * n, -1].reshape(n, n, order="F")
+        dx0 = np.linalg.solve(np.eye(n) - mono, xf[n + n * n:, -1].reshape(n, m, order="F"))
+
+        # samples τ = 0 … (N−1)/N: the start, then the grid but its last point (= the start)
+        N = SAMPLES_PER_PERIOD
+        xs = np.column_stack([orbit.x0 / self._sx, xf[:n, :N - 1]])
+        zs = np.column_stack([z0, zf[:nz, :N - 1]]) if nz else np.zeros((0, N))
+        phi = np.concatenate([np.eye(n)[:, :, None],
+                              xf[n:n + n * n, :N - 1].reshape(n, n, N - 1, order="F")], axis=2)
+        sen = np.concatenate([np.zeros((n, m, 1)),
+                              xf[n + n * n:, :N - 1].reshape(n, m, N - 1, order="F")], axis=2)
+        dxs = np.einsum("ijk,jl->ilk", phi, dx0) + sen  # ∂x_s/∂θ, n × m × N
+        hx, hz, hth = (np.array(a) for a in jac.map(N)(
+            xs * self._sx[:, None], zs * self._sz[:, None], u, tau[None, :] / frequency, pv, ps))
+        ny = len(self.outputs)
+        dy = (np.einsum("ijk,jlk->ilk", hx.reshape(ny, n, N, order="F"),
+                        self._sx[:, None, None] * dxs)
+              + hth.reshape(ny, m, N, order="F"))
+        if nz:
+            # the algebraic sensitivities: at the start from 0 = g, then along the grid
+            gz, gx, gth = self._g_jacobians(xs[:, 0], zs[:, 0], u[:, 0], pv, ps, idx)
+            first = -np.linalg.solve(gz, gx @ dxs[:, :, 0] + gth)
+            psi = zf[nz:nz + nz * n, :N - 1].reshape(nz, n, N - 1, order="F")
+            rz = zf[nz + nz * n:, :N - 1].reshape(nz, m, N - 1, order="F")
+            dzs = np.concatenate([first[:, :, None],
+                                  np.einsum("ijk,jl->ilk", psi, dx0) + rz], axis=2)
+            dy = dy + np.einsum("ijk,jlk->ilk", hz.reshape(ny, nz, N, order="F"),
+                                self._sz[:, None, None] * dzs)
+        t = np.append(tau, 1.0) / frequency
+        out = {}
+        for i, o in enumerate(self.outputs):
+            out[o] = np.array([[fourier_coefficient(t, np.append(dy[i, j], dy[i, j, 0]),
+                                                    frequency, kk) for j in range(m)]
+                               for kk in range(1, k_max + 1)])
+        return out
+
+    def _g_jacobians(self, xs: np.ndarray, zs: np.ndarray, u: np.ndarray, pv: np.ndarray,
+                     ps: np.ndarray, idx: tuple[int, ...]):
+        """(∂g/∂z_s, ∂g/∂x_s, ∂g/∂θ) at a sample, in the scaled variables."""
+        dae = self.dae
+        if idx not in self._g_jac:
+            pvs = ca.SX.sym("pv", dae.p.numel())
+            pss = ca.SX.sym("ps", len(idx))
+            g = ca.substitute(dae.g, dae.p, pvs)
+            self._g_jac[idx] = ca.Function("dg", [dae.x, dae.z, dae.u, pvs, pss],
+                                          [ca.jacobian(g, dae.z) @ ca.diag(ca.DM(self._sz)),
+                                           ca.jacobian(g, dae.x) @ ca.diag(ca.DM(self._sx)),
+                                           ca.jacobian(g, pvs)[:, list(idx)] @ ca.diag(pss)])
+        gz, gx, gth = self._g_jac[idx](xs * self._sx, zs * self._sz, u, pv, ps)
+        return np.array(gz), np.array(gx), np.array(gth)
+
     def harmonics(self, orbit: Orbit, frequency: float, amplitude: float, offset: float,
                   k_max: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """First ``k_max`` complex Fourier coefficients Y_k
@@ -268,6 +406,60 @@ class PeriodicResponse:
                 {o: coefficients(y[i]) for i, o in enumerate(self.outputs)})
 
 
+def _response(dae: Dae, run: Run, cols: Mapping[str, str], wanted: Sequence[str]
+              ) -> tuple[PeriodicResponse, np.ndarray, str]:
+    """The periodic response of ``run``'s setup (module docstring), its rest state and the
+    name of the command whose first harmonic is the SIDF's input."""
+    from .rig import R_NAME, U_NAME, XREF_NAME, closed_loop, loop_rest, valve_alone
+
+    if run.setup == "valve":
+        model = valve_alone(dae, cols["u"].split(".")[0], wanted)
+        return PeriodicResponse(model, cols["u"], wanted), np.zeros(model.x.numel()), cols["u"]
+    if run.setup == "actuator":
+        if run.controller is None:
+            raise ValueError(f"run {run.file}: an actuator run needs its controller")
+        model = closed_loop(dae, run.controller.kp, cols["u"], cols["x_p"])
+        rest = loop_rest(dae, model, run, cols)
+        response = PeriodicResponse(model, R_NAME, [U_NAME, *wanted],
+                                    {XREF_NAME: float(run.controller.x_ref)}, z_guess=rest.z)
+        return response, rest.x, U_NAME
+    raise ValueError(f"run {run.file}: unknown setup '{run.setup}'")
+
+
+def run_gain_sensitivities(dae: Dae, run: Run, outputs: Sequence[str],
+                           parameters: Sequence[str], scales: Sequence[float],
+                           columns: Mapping[str, str] | None = None
+                           ) -> dict[tuple[str, float], tuple[complex, np.ndarray]]:
+    """Per (output, segment frequency) of the stepped-sine ``run``: the model's describing
+    function G = Y₁/U₁ from its periodic steady state and ∂log G/∂θ (complex, one entry per
+    parameter; θ_j = ``parameters[j]`` in units of ``scales[j]``,
+    :meth:`PeriodicResponse.harmonic_sensitivities`; none without ``parameters``). A segment
+    without an orbit is absent."""
+    from .rig import COLUMNS
+
+    cols = dict(COLUMNS if columns is None else columns)
+    wanted = [cols[o] for o in outputs]
+    response, x_rest, u_name = _response(dae, run, cols, wanted)
+    offset = float(run.offset or 0.0)
+    out: dict[tuple[str, float], tuple[complex, np.ndarray]] = {}
+    for seg in run.segments:
+        guess = response.linear_guess(x_rest, seg.frequency, seg.amplitude)
+        orb = response.orbit(seg.frequency, seg.amplitude, offset, guess, x_rest)
+        if not orb.converged:
+            continue
+        u_k, y_k = response.harmonics(orb, seg.frequency, seg.amplitude, offset, 1)
+        d_k = (response.harmonic_sensitivities(orb, seg.frequency, seg.amplitude, offset, 1,
+                                               parameters, scales) if parameters
+               else {name: np.zeros((1, 0), complex) for name in response.outputs})
+        if run.setup == "actuator":
+            u_k = y_k[u_name]
+        du = d_k[u_name][0] / u_k[0] if run.setup == "actuator" else 0.0
+        for o, name in zip(outputs, wanted, strict=True):
+            out[(o, seg.frequency)] = (complex(y_k[name][0] / u_k[0]),
+                                       d_k[name][0] / y_k[name][0] - du)
+    return out
+
+
 def run_describing_function(dae: Dae, run: Run, sample_rate: float,
                             outputs: Sequence[str] | None = None,
                             columns: Mapping[str, str] | None = None,
@@ -277,30 +469,13 @@ def run_describing_function(dae: Dae, run: Run, sample_rate: float,
     :func:`~.sidf.sidf_of_run` (per output, by frequency), each point with its distortion
     and no noise; and the orbits, by frequency. A point whose orbit did not converge has a
     NaN gain."""
-    from .rig import COLUMNS, R_NAME, U_NAME, XREF_NAME, closed_loop, loop_rest, valve_alone
+    from .rig import COLUMNS
 
     cols = dict(COLUMNS if columns is None else columns)
     outs = list(outputs) if outputs is not None else [o for o in run.outputs
                                                       if o not in ("t", "r", "u")]
     wanted = [cols[o] for o in outs]
-    if run.setup == "valve":
-        vname = cols["u"].split(".")[0]
-        model = valve_alone(dae, vname, wanted)
-        response = PeriodicResponse(model, cols["u"], wanted)
-        x_rest = np.zeros(model.x.numel())
-        u_name = cols["u"]
-    elif run.setup == "actuator":
-        if run.controller is None:
-            raise ValueError(f"run {run.file}: an actuator run needs its controller")
-        model = closed_loop(dae, run.controller.kp, cols["u"], cols["x_p"])
-        x_ref = float(run.controller.x_ref)
-        rest = loop_rest(dae, model, run, cols)
-        response = PeriodicResponse(model, R_NAME, [U_NAME, *wanted], {XREF_NAME: x_ref},
-                                    z_guess=rest.z)
-        x_rest = rest.x
-        u_name = U_NAME
-    else:
-        raise ValueError(f"run {run.file}: unknown setup '{run.setup}'")
+    response, x_rest, u_name = _response(dae, run, cols, wanted)
     offset = float(run.offset or 0.0)
     nyquist = 0.5 * sample_rate
     rows: dict[str, list[SidfPoint]] = {o: [] for o in outs}

@@ -33,8 +33,9 @@ build from the datasheets before any measurement (seed Chapter 3 starts from it)
   ΔP at 1 Hz). A leakage across the piston (``internal_leakage``, C_li) damps the resonance
   as well (b 2256, C_li 4.7·10⁻¹³) but not the chambers' common mode: the smallest run's
   p_1 is then 36° off at 1 Hz, with G_m 16° (measured with the first form of the admission
-  rule, ``fit._admission_distortion``; now G_m = 4.0·10⁻¹³, Merritt's r_c = 1.6 µm, beside
-  the fitted sharp-edge c_rm = 1.45 µm);
+  rule, ``fit._admission_distortion``; now, the actuator fitted on the periodic orbits with
+  the chamber pressures, ``identification.orbit_fit``: G_m = 3.8·10⁻¹³, Merritt's r_c =
+  1.5 µm, beside the fitted sharp-edge c_rm = 1.6 µm, and C_lb = 2.5·10⁻¹³);
 - the actuator with the listed areas, stroke, viscous friction and bearing leakage (to the
   tank), optionally a leakage across the piston (``internal_leakage``, C_li, started at the
   component's assumed value; the facts list none), and the cavitation floor (effect

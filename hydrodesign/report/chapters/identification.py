@@ -42,11 +42,17 @@ def identification(ctx: ReportContext) -> ChapterContent:
     status = "; ".join(f"{k}: {'converged' if v['converged'] else 'NOT converged'} "
                        f"({esc(v['status'])}, {v['iterations']} iterations)"
                        for k, v in stages.items())
+    orbit = stages.get("actuator", {}).get("orbit")
+    orbit_text = "" if orbit is None else (
+        f", the actuator on the model's periodic orbits with the chamber pressures among its "
+        f"outputs: {orbit['passes']} passes, each a quasi-linear NLP given the orbits' values "
+        f"and slopes, "
+        + ("converged" if orbit["converged"] else "NOT converged"))
     body.append(paragraph(Markup(
         f"Campaign {code(campaign.name)}: the physical parameters of the model were fitted to "
         f"the SIDF of the runs {', '.join(str(code(r)) for r in result['fit_runs'])} in the "
         f"frequency domain (log-complex error weighed by the SIDF noise, Ipopt with exact "
-        f"CasADi derivatives; valve first, then the actuator). Solver: {status}. "
+        f"CasADi derivatives; valve first, then the actuator{orbit_text}). Solver: {status}. "
         f"Uncertainties are one standard deviation from the Jacobian at the optimum.")))
     rows = [[code(k), f"{result['start'][k]:.5g}", f"{v:.5g}",
              f"{result['uncertainty'][k]:.3g}",

@@ -631,13 +631,14 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal_plain):
 def test_example_c_fit_keeps_the_rigs_force_balance():
     """The rig's mechanics from its measured first harmonics alone: A·ΔP₁ = (−Mω² + jωb)·X₁
     (M ẍ = A ΔP − b ẋ − F, linear) over example_c's actuator runs at 1–4 Hz gives M and b by
-    linear least squares (measured: 1040 kg, 2300 N s/m, at every amplitude and position).
-    identify's fit on the default runs keeps both within 1 % and 5 % (measured: the
-    quasi-linear fit of session 19 within 0.5 %; session 20, the actuator fitted on the
-    periodic orbits, 1039.6 kg and 2335 N s/m, 4.4 % above the force balance's 2236, 3.4 %
-    with every stepped-sine run fitted: the orbits' own first harmonics of x_p and ΔP obey
-    the same linear mechanics, so the fit trades ~1° of ΔP's phase at 1–4 Hz for the rest;
-    the constant defect correction alone stalled at 2441, 9 % off). The points that carry
+    linear least squares, from the SIDF identify fits (free response removed; measured
+    1039 kg, 2280 N s/m; the plain Fourier estimate, into which the loop's ringing leaks,
+    gives 1037 kg and 2236 N s/m). identify's fit on the default runs keeps both within 1 %
+    and 4 % (measured, session 20, the actuator fitted on the periodic orbits: 1039.6 kg,
+    2335 N s/m, 2.4 % above; 2312 with every stepped-sine run fitted: the orbits' first
+    harmonics of x_p and ΔP obey the same linear mechanics, so the fit trades a fraction of a
+    degree of ΔP's phase at 1–4 Hz for the rest; the constant defect correction alone
+    stalled at 2441). The points that carry
     the force balance have ΔP and a_p distortions of 0.11–0.47 (their k² weighting of the
     motion's harmonics); judged by their own distortion they were left out, and the fit put
     the resonance's hydraulic damping into b (3600 N s/m). That damping is the valve's
@@ -647,7 +648,7 @@ def test_example_c_fit_keeps_the_rigs_force_balance():
 
     camp = read_campaign(f"{DATA}/example_c")
     area = 1.5e-3
-    table = estimate_sidf(camp, transients="none")
+    table = estimate_sidf(camp)
     rows, rhs = [], []
     for run in camp.runs_of("actuator", "stepped-sine"):
         g = {(r.output, r.frequency_hz): r.gain for r in table.select(run.file)}
@@ -663,7 +664,7 @@ def test_example_c_fit_keeps_the_rigs_force_balance():
     out = identify(camp, model_from_campaign(camp), "nominal", None, validation=False)
     assert out["converged"]
     assert out["params"]["actuator.M"] == pytest.approx(m_fb, rel=0.01)
-    assert out["params"]["actuator.b"] == pytest.approx(b_fb, rel=0.05)
+    assert out["params"]["actuator.b"] == pytest.approx(b_fb, rel=0.04)
     mu = camp.rig["fluid.density"] * camp.rig["fluid.kinematic_viscosity"]
     r_c = math.sqrt(32.0 * mu * out["params"]["valve.G_m"]
                     / (math.pi * out["params"]["valve.h_m"]))

@@ -28,8 +28,9 @@ orbits with them, every output of every stepped-sine run is within 1 dB / 5° (7
 the default fit runs, 2 min for the whole ``identify``). With the constant correction alone
 the iteration crept (contraction ≈ 0.75 a pass along C_lb/G_m, 14 passes) to a point that is
 not the orbit fit's optimum (its stationarity is the quasi-linear Jacobian's): on the default
-fit runs b came out at 2441 N s/m, 9 % above the rig's force balance (2236; the fit on the
-orbits: 2335), and a descent on the orbits' own cost from there still lowered it by 12 %.
+fit runs b came out at 2441 N s/m, 7 % above the force balance of the measured harmonics
+(2280; the fit on the orbits: 2335), and a descent on the orbits' own cost from there still
+lowered it by 12 %.
 """
 
 from __future__ import annotations

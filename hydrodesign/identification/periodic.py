@@ -250,7 +250,7 @@ class PeriodicResponse:
         sensitivities along the sample grid, Φ (∂x/∂x₀) and S (∂x/∂θ from x₀ held), and
         their algebraic counterparts, Φ' = f_x Φ + f_z Ψ, S' = f_x S + f_z R + f_θ,
         0 = g_x Φ + g_z Ψ, 0 = g_x S + g_z R + g_θ; and the output Jacobians
-        (∂h/∂x, ∂h/∂z, ∂h/∂θ) mapped over the samples. Exact derivatives from CasADi."""
+        (∂h/∂x, ∂h/∂z, ∂h/∂θ) at one sample. Exact derivatives from CasADi."""
         if idx in self._sens:
             return self._sens[idx]
         dae = self.dae

@@ -154,7 +154,9 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
         lam, trial, trial_merit = 1.0, params, merit
         for _ in range(ORBIT_HALVINGS + 1):
             trial = fit.unscaled(theta_k + lam * full)
-            trial_orb, _ = orbit_jacobian(fit, trial, runs, derivatives=False)
+            # the full step with its derivatives: most passes take it, and the next pass
+            # starts from them
+            trial_orb, trial_d = orbit_jacobian(fit, trial, runs, derivatives=lam == 1.0)
             trial_merit = fit.merit(trial, trial_orb)
             if trial_merit <= merit:
                 break
@@ -189,5 +191,5 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
                                  f"{sol.status} (on the periodic orbits)", sol.iterations),
                     log, settled)
         params, merit = trial, trial_merit
-        orb, d_orb = orbit_jacobian(fit, params, runs)
+        orb, d_orb = (trial_orb, trial_d) if lam == 1.0 else orbit_jacobian(fit, params, runs)
     return first, log, False

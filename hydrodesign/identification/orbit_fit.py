@@ -132,12 +132,13 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
               passes: int = ORBIT_PASSES, progress: Callable[[str], None] | None = None
               ) -> tuple[FitResult, list[OrbitPass], bool]:
     """The fit on the orbits (module docstring) from the quasi-linear optimum ``first`` of
-    ``fit``: the result of the last pass, the passes, and whether the iteration converged
-    (:data:`ORBIT_STEP_TOL`) within ``passes``. Each pass's solve is a step of a descent on
-    the orbit fit's own objective (:meth:`~.fit.GreyBoxFit.merit` with the orbits' gains):
-    where it does not lower it, the step is halved (at most :data:`ORBIT_HALVINGS` times),
-    since the corrected model is exact to first order only (measured on example_c's default
-    fit runs: full steps alone cycled between two points 4 σ apart)."""
+    ``fit``: the result at the start of the last pass, the passes, and whether the iteration
+    converged (:data:`ORBIT_STEP_TOL`, :data:`ORBIT_COST_RTOL`) within ``passes``. Each
+    pass's solve is a step of a descent on the orbit fit's own objective
+    (:meth:`~.fit.GreyBoxFit.merit` with the orbits' gains): where it does not lower it, the
+    step is halved (at most :data:`ORBIT_HALVINGS` times), since the corrected model is exact
+    to first order only (measured on example_c's default fit runs: full steps alone cycled
+    between two points 4 σ apart)."""
     names = fit.names
     params = {n: float(first.params[n]) for n in names if n in first.params}
     log: list[OrbitPass] = []
@@ -185,8 +186,9 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
                    or merit - trial_merit < ORBIT_COST_RTOL * merit) if lam > 0.0 \
             else full_sigma < 1.0
         if lam == 0.0 or settled or k == passes - 1:
-            # the result where the correction was formed: its residuals and Jacobian are the
-            # orbits' exactly (an accepted step moved less than ORBIT_STEP_TOL σ)
+            # the result where the correction was formed, whose residuals and Jacobian are
+            # the orbits' exactly; the last pass's step (below ORBIT_STEP_TOL σ, or lowering
+            # the cost by less than ORBIT_COST_RTOL of it, when converged) is not taken
             return (fit.evaluate(params, targets, (d, theta_k), sol.converged,
                                  f"{sol.status} (on the periodic orbits)", sol.iterations),
                     log, settled)

@@ -144,6 +144,7 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
     log: list[OrbitPass] = []
     orb, d_orb = orbit_jacobian(fit, params, runs)
     merit = fit.merit(params, orb)
+    full_before = True
     for k in range(passes):
         ql, d_ql = fit.quasi_linear(params)
         d = d_orb - d_ql
@@ -155,9 +156,10 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
         lam, trial, trial_merit = 1.0, params, merit
         for _ in range(ORBIT_HALVINGS + 1):
             trial = fit.unscaled(theta_k + lam * full)
-            # the full step with its derivatives: most passes take it, and the next pass
-            # starts from them
-            trial_orb, trial_d = orbit_jacobian(fit, trial, runs, derivatives=lam == 1.0)
+            # the full step with its derivatives where the last pass took a full step (the
+            # next pass starts from them; passes tend to repeat their kind of step)
+            with_d = lam == 1.0 and full_before
+            trial_orb, trial_d = orbit_jacobian(fit, trial, runs, derivatives=with_d)
             trial_merit = fit.merit(trial, trial_orb)
             if trial_merit <= merit:
                 break
@@ -193,5 +195,7 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
                                  f"{sol.status} (on the periodic orbits)", sol.iterations),
                     log, settled)
         params, merit = trial, trial_merit
-        orb, d_orb = (trial_orb, trial_d) if lam == 1.0 else orbit_jacobian(fit, params, runs)
+        orb, d_orb = (trial_orb, trial_d) if lam == 1.0 and full_before \
+            else orbit_jacobian(fit, params, runs)
+        full_before = lam == 1.0
     return first, log, False

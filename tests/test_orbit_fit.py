@@ -74,16 +74,16 @@ def test_fit_on_the_orbits_recovers_the_leakages_the_quasi_linear_fit_misses(sma
 
 
 def test_at_the_fixed_point_the_fit_residuals_are_the_orbits(small_run_fits):
-    """At the fixed point the fit's corrected model gain against its corrected target equals
-    the model's orbit describing function against the measurement, point by point (to the
-    last pass's step, a tenth of a σ; measured 4e-5 Np), although the quasi-linear DF is far
-    off the orbit at some points (measured 0.45 Np)."""
+    """The reported fit is evaluated where its last correction was formed, so its model gain
+    against its corrected target equals the model's orbit describing function against the
+    measurement, point by point (measured 3e-14 Np), although the quasi-linear DF is far off
+    the orbit at some points (measured 0.45 Np)."""
     _, camp, fit, _, res, _, _, _ = small_run_fits
     orb, _ = orbit_jacobian(fit, res.params, {r.file: r for r in camp.runs})
     meas = np.array([p.gain for p in fit.points])
     fit_resid = np.log(res.model_gain / np.array([p.gain for p in res.points]))
     assert np.all(np.isfinite(orb))
-    assert np.max(np.abs(fit_resid - np.log(orb / meas))) < 1e-3
+    assert np.max(np.abs(fit_resid - np.log(orb / meas))) < 1e-9
     assert np.max(np.abs(np.log(res.model_gain / orb))) > 0.1
 
 

@@ -88,6 +88,7 @@ from hydrodesign.identification.fit import (
     FitResult,
     GreyBoxFit,
     StaticPoint,
+    corrected_points,
     fit_points,
     static_points,
 )
@@ -582,12 +583,8 @@ def defect_corrected(dae, points: Sequence[FitPoint], runs: dict[str, Run],
     ``model_gain`` at its optimum), else evaluated."""
     if ql is None:
         ql = evaluate(dae, points).model_gain
-    sim = simulated_sidf(dae, points, runs, sample_rate).model_gain
-    out = []
-    for p, q, g in zip(points, ql, sim, strict=True):
-        ok = np.isfinite(q) and np.isfinite(g) and abs(q) > 0 and abs(g) > 0
-        out.append(dataclasses.replace(p, gain=complex(p.gain * q / g)) if ok else p)
-    return out
+    return corrected_points(points, ql, simulated_sidf(dae, points, runs,
+                                                      sample_rate).model_gain)
 
 
 def time_calibrated(dae, start, names: Sequence[str], train_w: Sequence[td.Window],

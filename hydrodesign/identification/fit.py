@@ -337,6 +337,20 @@ def _admission_distortion(row: SidfPoint,
     return min(est) if est else own
 
 
+def corrected_points(points: Sequence[FitPoint], quasi_linear: np.ndarray,
+                     model: np.ndarray) -> list[FitPoint]:
+    """The points with the quasi-linear describing function's error taken out of their
+    targets, G'_meas = G_meas · G_ql / G_model per point (G_model the model's describing
+    function by other means: its periodic orbit, its simulated SIDF); a point without either
+    gain keeps its measured one. A fit of the quasi-linear model to these points has the
+    residuals of G_model at the parameters where both were evaluated (defect correction)."""
+    out = []
+    for p, q, g in zip(points, quasi_linear, model, strict=True):
+        ok = np.isfinite(q) and np.isfinite(g) and abs(q) > 0 and abs(g) > 0
+        out.append(dataclasses.replace(p, gain=complex(p.gain * q / g)) if ok else p)
+    return out
+
+
 def fit_points(campaign: Campaign, table: SidfTable | None = None,
                runs: Iterable[str] | None = None,
                outputs: Mapping[str, Sequence[str]] | None = None,

@@ -37,12 +37,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
 from .data import Run
-from .fit import FitPoint, FitResult, GreyBoxFit
+from .fit import FitResult, GreyBoxFit, corrected_points
 from .periodic import run_gain_sensitivities
 
 #: passes at most (each: the orbits of every fitted segment with their parameter
@@ -117,17 +117,6 @@ def orbit_jacobian(fit: GreyBoxFit, params: Mapping[str, float], runs: Mapping[s
     return gain, dlog
 
 
-def corrected(points: Sequence[FitPoint], quasi_linear: np.ndarray,
-              orbit: np.ndarray) -> list[FitPoint]:
-    """G'_meas = G_meas · G_ql / G_orb per point (the constant term of the correction, moved
-    to the target); a point without either gain keeps its measured one."""
-    out = []
-    for p, q, g in zip(points, quasi_linear, orbit, strict=True):
-        ok = np.isfinite(q) and np.isfinite(g) and abs(q) > 0 and abs(g) > 0
-        out.append(dataclasses.replace(p, gain=complex(p.gain * q / g)) if ok else p)
-    return out
-
-
 def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
               passes: int = ORBIT_PASSES, progress: Callable[[str], None] | None = None
               ) -> tuple[FitResult, list[OrbitPass], bool]:
@@ -150,7 +139,7 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
         d = d_orb - d_ql
         d[~np.all(np.isfinite(d), axis=1)] = 0.0  # no orbit: no correction
         theta_k = fit.scaled(params)
-        targets = corrected(fit.points, ql, orb)
+        targets = corrected_points(fit.points, ql, orb)
         sol = fit.solve(points=targets, warm=params, correction=(d, theta_k))
         full = fit.scaled(sol.params) - theta_k
         lam, trial, trial_merit = 1.0, params, merit

@@ -67,6 +67,33 @@ SAMPLES_PER_PERIOD = 256
 SENSITIVITY_RTOL = 1e-7
 
 
+def _variational(system: Mapping[str, ca.SX], xs: ca.SX, zs: ca.SX, cols: int,
+                 theta: Mapping[str, ca.SX] | None = None) -> dict[str, ca.SX]:
+    """The system ``system`` ({"ode": f} or, for an index-1 DAE, {"ode": f, "alg": g} in the
+    states ``xs`` and algebraic variables ``zs``) with its variational equations appended,
+    W' = f_x W + f_z V + [0 F], 0 = g_x W + g_z V + [0 G], W = [Φ S] (n × ``cols``), V its
+    algebraic counterpart: Φ = ∂x/∂x₀ (Φ(0) = I; Φ(T) the monodromy matrix) and, with
+    ``theta`` ({"ode": F = ∂f/∂θ, "alg": G = ∂g/∂θ}), S = ∂x/∂θ with x₀ held (S(0) = 0). The
+    augmented states are (x, vec W), the algebraic variables (z, vec V). Exact derivatives
+    from CasADi."""
+    n, nz = xs.numel(), zs.numel()
+    m = cols - n
+    w, v = ca.SX.sym("W", n, cols), ca.SX.sym("V", nz, cols)
+
+    def forced(e: ca.SX, key: str) -> ca.SX:
+        lin = ca.jacobian(e, xs) @ w + (ca.jacobian(e, zs) @ v if nz else 0)
+        if m:
+            lin = lin + ca.horzcat(ca.SX(e.numel(), n), theta[key])
+        return ca.vec(lin)
+
+    out = {"x": ca.vertcat(xs, ca.vec(w)),
+           "ode": ca.vertcat(system["ode"], forced(system["ode"], "ode"))}
+    if nz:
+        out.update({"z": ca.vertcat(zs, ca.vec(v)),
+                    "alg": ca.vertcat(system["alg"], forced(system["alg"], "alg"))})
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class Orbit:
     """A periodic steady state: the state at the start of a period (SI), the Newton
@@ -135,17 +162,8 @@ class PeriodicResponse:
         # Φ' = f_x Φ + f_z Ψ, 0 = g_x Φ + g_z Ψ (Ψ = ∂z/∂x₀), Φ(0) = I: exact derivatives
         # from CasADi, 7× faster here than the integrator's own forward sensitivities
         # (example_c's loop, 9 states: 0.12 s against 0.8 s a period)
-        phi = ca.SX.sym("Phi", n, n)
-        psi = ca.SX.sym("Psi", nz, n)
-        dphi = ca.jacobian(ode["ode"], xs) @ phi
-        var = {"x": ca.vertcat(xs, ca.vec(phi)), "t": tau, "p": prm}
-        if nz:
-            dphi = dphi + ca.jacobian(ode["ode"], zs) @ psi
-            var.update({"z": ca.vertcat(zs, ca.vec(psi)),
-                        "alg": ca.vertcat(ode["alg"], ca.vec(
-                            ca.jacobian(ode["alg"], xs) @ phi
-                            + ca.jacobian(ode["alg"], zs) @ psi))})
-        var["ode"] = ca.vertcat(ode["ode"], ca.vec(dphi))
+        var = _variational(ode, xs, zs, n)
+        var.update({"t": tau, "p": prm})
         self._variational = ca.integrator("monodromy", plugin, var, 0.0, 1.0, opts)
         self._n = n
         grid = (np.arange(1, SAMPLES_PER_PERIOD) / SAMPLES_PER_PERIOD).tolist()
@@ -265,26 +283,17 @@ class PeriodicResponse:
         subs = ca.vertcat(xs * ca.DM(self._sx), zs * ca.DM(self._sz), u, pv, tau / prm[0])
         rhs = ca.substitute(dae.f, frm, subs) / ca.DM(self._sx) / prm[0]
         cols = list(idx)
-        phi, psi = ca.SX.sym("Phi", n, n), ca.SX.sym("Psi", nz, n)
-        sx_, rz = ca.SX.sym("S", n, m), ca.SX.sym("R", nz, m)
-        fx, fz = ca.jacobian(rhs, xs), ca.jacobian(rhs, zs)
-        fth = ca.jacobian(rhs, pv)[:, cols] @ ca.diag(ps)
-        ode = {"x": ca.vertcat(xs, ca.vec(phi), ca.vec(sx_)), "t": tau,
-               "p": ca.vertcat(prm, pv, ps),
-               "ode": ca.vertcat(rhs, ca.vec(fx @ phi + fz @ psi),
-                                 ca.vec(fx @ sx_ + fz @ rz + fth))}
+        base = {"ode": rhs}
+        if nz:
+            base["alg"] = ca.substitute(dae.g, frm, subs)
+        theta = {k: ca.jacobian(e, pv)[:, cols] @ ca.diag(ps) for k, e in base.items()}
+        ode = _variational(base, xs, zs, n + m, theta)
+        ode.update({"t": tau, "p": ca.vertcat(prm, pv, ps)})
         # derivatives to SENSITIVITY_RTOL: they set the fit's steps, not its residuals
         opts = {"reltol": SENSITIVITY_RTOL, "abstol": SENSITIVITY_RTOL * 1e-2,
                 "max_num_steps": 50000, "disable_internal_warnings": True}
-        plugin = "cvodes"
+        plugin = "idas" if nz else "cvodes"
         if nz:
-            alg = ca.substitute(dae.g, frm, subs)
-            gx, gz = ca.jacobian(alg, xs), ca.jacobian(alg, zs)
-            gth = ca.jacobian(alg, pv)[:, cols] @ ca.diag(ps)
-            ode.update({"z": ca.vertcat(zs, ca.vec(psi), ca.vec(rz)),
-                        "alg": ca.vertcat(alg, ca.vec(gx @ phi + gz @ psi),
-                                          ca.vec(gx @ sx_ + gz @ rz + gth))})
-            plugin = "idas"
             opts["calc_ic"] = True
         grid = (np.arange(1, SAMPLES_PER_PERIOD + 1) / SAMPLES_PER_PERIOD).tolist()
         integ = ca.integrator("orbit_sensitivity", plugin, ode, 0.0, grid, opts)

@@ -76,14 +76,16 @@ def test_fit_on_the_orbits_recovers_the_leakages_the_quasi_linear_fit_misses(sma
 def test_at_the_fixed_point_the_fit_residuals_are_the_orbits(small_run_fits):
     """The reported fit is evaluated where its last correction was formed, so its model gain
     against its corrected target equals the model's orbit describing function against the
-    measurement, point by point (measured 3e-14 Np), although the quasi-linear DF is far off
-    the orbit at some points (measured 0.45 Np)."""
+    measurement, point by point, to the orbits' Newton tolerance (the fit's orbits start
+    from the previous pass's, these from the linear guess: measured 2e-6 Np; 3e-14 when both
+    started from the linear guess; 1e-3 when the result sat at the last solve's step),
+    although the quasi-linear DF is far off the orbit at some points (measured 0.45 Np)."""
     _, camp, fit, _, res, _, _, _ = small_run_fits
     orb, _ = orbit_jacobian(fit, res.params, {r.file: r for r in camp.runs})
     meas = np.array([p.gain for p in fit.points])
     fit_resid = np.log(res.model_gain / np.array([p.gain for p in res.points]))
     assert np.all(np.isfinite(orb))
-    assert np.max(np.abs(fit_resid - np.log(orb / meas))) < 1e-9
+    assert np.max(np.abs(fit_resid - np.log(orb / meas))) < 2e-5
     assert np.max(np.abs(np.log(res.model_gain / orb))) > 0.1
 
 

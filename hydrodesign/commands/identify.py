@@ -160,7 +160,8 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
                                               bounds_about="start")
         else:
             fit = GreyBoxFit(current, pts, names, statics=statics)
-            res = fit.solve()
+            # on the orbits: the quasi-linear optimum in the NLP the orbit passes correct
+            res = fit.solve(correction=fit.no_correction() if on_orbits else None)
             if on_orbits and res.converged:
                 say(f"{label} fit: quasi-linear optimum; now on the periodic "
                     f"orbits of {len(chosen)} runs")

@@ -1046,6 +1046,17 @@ class GreyBoxFit:
         self._values = ca.Function("fit", [theta, self._w, target, self._data],
                                    [self._r, self._cons, self._gain])
         self._r_corr = self._r + ca.vertcat(*shifted) if shifted else self._r
+        # the actuator's NLP as one graph, its repeated subexpressions shared: the points of
+        # a trim repeat the model's Jacobian blocks in their equivalent linearisations
+        # (example_c's actuator stage: 317k nodes in the constraints, 132k shared; building
+        # its NLP with the exact Hessian 15 s, 6 s shared). The same values to the last bit,
+        # but other rounding in the Hessian; the valve-only NLPs (0.8 s to build) are left as
+        # they are, since a pilot-limit fit from a start 5.5x off follows its Ipopt path to
+        # rounding: shared, it agreed for 27 iterations, then parted and did not converge in
+        # 400 where the unshared one converged in 57 (test_identify's pilot-limit test)
+        if any(pt.setup != "valve" for pt in self.points) or self.statics:
+            self._r, self._cons, self._gain, self._r_corr = ca.cse(
+                [self._r, self._cons, self._gain, self._r_corr])
         self._values_corr = ca.Function(
             "fit_corrected", [theta, self._w, target, self._corr, self._data],
             [self._r_corr, self._cons, self._gain])
@@ -1133,6 +1144,13 @@ class GreyBoxFit:
             inv = 1.0 / complex(pt.gain)
             out[3 * i:3 * i + 3] = inv.real, inv.imag, 1.0 / max(pt.eps, self.eps_floor)
         return out
+
+    def no_correction(self) -> tuple[np.ndarray, np.ndarray]:
+        """The correction (D, θ_k) that changes nothing (D = 0): :meth:`solve` with it is the
+        plain fit, solved in the corrected NLP (the fit on the periodic orbits starts from
+        that optimum and then needs only the one NLP: its construction, 15 s on example_c's
+        actuator stage, once)."""
+        return np.zeros((len(self.points), len(self.names)), complex), np.ones(len(self.names))
 
     def _correction(self, correction: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         """The corrected NLP's parameters of ``correction`` (D, θ_k): each point's model log

@@ -77,13 +77,20 @@ class OrbitPass:
     no_orbit: int
 
 
+#: per run, per segment frequency: the start of an orbit (SI)
+Starts = dict[str, dict[float, np.ndarray]]
+
+
 def orbit_jacobian(fit: GreyBoxFit, params: Mapping[str, float], runs: Mapping[str, Run],
-                   derivatives: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                   derivatives: bool = True, starts: Starts | None = None,
+                   found: Starts | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The describing function of the model's periodic steady state at each of ``fit``'s
     points with the fitted parameters at ``params`` (SI), and ∂log G/∂θ (complex, points ×
     fitted parameters, θ of :meth:`~.fit.GreyBoxFit.scaled`; a tied parameter counts for
     the one it is tied to; without ``derivatives`` the gains alone, the matrix NaN); NaN
-    rows where the orbit did not converge."""
+    rows where the orbit did not converge. ``starts``: Newton's first guesses (an earlier
+    evaluation's orbits, :func:`~.periodic.run_gain_sensitivities`); ``found`` receives
+    this evaluation's orbit starts."""
     names = list(fit.names)
     scales = list(fit.theta_scales())
     values = {**{n: float(fit.start[n]) for n in names}, **dict(params)}
@@ -97,18 +104,19 @@ def orbit_jacobian(fit: GreyBoxFit, params: Mapping[str, float], runs: Mapping[s
         outs = wanted.setdefault(p.run, [])
         if p.output not in outs:
             outs.append(p.output)
-    found: dict[tuple[str, str, float], tuple[complex, np.ndarray]] = {}
+    gains: dict[tuple[str, str, float], tuple[complex, np.ndarray]] = {}
     for run, outs in wanted.items():
-        for (o, f), v in run_gain_sensitivities(dae, runs[run], outs,
-                                                names if derivatives else [],
-                                                scales if derivatives else []).items():
-            found[(run, o, f)] = v
+        for (o, f), v in run_gain_sensitivities(
+                dae, runs[run], outs, names if derivatives else [],
+                scales if derivatives else [], starts=(starts or {}).get(run),
+                found=found.setdefault(run, {}) if found is not None else None).items():
+            gains[(run, o, f)] = v
     n = len(fit.names)
     gain = np.full(len(fit.points), complex(math.nan, math.nan))
     dlog = np.full((len(fit.points), n), complex(math.nan, math.nan))
     for i, p in enumerate(fit.points):
-        if (key := (p.run, p.output, p.frequency_hz)) in found:
-            g, d = found[key]
+        if (key := (p.run, p.output, p.frequency_hz)) in gains:
+            g, d = gains[key]
             gain[i] = g
             if derivatives:
                 dlog[i] = d[:n]
@@ -131,7 +139,9 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
     names = fit.names
     params = {n: float(first.params[n]) for n in names if n in first.params}
     log: list[OrbitPass] = []
-    orb, d_orb = orbit_jacobian(fit, params, runs)
+    # each evaluation's Newton starts from the orbits at the last accepted parameters
+    starts: Starts = {}
+    orb, d_orb = orbit_jacobian(fit, params, runs, found=starts)
     merit = fit.merit(params, orb)
     full_before = True
     for k in range(passes):
@@ -148,7 +158,9 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
             # the full step with its derivatives where the last pass took a full step (the
             # next pass starts from them; passes tend to repeat their kind of step)
             with_d = lam == 1.0 and full_before
-            trial_orb, trial_d = orbit_jacobian(fit, trial, runs, derivatives=with_d)
+            trial_starts: Starts = {}
+            trial_orb, trial_d = orbit_jacobian(fit, trial, runs, derivatives=with_d,
+                                                starts=starts, found=trial_starts)
             trial_merit = fit.merit(trial, trial_orb)
             if trial_merit <= merit:
                 break
@@ -184,7 +196,8 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
                                  f"{sol.status} (on the periodic orbits)", sol.iterations),
                     log, settled)
         params, merit = trial, trial_merit
+        starts = {r: {**starts.get(r, {}), **v} for r, v in trial_starts.items()}
         orb, d_orb = (trial_orb, trial_d) if lam == 1.0 and full_before \
-            else orbit_jacobian(fit, params, runs)
+            else orbit_jacobian(fit, params, runs, starts=starts)
         full_before = lam == 1.0
     return first, log, False

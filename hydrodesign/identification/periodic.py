@@ -137,6 +137,7 @@ class PeriodicResponse:
             else:
                 u_vals.append(ca.SX(held.get(s.name, float(s.start))))
         self._u_of = ca.Function("u", [tau, prm], [ca.vertcat(*u_vals)])
+        self._u_samples = self._u_of.map(SAMPLES_PER_PERIOD)
         self._u_held = np.array([held.get(s.name, float(s.start)) for s in dae.inputs])
         self._i_drive = i_drive
         subs = ca.vertcat(xs * ca.DM(self._sx), zs * ca.DM(self._sz), ca.vertcat(*u_vals),
@@ -174,6 +175,12 @@ class PeriodicResponse:
         self._h_sym = h
         self._sens: dict[tuple[int, ...], tuple[ca.Function, ca.Function]] = {}
         self._g_jac: dict[tuple[int, ...], ca.Function] = {}
+
+    def _inputs(self, p: np.ndarray) -> np.ndarray:
+        """The inputs at the samples τ = k/N, k = 0 … N−1 of a period (inputs × N), for the
+        integrator parameters ``p`` = (f, a, r₀)."""
+        tau = np.arange(SAMPLES_PER_PERIOD) / SAMPLES_PER_PERIOD
+        return np.array(self._u_samples(tau[None, :], p))
 
     def linear_guess(self, x_rest: np.ndarray, frequency: float, amplitude: float
                      ) -> np.ndarray:
@@ -220,6 +227,14 @@ class PeriodicResponse:
         does not."""
         p = np.array([frequency, amplitude, offset])
         z = np.asarray(x_guess, float) / self._sx
+        # a guess that is an orbit already (a warm start at the same parameters) needs no
+        # monodromy matrix
+        try:
+            r = np.array(self._residual(z, p)).ravel()
+        except RuntimeError:
+            return Orbit(z * self._sx, 0, math.inf, False)
+        if float(np.max(np.abs(r))) < ORBIT_TOL:
+            return Orbit(z * self._sx, 0, float(np.max(np.abs(r))), True)
         r, jac = self._shoot(z, p)
         fresh = True
         norm = float(np.max(np.abs(r)))
@@ -324,7 +339,7 @@ class PeriodicResponse:
         pv = np.asarray(dae.p_values, float)
         ps = np.asarray(scales, float)
         tau = np.arange(SAMPLES_PER_PERIOD) / SAMPLES_PER_PERIOD
-        u = np.column_stack([np.array(self._u_of(tk, p)).ravel() for tk in tau])
+        u = self._inputs(p)
         z0 = (consistent_algebraics(dae, orbit.x0, u[:, 0], pv, self.z_guess) / self._sz
               if nz else np.zeros(0))
         x0 = np.concatenate([orbit.x0 / self._sx, np.eye(n).ravel(order="F"),
@@ -393,7 +408,7 @@ class PeriodicResponse:
 
         p = np.array([frequency, amplitude, offset])
         tau = np.arange(SAMPLES_PER_PERIOD) / SAMPLES_PER_PERIOD
-        u = np.column_stack([np.array(self._u_of(tk, p)).ravel() for tk in tau])
+        u = self._inputs(p)
         nz = self.dae.z.numel()
         z0 = consistent_algebraics(self.dae, orbit.x0, u[:, 0], np.asarray(
             self.dae.p_values, float), self.z_guess) if nz else np.zeros(0)
@@ -437,13 +452,20 @@ def _response(dae: Dae, run: Run, cols: Mapping[str, str], wanted: Sequence[str]
 
 def run_gain_sensitivities(dae: Dae, run: Run, outputs: Sequence[str],
                            parameters: Sequence[str], scales: Sequence[float],
-                           columns: Mapping[str, str] | None = None
+                           columns: Mapping[str, str] | None = None,
+                           starts: Mapping[float, np.ndarray] | None = None,
+                           found: dict[float, np.ndarray] | None = None
                            ) -> dict[tuple[str, float], tuple[complex, np.ndarray]]:
     """Per (output, segment frequency) of the stepped-sine ``run``: the model's describing
     function G = Y₁/U₁ from its periodic steady state and ∂log G/∂θ (complex, one entry per
     parameter; θ_j = ``parameters[j]`` in units of ``scales[j]``,
     :meth:`PeriodicResponse.harmonic_sensitivities`; none without ``parameters``). A segment
-    without an orbit is absent."""
+    without an orbit is absent.
+
+    ``starts`` (segment frequency → state, SI): Newton's first guess for that segment's orbit,
+    e.g. the orbit of the same model a small parameter step away (the fit on the orbits
+    passes them on; where Newton fails from there it starts again from the linear guess);
+    ``found``, if given, receives the start of every orbit found."""
     from .rig import COLUMNS
 
     cols = dict(COLUMNS if columns is None else columns)
@@ -452,10 +474,16 @@ def run_gain_sensitivities(dae: Dae, run: Run, outputs: Sequence[str],
     offset = float(run.offset or 0.0)
     out: dict[tuple[str, float], tuple[complex, np.ndarray]] = {}
     for seg in run.segments:
-        guess = response.linear_guess(x_rest, seg.frequency, seg.amplitude)
-        orb = response.orbit(seg.frequency, seg.amplitude, offset, guess, x_rest)
+        warm = (starts or {}).get(seg.frequency)
+        orb = (response._newton_from(seg.frequency, seg.amplitude, offset, warm)
+               if warm is not None else None)
+        if orb is None or not orb.converged:
+            guess = response.linear_guess(x_rest, seg.frequency, seg.amplitude)
+            orb = response.orbit(seg.frequency, seg.amplitude, offset, guess, x_rest)
         if not orb.converged:
             continue
+        if found is not None:
+            found[seg.frequency] = orb.x0
         u_k, y_k = response.harmonics(orb, seg.frequency, seg.amplitude, offset, 1)
         d_k = (response.harmonic_sensitivities(orb, seg.frequency, seg.amplitude, offset, 1,
                                                parameters, scales) if parameters

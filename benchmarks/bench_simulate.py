@@ -27,7 +27,7 @@ from hydrodesign.modelfile import load_model
 
 RTOL, ATOL = 1e-6, 1e-8
 F_HZ, AMPLITUDE = 10.0, 0.05
-DURATION = 0.02 if "--quick" in sys.argv[1:] else 1.0  # --quick: a 20 ms smoke run
+DURATION = 0.005 if "--quick" in sys.argv[1:] else 1.0  # --quick: a 5 ms smoke run
 
 
 def scipy_baseline(dae, op, t_eval):

@@ -9,10 +9,12 @@ the variational equations, their Jacobians from CasADi, integrated along by CVOD
 an index-1 DAE, whose algebraic variables follow the states; no finite differences). Time is
 scaled, τ = t/T ∈ [0, 1], so that one integrator, with (f, a, r₀) as its parameters, serves
 every segment of a run. Newton starts from the linearised model's periodic response at τ = 0
-(x₀ + Im X, X = (jωI − A)⁻¹ B a); steps are limited to :data:`ORBIT_MAX_STEP` and halved
-until the residual falls (damped Newton), the monodromy matrix is kept while steps halve the
-residual (chord), and the orbit is converged when the largest residual, in the states'
-nominal units, is below :data:`ORBIT_TOL`.
+(x₀ + Im X, X = (jωI − A)⁻¹ B a), or from an earlier orbit where one is given (the fit on the
+orbits passes each evaluation the orbits a parameter step back; :func:`run_gain_sensitivities`
+``starts``); steps are limited to :data:`ORBIT_MAX_STEP` and halved until the residual falls
+(damped Newton), the monodromy matrix is kept while steps halve the residual (chord), and the
+orbit is converged when the largest residual, in the states' nominal units, is below
+:data:`ORBIT_TOL`.
 
 Why not the SIDF of a simulation of the measured run (:func:`~.validate.model_sidf`): the
 position loop of example_c's runs (kp = 2 1/m) rings at 11–12 Hz with a damping ratio near

@@ -77,7 +77,7 @@ def test_at_the_fixed_point_the_fit_residuals_are_the_orbits(small_run_fits):
     """The reported fit is evaluated where its last correction was formed, so its model gain
     against its corrected target equals the model's orbit describing function against the
     measurement, point by point, to the orbits' Newton tolerance (the fit's orbits start
-    from the previous pass's, these from the linear guess: measured 2e-6 Np; 3e-14 when both
+    from the previous pass's, these from the linear guess: measured 1.5e-7 Np; 3e-14 when both
     started from the linear guess; 1e-3 when the result sat at the last solve's step),
     although the quasi-linear DF is far off the orbit at some points (measured 0.45 Np)."""
     _, camp, fit, _, res, _, _, _ = small_run_fits

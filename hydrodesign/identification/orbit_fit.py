@@ -44,7 +44,7 @@ import numpy as np
 
 from .data import Run
 from .fit import FitResult, GreyBoxFit, corrected_points
-from .periodic import run_gain_sensitivities
+from .periodic import OrbitGuess, OrbitSensitivities, run_gain_sensitivities
 
 #: passes at most (each: the orbits of every fitted segment with their parameter
 #: sensitivities, the quasi-linear Jacobian, and a warm-started Ipopt solve)
@@ -78,20 +78,22 @@ class OrbitPass:
     no_orbit: int
 
 
-#: per run, per segment frequency: the start of an orbit (SI)
-Starts = dict[str, dict[float, np.ndarray]]
+#: per run, per segment frequency: where Newton starts the orbit
+Starts = dict[str, dict[float, OrbitGuess]]
+#: per run, per segment frequency: the orbit's start (SI) and its sensitivities (or none)
+Found = dict[str, dict[float, tuple[np.ndarray, OrbitSensitivities | None]]]
 
 
 def orbit_jacobian(fit: GreyBoxFit, params: Mapping[str, float], runs: Mapping[str, Run],
                    derivatives: bool = True, starts: Starts | None = None,
-                   found: Starts | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   found: Found | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The describing function of the model's periodic steady state at each of ``fit``'s
     points with the fitted parameters at ``params`` (SI), and ∂log G/∂θ (complex, points ×
     fitted parameters, θ of :meth:`~.fit.GreyBoxFit.scaled`; a tied parameter counts for
     the one it is tied to; without ``derivatives`` the gains alone, the matrix NaN); NaN
-    rows where the orbit did not converge. ``starts``: Newton's first guesses (an earlier
-    evaluation's orbits, :func:`~.periodic.run_gain_sensitivities`); ``found`` receives
-    this evaluation's orbit starts."""
+    rows where the orbit did not converge. ``starts``: where Newton starts the orbits
+    (:func:`predicted`, :func:`~.periodic.run_gain_sensitivities`); ``found`` receives this
+    evaluation's orbits (their starts and sensitivities)."""
     names = list(fit.names)
     scales = list(fit.theta_scales())
     values = {**{n: float(fit.start[n]) for n in names}, **dict(params)}
@@ -126,6 +128,21 @@ def orbit_jacobian(fit: GreyBoxFit, params: Mapping[str, float], runs: Mapping[s
     return gain, dlog
 
 
+def predicted(fit: GreyBoxFit, found: Found, theta_from: np.ndarray,
+              theta_to: np.ndarray | None = None) -> Starts:
+    """Newton's starts at θ ``theta_to`` (default ``theta_from``) from the orbits ``found``
+    at ``theta_from``: each start moved to first order, x₀ + (∂x₀/∂θ) Δθ, with the orbit's
+    monodromy matrix as the first chord, where the orbit carries its sensitivities; the
+    start itself otherwise (at the same θ it is the orbit: no Newton step at all)."""
+    step = np.zeros(len(fit.names)) if theta_to is None else theta_to - theta_from
+    # a tied parameter moves with the one it is tied to (orbit_jacobian's columns)
+    step = np.concatenate([step, [step[fit.names.index(src)] for src in fit.tied.values()]])
+    return {run: {f: (OrbitGuess(x0 + sens.start @ step, sens.monodromy) if sens is not None
+                      else OrbitGuess(x0))
+                  for f, (x0, sens) in orbits.items()}
+            for run, orbits in found.items()}
+
+
 def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
               passes: int = ORBIT_PASSES, progress: Callable[[str], None] | None = None
               ) -> tuple[FitResult, list[OrbitPass], bool]:
@@ -140,9 +157,10 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
     names = fit.names
     params = {n: float(first.params[n]) for n in names if n in first.params}
     log: list[OrbitPass] = []
-    # each evaluation's Newton starts from the orbits at the last accepted parameters
-    starts: Starts = {}
-    orb, d_orb = orbit_jacobian(fit, params, runs, found=starts)
+    # each evaluation's Newton starts from the orbits at the last accepted parameters,
+    # moved to first order along the step (``predicted``)
+    at_k: Found = {}
+    orb, d_orb = orbit_jacobian(fit, params, runs, found=at_k)
     merit = fit.merit(params, orb)
     full_before = True
     for k in range(passes):
@@ -159,9 +177,10 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
             # the full step with its derivatives where the last pass took a full step (the
             # next pass starts from them; passes tend to repeat their kind of step)
             with_d = lam == 1.0 and full_before
-            trial_starts: Starts = {}
-            trial_orb, trial_d = orbit_jacobian(fit, trial, runs, derivatives=with_d,
-                                                starts=starts, found=trial_starts)
+            trial_found: Found = {}
+            trial_orb, trial_d = orbit_jacobian(
+                fit, trial, runs, derivatives=with_d,
+                starts=predicted(fit, at_k, theta_k, theta_k + lam * full), found=trial_found)
             trial_merit = fit.merit(trial, trial_orb)
             if trial_merit <= merit:
                 break
@@ -197,8 +216,11 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
                                  f"{sol.status} (on the periodic orbits)", sol.iterations),
                     log, settled)
         params, merit = trial, trial_merit
-        starts = {r: {**starts.get(r, {}), **v} for r, v in trial_starts.items()}
-        orb, d_orb = (trial_orb, trial_d) if lam == 1.0 and full_before \
-            else orbit_jacobian(fit, params, runs, starts=starts)
+        if lam == 1.0 and full_before:
+            orb, d_orb, at_k = trial_orb, trial_d, trial_found
+        else:  # the derivatives at the accepted step, its orbits found already
+            at_k = {}
+            orb, d_orb = orbit_jacobian(fit, params, runs, found=at_k, starts=predicted(
+                fit, trial_found, fit.scaled(params)))
         full_before = lam == 1.0
     return first, log, False

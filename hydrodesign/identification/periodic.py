@@ -107,6 +107,28 @@ class Orbit:
     converged: bool
 
 
+@dataclasses.dataclass(frozen=True)
+class OrbitGuess:
+    """Where Newton starts an orbit: the state (SI) and, from a nearby orbit, the monodromy
+    matrix (scaled states) to take as its first Jacobian (chord; none: the variational
+    equations at the guess)."""
+
+    x0: np.ndarray
+    monodromy: np.ndarray | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class OrbitSensitivities:
+    """∂Y_k/∂θ of every output (:meth:`PeriodicResponse.harmonic_sensitivities`), with the
+    orbit's monodromy matrix M (scaled states) and the start's sensitivity
+    ∂x₀/∂θ = (I − M)⁻¹ S(T) (SI per unit of θ), from which the orbit a parameter step away
+    is predicted to first order."""
+
+    harmonics: dict[str, np.ndarray]
+    monodromy: np.ndarray
+    start: np.ndarray
+
+
 class PeriodicResponse:
     """Periodic steady states of ``dae`` (an ODE or an index-1 DAE) with its input ``drive``
     = r₀ + a sin 2πft and its other inputs held at ``held`` (name → value; default their
@@ -222,11 +244,11 @@ class PeriodicResponse:
         return second if second.residual < first.residual else first
 
     def _newton_from(self, frequency: float, amplitude: float, offset: float,
-                     x_guess: np.ndarray) -> Orbit:
+                     x_guess: np.ndarray, monodromy: np.ndarray | None = None) -> Orbit:
         """Damped Newton–chord iterations: the monodromy matrix (an integration of the
         variational equations, some 20 times the cost of a plain period) is kept while a
         step at least halves the residual, and recomputed at the current iterate when one
-        does not."""
+        does not; ``monodromy`` (scaled states, of a nearby orbit): the first chord."""
         p = np.array([frequency, amplitude, offset])
         z = np.asarray(x_guess, float) / self._sx
         # a guess that is an orbit already (a warm start at the same parameters) needs no
@@ -237,8 +259,11 @@ class PeriodicResponse:
             return Orbit(z * self._sx, 0, math.inf, False)
         if float(np.max(np.abs(r))) < ORBIT_TOL:
             return Orbit(z * self._sx, 0, float(np.max(np.abs(r))), True)
-        r, jac = self._shoot(z, p)
-        fresh = True
+        if monodromy is not None:
+            jac, fresh = np.asarray(monodromy, float) - np.eye(z.size), False
+        else:
+            r, jac = self._shoot(z, p)
+            fresh = True
         norm = float(np.max(np.abs(r)))
         it = 0
         while norm >= ORBIT_TOL and it < ORBIT_MAX_ITER:
@@ -323,13 +348,13 @@ class PeriodicResponse:
 
     def harmonic_sensitivities(self, orbit: Orbit, frequency: float, amplitude: float,
                                offset: float, k_max: int, parameters: Sequence[str],
-                               scales: Sequence[float]) -> dict[str, np.ndarray]:
+                               scales: Sequence[float]) -> OrbitSensitivities:
         """∂Y_k/∂θ (k = 1 … ``k_max``, one column per parameter) of every output's complex
         Fourier coefficients along the periodic ``orbit``, θ_j the parameter
         ``parameters[j]`` in units of ``scales[j]`` (p_j = p_j0 + scales_j·Δθ_j), the orbit
         moving with θ: x₀ satisfies Φ_T(x₀, θ) = x₀, so ∂x₀/∂θ = (I − M)⁻¹ S(T) (M the
         monodromy matrix), and along the period ∂x/∂θ = Φ(τ) ∂x₀/∂θ + S(τ). The input's
-        coefficients do not depend on θ (it is the drive)."""
+        coefficients do not depend on θ (it is the drive). Returned with M and ∂x₀/∂θ."""
         from ..core.trim import consistent_algebraics
 
         dae = self.dae
@@ -384,7 +409,7 @@ class PeriodicResponse:
             out[o] = np.array([[fourier_coefficient(t, np.append(dy[i, j], dy[i, j, 0]),
                                                     frequency, kk) for j in range(m)]
                                for kk in range(1, k_max + 1)])
-        return out
+        return OrbitSensitivities(out, mono, self._sx[:, None] * dx0)
 
     def _g_jacobians(self, xs: np.ndarray, zs: np.ndarray, u: np.ndarray, pv: np.ndarray,
                      ps: np.ndarray, idx: tuple[int, ...]):
@@ -455,8 +480,9 @@ def _response(dae: Dae, run: Run, cols: Mapping[str, str], wanted: Sequence[str]
 def run_gain_sensitivities(dae: Dae, run: Run, outputs: Sequence[str],
                            parameters: Sequence[str], scales: Sequence[float],
                            columns: Mapping[str, str] | None = None,
-                           starts: Mapping[float, np.ndarray] | None = None,
-                           found: dict[float, np.ndarray] | None = None
+                           starts: Mapping[float, OrbitGuess] | None = None,
+                           found: dict[float, tuple[np.ndarray, OrbitSensitivities | None]]
+                           | None = None
                            ) -> dict[tuple[str, float], tuple[complex, np.ndarray]]:
     """Per (output, segment frequency) of the stepped-sine ``run``: the model's describing
     function G = Y₁/U₁ from its periodic steady state and ∂log G/∂θ (complex, one entry per
@@ -464,10 +490,12 @@ def run_gain_sensitivities(dae: Dae, run: Run, outputs: Sequence[str],
     :meth:`PeriodicResponse.harmonic_sensitivities`; none without ``parameters``). A segment
     without an orbit is absent.
 
-    ``starts`` (segment frequency → state, SI): Newton's first guess for that segment's orbit,
-    e.g. the orbit of the same model a small parameter step away (the fit on the orbits
-    passes them on; where Newton fails from there it starts again from the linear guess);
-    ``found``, if given, receives the start of every orbit found."""
+    ``starts`` (segment frequency → :class:`OrbitGuess`): where Newton starts that segment's
+    orbit, e.g. the orbit of the same model a small parameter step away predicted to first
+    order, with its monodromy matrix as the first chord (the fit on the orbits passes them
+    on; where Newton fails from there it starts again from the linear guess); ``found``, if
+    given, receives per segment the orbit's start (SI) and its sensitivities (none without
+    ``parameters``)."""
     from .rig import COLUMNS
 
     cols = dict(COLUMNS if columns is None else columns)
@@ -477,18 +505,19 @@ def run_gain_sensitivities(dae: Dae, run: Run, outputs: Sequence[str],
     out: dict[tuple[str, float], tuple[complex, np.ndarray]] = {}
     for seg in run.segments:
         warm = (starts or {}).get(seg.frequency)
-        orb = (response._newton_from(seg.frequency, seg.amplitude, offset, warm)
-               if warm is not None else None)
+        orb = (response._newton_from(seg.frequency, seg.amplitude, offset, warm.x0,
+                                     warm.monodromy) if warm is not None else None)
         if orb is None or not orb.converged:
             guess = response.linear_guess(x_rest, seg.frequency, seg.amplitude)
             orb = response.orbit(seg.frequency, seg.amplitude, offset, guess, x_rest)
         if not orb.converged:
             continue
-        if found is not None:
-            found[seg.frequency] = orb.x0
         u_k, y_k = response.harmonics(orb, seg.frequency, seg.amplitude, offset, 1)
-        d_k = (response.harmonic_sensitivities(orb, seg.frequency, seg.amplitude, offset, 1,
-                                               parameters, scales) if parameters
+        sens = (response.harmonic_sensitivities(orb, seg.frequency, seg.amplitude, offset, 1,
+                                                parameters, scales) if parameters else None)
+        if found is not None:
+            found[seg.frequency] = (orb.x0, sens)
+        d_k = (sens.harmonics if sens is not None
                else {name: np.zeros((1, 0), complex) for name in response.outputs})
         if run.setup == "actuator":
             u_k = y_k[u_name]

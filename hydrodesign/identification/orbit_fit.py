@@ -25,7 +25,7 @@ region (10–24 µm against a clearance of 1.5 µm), and the chambers' common mo
 the small difference of two port flows. Fitted on the quasi-linear DF without the chamber
 pressures, that run's p_1 was 18.9° / 0.92 dB and p_2 1.46 dB off at 1 Hz; fitted on the
 orbits with them, every output of every stepped-sine run is within 1 dB / 5° (7 passes on
-the default fit runs; ``identify`` 57 s without the cross-validation, 99 s with it,
+the default fit runs; ``identify`` 47 s without the cross-validation, 84 s with it,
 session 21). With the constant correction alone
 the iteration crept (contraction ≈ 0.75 a pass along C_lb/G_m, 14 passes) to a point that is
 not the orbit fit's optimum (its stationarity is the quasi-linear Jacobian's): on the default

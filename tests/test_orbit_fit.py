@@ -21,6 +21,7 @@ from hydrodesign.identification.orbit_fit import (
     ORBIT_PASSES,
     orbit_fit,
     orbit_jacobian,
+    predicted,
 )
 from hydrodesign.identification.rig_model import model_from_campaign
 from hydrodesign.identification.sidf import estimate_sidf
@@ -87,6 +88,39 @@ def test_at_the_fixed_point_the_fit_residuals_are_the_orbits(small_run_fits):
     assert np.all(np.isfinite(orb))
     assert np.max(np.abs(fit_resid - np.log(orb / meas))) < 2e-5
     assert np.max(np.abs(np.log(res.model_gain / orb))) > 0.1
+
+
+def test_the_orbit_a_parameter_step_away_is_predicted_to_first_order(small_run_fits):
+    """The fit on the orbits starts each evaluation's Newton from the last orbits moved along
+    the step by ∂x₀/∂θ = (I − M)⁻¹ S(T) (Taylor): the prediction's error is second order in
+    the step (halving the step quarters it) and small against the start's own move (each
+    state in units of its largest move over the segments under the larger step; measured
+    with steps of 2 % and 1 %: 1.0 % and 0.26 % for C_lb, 4.6 % and 1.1 % for G_m, ratios
+    3.9 and 4.0);
+    the orbits it is compared with are found from the linear guess."""
+    _, camp, fit, _, res, _, _, _ = small_run_fits
+    runs = {r.file: r for r in camp.runs}
+    theta = fit.scaled(res.params)
+    at: dict = {}
+    orbit_jacobian(fit, res.params, runs, found=at)
+    for j, name in enumerate(fit.names):
+        errors, scale = [], None
+        for h in (0.02, 0.01):
+            to = theta.copy()
+            to[j] += h
+            true: dict = {}
+            orbit_jacobian(fit, fit.unscaled(to), runs, derivatives=False, found=true)
+            guess = predicted(fit, at, theta, to)
+            keys = [(r, f) for r, orbits in true.items() for f in orbits]
+            assert len(keys) == sum(len(o) for o in at.values())
+            err = np.array([guess[r][f].x0 - true[r][f][0] for r, f in keys])
+            move = np.array([true[r][f][0] - at[r][f][0] for r, f in keys])
+            if scale is None:
+                scale = np.max(np.abs(move), axis=0)
+            seen = scale > 0
+            assert np.max(np.abs(err[:, seen]) / scale[seen]) < 0.1 * (h / 0.02), (name, h)
+            errors.append(np.max(np.abs(err[:, seen]) / scale[seen]))
+        assert 2.5 < errors[0] / errors[1] < 6.0, (name, errors)
 
 
 def test_quasi_linear_and_orbit_derivatives_are_the_difference_quotients(small_run_fits):

@@ -96,8 +96,7 @@ def test_the_orbit_a_parameter_step_away_is_predicted_to_first_order(small_run_f
     the step (halving the step quarters it) and small against the start's own move (each
     state in units of its largest move over the segments under the larger step; measured
     with steps of 2 % and 1 %: 1.0 % and 0.26 % for C_lb, 4.6 % and 1.1 % for G_m, ratios
-    3.9 and 4.0);
-    the orbits it is compared with are found from the linear guess."""
+    3.9 and 4.0); the orbits it is compared with are found from the linear guess."""
     _, camp, fit, _, res, _, _, _ = small_run_fits
     runs = {r.file: r for r in camp.runs}
     theta = fit.scaled(res.params)

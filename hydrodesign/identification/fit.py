@@ -1043,8 +1043,6 @@ class GreyBoxFit:
         self._cons = ca.vertcat(*[g.cons for g in self._groups], *lcons)
         self._gain = ca.vertcat(*[ca.vertcat(a, b) for a, b in zip(g_re, g_im, strict=True)],
                                 *static_expr)
-        self._values = ca.Function("fit", [theta, self._w, target, self._data],
-                                   [self._r, self._cons, self._gain])
         self._r_corr = self._r + ca.vertcat(*shifted) if shifted else self._r
         # the actuator's NLP as one graph, its repeated subexpressions shared: the points of
         # a trim repeat the model's Jacobian blocks in their equivalent linearisations
@@ -1057,6 +1055,8 @@ class GreyBoxFit:
         if any(pt.setup != "valve" for pt in self.points) or self.statics:
             self._r, self._cons, self._gain, self._r_corr = ca.cse(
                 [self._r, self._cons, self._gain, self._r_corr])
+        self._values = ca.Function("fit", [theta, self._w, target, self._data],
+                                   [self._r, self._cons, self._gain])
         self._values_corr = ca.Function(
             "fit_corrected", [theta, self._w, target, self._corr, self._data],
             [self._r_corr, self._cons, self._gain])
@@ -1415,8 +1415,7 @@ class GreyBoxFit:
         and lifted variables cannot be made consistent."""
         th = self.scaled(params)
         w = self._consistent_w(th, self._last_w)
-        _, c, g = (np.ravel(np.array(ca.DM(a)))
-                   for a in self._values(th, w, self._target0, self._data0))
+        _, c, g = (np.ravel(np.array(ca.DM(a))) for a in self._evaluate(th, w, self._target0))
         npt = len(self.points)
         if np.max(np.abs(c), initial=0.0) > 1e-6:
             return (np.full(npt, complex(math.nan, math.nan)),
@@ -1444,8 +1443,7 @@ class GreyBoxFit:
         missing."""
         th = self.scaled(params)
         w = self._consistent_w(th, self._last_w)
-        r, c, _ = (np.ravel(np.array(ca.DM(a)))
-                   for a in self._values(th, w, self._target0, self._data0))
+        r, c, _ = (np.ravel(np.array(ca.DM(a))) for a in self._evaluate(th, w, self._target0))
         npt = len(self.points)
         gains = np.asarray(gains, complex)
         if np.max(np.abs(c), initial=0.0) > 1e-6 or not np.all(np.isfinite(gains)):

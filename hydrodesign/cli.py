@@ -329,13 +329,27 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def run() -> None:
     """The console entry point (``hydrodesign``, ``python -m hydrodesign``): :func:`main`'s
-    status as the exit status; a KeyboardInterrupt that surfaces only after main's own
-    boundary (a solver's late report of the interrupt) still exits 130, not by the signal."""
+    status as the exit status. A run that a signal ended ignores further SIGINT, SIGTERM and
+    SIGHUP while it exits: CPython runs a signal's Python handler at the next bytecode, so a
+    late KeyboardInterrupt (a solver's pending report of the interrupt) could otherwise replace
+    the SystemExit while it unwinds through ``runpy`` and end the process by the signal itself
+    (status −2) instead of 130; one that surfaces after main's boundary also exits 130."""
     try:
         status = main()
+        if status >= 128:
+            _ignore_signals()
     except KeyboardInterrupt:
         status = 128 + signal.SIGINT
+        _ignore_signals()
     raise SystemExit(status)
+
+
+def _ignore_signals() -> None:
+    """SIGINT, SIGTERM and SIGHUP ignored from here on (a process that is already ending)."""
+    if threading.current_thread() is threading.main_thread():
+        for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+            if hasattr(signal, name):
+                signal.signal(getattr(signal, name), signal.SIG_IGN)
 
 
 def _fail(message: str, status: int) -> int:

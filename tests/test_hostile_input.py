@@ -237,6 +237,30 @@ def test_signal_during_report_removes_its_temporary_folder(tmp_path, signum, sta
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tmp"]
 
 
+LATE_SIGNAL = """
+import atexit, os, signal, sys
+import hydrodesign.cli as cli
+SIG = signal.{name}
+def main(argv=None):  # a run that a signal has ended: its one line and status
+    print("hydrodesign: error: interrupted", file=sys.stderr)
+    return 128 + SIG
+cli.main = main
+atexit.register(lambda: os.kill(os.getpid(), SIG))  # the same signal again, while exiting
+cli.run()
+"""
+
+
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
+def test_a_signal_while_an_interrupted_run_exits_is_ignored(name):
+    """The console entry point: once a signal has ended the run, another one during the exit
+    (a solver's late report of the interrupt, a second Ctrl-C) neither kills the process by
+    the signal (status −2/−15) nor prints a traceback: the status stays 128 + signal."""
+    proc = subprocess.run([sys.executable, "-c", LATE_SIGNAL.format(name=name)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 128 + getattr(signal, name), proc.stderr
+    one_line(proc.stderr, "interrupted")
+
+
 # ---- campaigns -------------------------------------------------------------------------------
 #: the small campaign's [rig] facts
 TINY_RIG = """fluid.density = "870 kg/m^3"

@@ -131,10 +131,12 @@ def test_parameter_the_data_do_not_see_stays_at_its_start(nominal, virtual):
                                                      rel=0.2)
     assert res.uncertainty["actuator.E"] == math.inf
     assert res.params["valve.K_i"] == pytest.approx(alone.params["valve.K_i"], rel=1e-4)
-    # the same σ, but for the residual variance's one degree of freedom less (s² = Σr²/(N − n))
+    # the same local σ, but for the residual variance's one degree of freedom less
+    # (s² = Σr²/(N − n)); the reported one is at least the local one
     n_res = 2 * len(pts)
-    assert res.uncertainty["valve.K_i"] == pytest.approx(
-        alone.uncertainty["valve.K_i"] * math.sqrt((n_res - 1) / (n_res - 2)), rel=1e-3)
+    assert res.uncertainty_local["valve.K_i"] == pytest.approx(
+        alone.uncertainty_local["valve.K_i"] * math.sqrt((n_res - 1) / (n_res - 2)), rel=1e-3)
+    assert res.uncertainty["valve.K_i"] >= res.uncertainty_local["valve.K_i"]
 
 
 def test_virtual_rig_small_sine_has_the_linear_frf(nominal):
@@ -670,6 +672,22 @@ def test_example_c_fit_keeps_the_rigs_moving_mass(example_c_identified):
     assert m_fb == pytest.approx(camp.rig["load.mass"], rel=0.06)
     assert out["converged"]
     assert out["params"]["actuator.M"] == pytest.approx(m_fb, rel=0.01)
+
+
+def test_example_c_uncertainties_hold_on_the_cost_profile(example_c_identified):
+    """Issue 30 item 4: no reported 2σ interval of the actuator stage is narrower than the
+    data allow: refitting with a parameter held at either end of its interval raises the
+    cost at least as much as the quadratic ½(2)²s² (ρ ≥ 1, within the solver's tolerance),
+    and the mass's interval holds the force balance's (:func:`force_balance`)."""
+    camp, out = example_c_identified
+    stage = out["fit"]["stages"]["actuator"]
+    checked = {k for k, v in out["uncertainty"].items() if k in stage["profile"]}
+    assert {"actuator.E", "actuator.M", "actuator.b"} <= checked
+    for name in checked:
+        assert min(stage["profile"][name]) > 0.95, (name, stage["profile"][name])
+        assert out["uncertainty"][name] >= stage["uncertainty_local"][name]
+    m_fb, _ = force_balance(camp)
+    assert abs(out["params"]["actuator.M"] - m_fb) < 2 * out["uncertainty"]["actuator.M"]
 
 
 @pytest.mark.xfail(strict=True, reason="measured on the re-measured example_c: the fit's b "

@@ -23,18 +23,20 @@ excitation; every other run
 (steps, other positions, the largest amplitudes) is held out for cross-validation. ``--fit-runs``
 overrides (file names as in ``campaign.toml``).
 
-JSON: ``params`` (qualified name → SI value), ``uncertainty`` (standard deviations, SI),
+JSON: ``params`` (qualified name → SI value), ``uncertainty`` (standard deviations, SI: the
+larger of the local and the HAC sandwich's, :mod:`~hydrodesign.identification.uncertainty`,
+checked on the cost's profile in the actuator stage, :meth:`~.fit.GreyBoxFit.with_profile`),
 ``fit`` (per run: weighted RMS residual, largest dB / degree error, points; per stage:
-converged, status), ``validation`` (per held-out run and signal: NRMSE), ``cycles`` (per
-step run that limit-cycles and signal: ``frequency_hz`` and ``amplitude``, [rig, model],
+converged, status, ``uncertainty_local``, ``profile``: ρ at θ̂ ∓ 2σ), ``validation`` (per held-
+out run and signal: NRMSE), ``cycles`` (per step run that limit-cycles and signal:
+``frequency_hz`` and ``amplitude``, [rig, model],
 :func:`~hydrodesign.identification.validate.sustained_oscillation`), ``frf_check`` (per
-stepped-sine run, fitted or held out, and output: the largest dB and degree errors up to
-100 Hz of the fitted model's describing function, from its periodic steady state at each
-segment (:mod:`~hydrodesign.identification.periodic`), against the measured SIDF, and the
-points checked, noisy and without an orbit,
-:func:`~hydrodesign.identification.validate.frf_check`), ``reconstruction``,
-``internal_leakage`` (``stated``, ``nominal``, ``identified``: the valve's leakage with the
-spool centred and the ports blocked, m³/s,
+stepped-sine run, fitted or held out, and output: the largest dB and degree errors up to 100 Hz
+of the fitted model's describing function, from its periodic steady state at each segment
+(:mod:`~hydrodesign.identification.periodic`), against the measured SIDF, and the points
+checked, noisy and without an orbit, :func:`~hydrodesign.identification.validate.frf_check`),
+``reconstruction``, ``internal_leakage`` (``stated``, ``nominal``, ``identified``: the valve's
+leakage with the spool centred and the ports blocked, m³/s,
 :func:`~hydrodesign.identification.reconstruct.valve_internal_leakage`).
 ``--out`` writes the model file with the fitted values (sources say "identified from ...").
 A stage that does not converge is reported (``converged = false``, exit status 1).
@@ -170,6 +172,8 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
             fit = GreyBoxFit(current, pts, names, statics=statics)
             # on the orbits: the quasi-linear optimum in the NLP the orbit passes correct
             res = fit.solve(correction=fit.no_correction() if on_orbits else None)
+            if not on_orbits:
+                res = fit.with_profile(res)
             if on_orbits and res.converged:
                 say(f"{label} fit: quasi-linear optimum; now on the periodic "
                     f"orbits of {len(chosen)} runs")
@@ -193,7 +197,9 @@ def identify(campaign, model_text: str, where: str, fit_runs: list[str] | None =
         "fit": {"runs": fit_rows, "stages": {lab: {
             "converged": r.converged, "status": r.status, "iterations": r.iterations,
             "cost": r.cost, "sigma2": r.sigma2, "at_bound": r.at_bound,
-            "seconds": r.seconds, **({"orbit": orbit[lab]} if lab in orbit else {})}
+            "seconds": r.seconds, "uncertainty_local": r.uncertainty_local,
+            "profile": {k: list(v) for k, v in r.profile.items()},
+            **({"orbit": orbit[lab]} if lab in orbit else {})}
             for lab, r in stages}},
         "converged": all(r.converged for _, r in stages)
         and all(o["converged"] for o in orbit.values()),

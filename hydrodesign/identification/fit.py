@@ -60,9 +60,11 @@ dynamics of the reduced, physically structured model in the frequency domain. He
 - uncertainty: the Jacobian S = dr/dθ at the optimum with the trim eliminated by the implicit
   function theorem (dx₀/dθ = −c_x⁻¹ c_θ), covariance (SᵀS)⁻¹ s², s² = Σr²/(N − n) (the
   residual variance, so that a noise weight that is off by a factor does not bias the
-  uncertainty), computed on the identifiable subspace (:func:`_covariance`): a parameter
-  the data do not see has an infinite standard deviation, and does not make the others'
-  infinite. Standard deviations are reported in SI.
+  uncertainty), and the HAC sandwich that holds when model error makes the residuals of
+  neighbouring frequencies and of the outputs at one frequency err together; the larger is
+  reported (:mod:`~hydrodesign.identification.uncertainty`). Both are computed on the
+  identifiable subspace: a parameter the data do not see has an infinite standard deviation,
+  and does not make the others' infinite. Standard deviations are reported in SI.
 """
 
 from __future__ import annotations
@@ -83,12 +85,13 @@ from hydrodesign.core.trim import trim
 from .data import Campaign
 from .rig import COLUMNS, valve_alone
 from .sidf import SidfPoint, SidfTable, estimate_sidf
+from .uncertainty import fit_uncertainty
 
 #: weight λ of the pull to the start values in the NLP objective (module docstring)
 PRIOR_WEIGHT = 1e-3
-#: an eigen-direction of the column-normalised information matrix below this fraction of the
-#: largest eigenvalue is not identified (condition number 10¹²)
-IDENTIFIABLE_RTOL = 1e-12
+#: the profile check of a standard deviation holds each parameter at θ̂ ± this many σ
+#: (:meth:`GreyBoxFit.with_profile`): the reported 2σ interval is the one checked
+PROFILE_SIGMAS = 2.0
 #: a fitted parameter whose column of the SIDF residuals' sensitivity (noise units per unit
 #: of the scaled parameter, i.e. per 100 % change) has a norm below this at the start is not
 #: seen by the SIDF points (``GreyBoxFit`` ``hold_unseen``)
@@ -230,6 +233,13 @@ class FitResult:
     #: parameters held at their start because no SIDF point depends on them (only the rest
     #: values do: ``GreyBoxFit`` ``hold_unseen``); reported with an infinite uncertainty
     unseen: list[str] = dataclasses.field(default_factory=list)
+    #: the local standard deviations (SᵀS)⁻¹s², which assume independent residuals; the
+    #: reported ``uncertainty`` is the larger of these and the HAC sandwich's
+    #: (:mod:`~hydrodesign.identification.uncertainty`)
+    uncertainty_local: dict[str, float] = dataclasses.field(default_factory=dict)
+    #: per parameter checked on the cost's profile (:meth:`GreyBoxFit.with_profile`): the
+    #: ratio ρ of the cost's rise at θ̂ − kσ and θ̂ + kσ to the quadratic ½k²s²
+    profile: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
 
     @property
     def fitted_dae(self) -> Dae:
@@ -239,6 +249,8 @@ class FitResult:
     def as_dict(self) -> dict:
         return {"params": dict(self.params), "start": dict(self.start),
                 "uncertainty": dict(self.uncertainty),
+                "uncertainty_local": dict(self.uncertainty_local),
+                "profile": {k: list(v) for k, v in self.profile.items()},
                 "fit": {r: v.as_dict() for r, v in self.residuals.items()},
                 "converged": self.converged, "status": self.status,
                 "iterations": self.iterations, "cost": self.cost, "sigma2": self.sigma2,
@@ -673,36 +685,6 @@ class _LiftedStart:
         row = np.max(np.abs(M0), axis=1)
         row[row == 0] = 1.0
         return vals, row
-
-
-def _covariance(S: np.ndarray, sigma2: float) -> tuple[np.ndarray, np.ndarray]:
-    """(standard deviations, correlation matrix) of θ from the sensitivity S = dr/dθ: the
-    pseudo-inverse of SᵀS on its identifiable subspace. The columns are normalised first
-    (so that the threshold does not depend on the parameters' scaling); an eigen-direction
-    below :data:`IDENTIFIABLE_RTOL` of the largest is not identified, and a parameter with a
-    share of more than 10⁻⁶ in such a direction gets an infinite standard deviation (its
-    correlations NaN); a parameter the residuals do not depend on at all (a zero column,
-    e.g. a multiplicative parameter that starts at 0) likewise."""
-    n = S.shape[1]
-    norms = np.linalg.norm(S, axis=0)
-    seen = norms > 0
-    std = np.full(n, np.inf)
-    corr = np.full((n, n), np.nan)
-    if not seen.any():
-        return std, corr
-    Sn = S[:, seen] / norms[seen]
-    w, V = np.linalg.eigh(Sn.T @ Sn)
-    keep = w > IDENTIFIABLE_RTOL * max(float(w.max()), 1e-300)
-    cov_n = (V[:, keep] / w[keep]) @ V[:, keep].T * sigma2
-    lost = np.sum(V[:, ~keep] ** 2, axis=1) > 1e-6
-    idx = np.flatnonzero(seen)
-    d = np.diag(cov_n)
-    ok = (~lost) & (d > 0)
-    std[idx[ok]] = np.sqrt(d[ok]) / norms[idx[ok]]
-    sd_n = np.where(ok, np.sqrt(np.abs(d)), np.nan)
-    c = cov_n / np.outer(sd_n, sd_n)
-    corr[np.ix_(idx, idx)] = c
-    return std, corr
 
 
 class GreyBoxFit:
@@ -1435,6 +1417,42 @@ class GreyBoxFit:
         return self._result(th, w, converged, status, iterations, 0.0, points,
                             correction=correction)
 
+    def with_profile(self, result: FitResult, points: Sequence[FitPoint] | None = None,
+                     correction: tuple[np.ndarray, np.ndarray] | None = None,
+                     k: float = PROFILE_SIGMAS) -> FitResult:
+        """``result`` (the optimum of this fit against ``points`` with ``correction``, as
+        :meth:`solve` takes them) with each finite standard deviation checked on the profile
+        of the cost (Venzon & Moolgavkar 1988, *Appl. Stat.* 37:87): refits with the
+        parameter held at θ̂ ± kσ rise in cost by Δ± ≈ ½k²s² where the cost is quadratic; on
+        a flatter side (ρ = 2Δ/(k²s²) < 1) σ is widened to σ/√ρ, the quadratic through that
+        profile point, and checked once more there. ``result.profile`` holds the final ρ of
+        each side (at least 1 within the solver's tolerance once widened)."""
+        warm = dict(result.params)
+        base = self.solve(points=points, warm=warm, correction=correction)
+        cost0 = min(base.cost, result.cost)
+        unc = dict(result.uncertainty)
+        profile: dict[str, tuple[float, float]] = {}
+        for name in self.names:
+            sd = unc.get(name, math.inf)
+            if name in result.unseen or not (np.isfinite(sd) and sd > 0):
+                continue
+            for _ in range(2):
+                rho = []
+                for sign in (-1.0, 1.0):
+                    held = self.solve(points=points, warm=warm, correction=correction,
+                                      fixed={name: result.params[name] + sign * k * sd})
+                    rho.append(2.0 * (held.cost - cost0) / (k * k * result.sigma2)
+                               if held.converged else math.nan)
+                profile[name] = (rho[0], rho[1])
+                flattest = np.nanmin(rho) if np.isfinite(rho).any() else math.nan
+                if not (flattest < 1.0):
+                    break
+                sd /= math.sqrt(max(flattest, 1e-6))
+            unc[name] = sd
+        for t_name, src in self.tied.items():
+            unc[t_name] = unc.get(src, 0.0)
+        return dataclasses.replace(result, uncertainty=unc, profile=profile)
+
     def merit(self, params: Mapping[str, float], gains: np.ndarray) -> float:
         """The NLP's objective at ``params`` (SI) with the model gains at the points given
         (e.g. the orbits' describing functions in place of the quasi-linear ones): ½Σ of the
@@ -1505,9 +1523,17 @@ class GreyBoxFit:
             S = self._sensitivity(th, w, target, correction)[:, free]
             # a held unseen parameter was not fitted: a zero column, an infinite deviation
             S[:, [i for i, k in enumerate(names) if k in unseen]] = 0.0
-            std, corr = _covariance(S, sigma2)
+            # residual rows: two per point (its run's series, at its frequency), then the
+            # rest values (one series per step run)
+            series = [pt.run for pt in points for _ in range(2)] + \
+                [f"{self.statics[j].run} (rest)" for j, _ in self._static_rows]
+            index = [pt.frequency_hz for pt in points for _ in range(2)] + \
+                [0.0] * len(self._static_rows)
+            unc_fit = fit_uncertainty(S, r, sigma2, series, index)
+            std, corr, std_local = unc_fit.std, unc_fit.corr, unc_fit.local
         else:
             std, corr = np.full(len(free), np.inf), np.full((len(free), len(free)), np.nan)
+            std_local = std
         g = np.ravel(g)
         npt = len(points)
         static_model = g[2 * npt:]
@@ -1532,10 +1558,12 @@ class GreyBoxFit:
         # a standard deviation is a magnitude: |scale| (an additive parameter's scale is
         # negative for a negative start, e.g. an overlap); an unidentifiable direction
         # (singular or indefinite information matrix) has an infinite one, never NaN
-        unc = {k: float(sd * abs(s)) if np.isfinite(sd) else math.inf
-               for k, sd, s in zip(names, std, scale, strict=True)}
+        unc, unc_local = ({k: float(sd * abs(s)) if np.isfinite(sd) else math.inf
+                           for k, sd, s in zip(names, sds, scale, strict=True)}
+                          for sds in (std, std_local))
         for t_name, src in self.tied.items():  # tied parameters take their source's value
             params[t_name], unc[t_name] = values[src], unc.get(src, 0.0)
+            unc_local[t_name] = unc_local.get(src, 0.0)
         statics = {}
         for (j, col), val in zip(self._static_rows, static_model, strict=True):
             st = self.statics[j]
@@ -1548,7 +1576,7 @@ class GreyBoxFit:
         return FitResult(
             params=params,
             start={k: self.start[k] for k in names},
-            uncertainty=unc,
+            uncertainty=unc, uncertainty_local=unc_local,
             correlation=corr, residuals=residuals, points=points,
             model_gain=gains, converged=converged, status=status, iterations=iterations,
             cost=float(0.5 * np.sum(r ** 2)), sigma2=sigma2, seconds=seconds,

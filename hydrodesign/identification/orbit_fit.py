@@ -212,9 +212,9 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
             # the result where the correction was formed, whose residuals and Jacobian are
             # the orbits' exactly; the last pass's step (below ORBIT_STEP_TOL σ, or lowering
             # the cost by less than ORBIT_COST_RTOL of it, when converged) is not taken
-            return (fit.evaluate(params, targets, (d, theta_k), sol.converged,
-                                 f"{sol.status} (on the periodic orbits)", sol.iterations),
-                    log, settled)
+            at = fit.evaluate(params, targets, (d, theta_k), sol.converged,
+                              f"{sol.status} (on the periodic orbits)", sol.iterations)
+            return fit.with_profile(at, targets, (d, theta_k)), log, settled
         params, merit = trial, trial_merit
         if lam == 1.0 and full_before:
             orb, d_orb, at_k = trial_orb, trial_d, trial_found

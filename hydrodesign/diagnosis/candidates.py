@@ -32,10 +32,15 @@ plausible range stated per candidate.
   time domain (``timedomain.refine_joint``), the size and the precharge anchored at their
   starts (``Candidate.anchored``).
 
-- ``line-dynamics``: the lines between valve and actuator carry pressure waves: each a
-  ``LumpedLine`` (``components/line.py``, PHYSICS.md §4, 4 segments) of length L (both lines
-  alike), holding a tenth of the chamber's dead volume per metre, that volume taken out of
-  the chamber's dead volume (the total oil volume stays the one of the nominal model).
+- ``line-dynamics``: the lines between valve and actuator carry pressure waves. Where the
+  campaign's ``[rig]`` lists its lines (:func:`library`): each listed line as a modal line
+  (``ModalLine``, seed Appendix D) of its own length and diameter, the listed oil's density
+  and viscosity, the effective bulk modulus of the oil in the lines (the wave speed) free;
+  a listed line whose first resonance lies far above the measured band is no candidate.
+  Without listed lines: a ``LumpedLine`` (``components/line.py``, PHYSICS.md §4, 4
+  segments) of length L (both lines alike), holding a tenth of the chamber's dead volume per
+  metre, that volume taken out of the chamber's dead volume (the total oil volume stays the
+  one of the nominal model).
 - ``coulomb-friction``: smoothed Coulomb friction F_c·sgn(v) of seals (``Actuator`` effect
   ``coulomb_friction``).
 - ``valve-saturation``: the main-stage flow saturates at large strokes, the port windows being
@@ -238,6 +243,127 @@ def _tie_lines(dae: Dae) -> Dae:
         return ca.substitute(e, o, n)
     return dataclasses.replace(dae, f=sub(dae.f), g=sub(dae.g), h=sub(dae.h),
                                explicit={k: sub(v) for k, v in dae.explicit.items()})
+
+
+#: listed lines: (line name = the ``[rig]`` facts' prefix, valve port, chamber port, the
+#: chamber's dead-volume parameter); the band [Hz] their modes must cover, and the lowest
+#: frequency, as a multiple of the highest measured one, of a first line resonance that the
+#: data can still see (a line whose first resonance lies above it is only a volume)
+LISTED_LINES = (("line_1", "valve.A", "actuator.A", "V_10"),
+                ("line_2", "valve.B", "actuator.B", "V_20"))
+LINE_BAND_HZ = 1000.0
+LINE_VISIBLE_FACTOR = 2.0
+
+
+def listed_lines(facts: Mapping[str, float]) -> list[tuple[str, str, str, str, float, float]]:
+    """(name, valve port, chamber port, dead-volume parameter, length, inner diameter) of the
+    lines the ``[rig]`` facts list (``line_1.*``, ``line_2.*``), empty unless both are."""
+    out = []
+    for name, a, b, vol in LISTED_LINES:
+        length, diameter = facts.get(f"{name}.length"), facts.get(f"{name}.inner_diameter")
+        if length is None or diameter is None:
+            return []
+        out.append((name, a, b, vol, float(length), float(diameter)))
+    return out
+
+
+def _fluid(facts: Mapping[str, float]) -> tuple[float, float, float]:
+    """(ρ, E, ν) of the oil: the ``[rig]`` facts, else ISO VG 32."""
+    from hydrodesign.components.fluid import ISO_VG32
+
+    return (float(facts.get("fluid.density", ISO_VG32.density)),
+            float(facts.get("fluid.bulk_modulus", ISO_VG32.bulk_modulus)),
+            float(facts.get("fluid.kinematic_viscosity", ISO_VG32.kinematic_viscosity)))
+
+
+def listed_line_resonance(facts: Mapping[str, float]) -> float:
+    """The lowest quarter-wave frequency c/(4L) [Hz] of the listed lines at the listed oil's
+    wave speed c = √(E/ρ) (the first resonance of a line into a stiff chamber lies between
+    it and the half-wave c/(2L)); ∞ without listed lines."""
+    rho, E, _ = _fluid(facts)
+    lines = listed_lines(facts)
+    return min((math.sqrt(E / rho) / (4.0 * L) for *_, L, _ in lines), default=math.inf)
+
+
+def listed_line_specs(facts: Mapping[str, float], representation: str = "modal") -> list:
+    """The listed lines as ``LineSpec`` (valve port → chamber port) with their listed length
+    and diameter and the listed oil's density, bulk modulus and viscosity; ``modal``: modal
+    lines (``ModalLine``, seed Appendix D: the line with its chamber) with the modes below
+    :data:`LINE_BAND_HZ`; otherwise the representation named (e.g. ``exact``)."""
+    from hydrodesign.lines import LineSpec, parse_representation
+
+    rho, E, nu = _fluid(facts)
+    c = math.sqrt(E / rho)
+    return [LineSpec(name, a, b, L, d, rho=rho, E=E, nu=nu,
+                     representation=(Representation(
+                         "modal", max(2, math.ceil(2.0 * L * LINE_BAND_HZ / c)))
+                         if representation == "modal" else parse_representation(representation)),
+                     sources={"length": f"[rig] {name}.length",
+                              "inner_diameter": f"[rig] {name}.inner_diameter",
+                              "rho": "[rig] fluid.density",
+                              "nu": "[rig] fluid.kinematic_viscosity"})
+            for name, a, b, _, L, d in listed_lines(facts)]
+
+
+def without_listed_lines(system: System, facts: Mapping[str, float]) -> None:
+    """``system`` (lines as volume: each valve port joined to its chamber, the line's oil in
+    the chamber's dead volume) made ready for the listed lines: the joints removed and each
+    chamber back at its listed dead volume (changed in place)."""
+    pairs = {frozenset((a, b)) for _, a, b, _ in LISTED_LINES}
+    system.hydraulic = [j for j in system.hydraulic if frozenset(j) not in pairs]
+    act = system.components["actuator"]
+    values = dict(act.values)
+    for *_, vol, L, d in listed_lines(facts):
+        values[vol] -= math.pi * d * d / 4.0 * L
+    system.replace(type(act)(act.name, effects=dict(act.effects), **values))
+
+
+def _listed_line_dynamics(facts: Mapping[str, float]) -> Callable[[System], None]:
+    """``extend`` that puts the listed lines (:func:`listed_line_specs`, modal) between the
+    valve and the chambers (:func:`without_listed_lines`)."""
+    from hydrodesign.lines import insert_lines
+
+    def extend(system: System) -> None:
+        without_listed_lines(system, facts)
+        new = insert_lines(system, listed_line_specs(facts))
+        system.components, system.hydraulic, system.signals = (new.components, new.hydraulic,
+                                                               new.signals)
+    return extend
+
+
+def _tie_line_moduli(dae: Dae) -> Dae:
+    """One effective bulk modulus of the oil in both lines (``line_1.E``: one hose and oil)."""
+    sym = {s.name: dae.p[i] for i, s in enumerate(dae.parameters)}
+    old, new = sym["line_2.E"], sym["line_1.E"]
+
+    def sub(e: ca.SX) -> ca.SX:
+        return ca.substitute(e, old, new)
+    return dataclasses.replace(dae, f=sub(dae.f), g=sub(dae.g), h=sub(dae.h),
+                               explicit={k: sub(v) for k, v in dae.explicit.items()})
+
+
+def library(facts: Mapping[str, float] | None = None,
+            f_measured: float | None = None) -> dict[str, Candidate]:
+    """The candidates for a campaign with ``[rig]`` ``facts`` (SI): :data:`LIBRARY`, but for
+    ``line-dynamics`` where the facts list both lines: then each listed line with its own
+    length and diameter and the listed oil, freeing only what the facts cannot know, the
+    effective bulk modulus of the oil in the lines (hose compliance, air; the wave speed
+    √(E/ρ)), started at the listed oil's. With ``f_measured`` (the highest measured
+    frequency) a line whose first resonance lies above :data:`LINE_VISIBLE_FACTOR` times it
+    is no candidate (the data see it as a volume only)."""
+    facts = facts or {}
+    out = dict(LIBRARY)
+    if listed_lines(facts):
+        del out["line-dynamics"]
+        if f_measured is None or listed_line_resonance(facts) < LINE_VISIBLE_FACTOR * f_measured:
+            _, E, _ = _fluid(facts)
+            out["line-dynamics"] = Candidate(
+                "line-dynamics", "the listed valve-actuator lines carry pressure waves (modal "
+                "lines of the listed lengths and diameters; the oil's effective bulk modulus "
+                "in the lines in ¼ … 4 × the listed, wave speed ½ … 2 ×)",
+                {"line_1.E": lambda d, E=E: E}, _listed_line_dynamics(facts),
+                _tie_line_moduli, starts=MULTI_STARTS)
+    return out
 
 
 def _flow_force_gain(share: float) -> Callable[[Dae], float]:

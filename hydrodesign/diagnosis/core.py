@@ -96,7 +96,7 @@ from hydrodesign.identification.sidf import estimate_sidf
 
 from . import timedomain as td
 from .calibration import DEFAULT_NOMINAL, calibrate, stage_of
-from .candidates import LIBRARY, factor_range
+from .candidates import LIBRARY, Candidate, factor_range, library, listed_line_resonance
 
 #: penalty per added parameter on the validated gap (ranking and significance)
 PENALTY = 0.05
@@ -447,16 +447,19 @@ def _system_factory(model_text: str, where: str) -> Callable:
     return make
 
 
-def build_extended(model_text: str, where: str, names: Sequence[str]):
-    """The model with the candidates ``names`` applied; (dae, start values of their params)."""
+def build_extended(model_text: str, where: str, names: Sequence[str],
+                   lib: dict[str, Candidate] | None = None):
+    """The model with the candidates ``names`` of ``lib`` (default :data:`LIBRARY`) applied;
+    (dae, start values of their params)."""
+    lib = LIBRARY if lib is None else lib
     make = _system_factory(model_text, where)
     system = make()
     starts: dict[str, float] = {}
     for n in names:
-        LIBRARY[n].extend(system)
+        lib[n].extend(system)
     dae = system.flatten()
     for n in names:
-        c = LIBRARY[n]
+        c = lib[n]
         if c.tie is not None:
             dae = c.tie(dae)
         starts.update({k: float(f(dae)) for k, f in c.params.items()})
@@ -530,7 +533,7 @@ REFIT_MAX_ITER = 150
 
 
 def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
-                    newest: str | None, starts: dict[str, float],
+                    newest: Candidate | None, starts: dict[str, float],
                     statics: Sequence[StaticPoint] = ()) -> tuple[FitResult, GreyBoxFit]:
     """The training fit (with the rest values ``statics``) and its NLP; for a candidate with
     start factors
@@ -539,11 +542,11 @@ def _fit_multistart(dae, train: Sequence[FitPoint], fitted: Sequence[str],
     training cost kept. One NLP serves all the factors (``GreyBoxFit.solve_starts``: the
     starts are data of the NLP), left at the best start, which the later refits of the
     candidate reuse."""
-    factors = LIBRARY[newest].starts if newest is not None else ()
+    factors = newest.starts if newest is not None else ()
     if not factors:
         fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR, statics=statics)
         return fit.solve(max_iter=REFIT_MAX_ITER), fit
-    own = [k for k in LIBRARY[newest].params if k in fitted]
+    own = [k for k in newest.params if k in fitted]
     tries = [({k: f * starts[k] for k in own},
               {k: (f * starts[k], *factor_range(starts[k])) for k in own}) for f in factors]
     fit = GreyBoxFit(dae, train, fitted, eps_floor=EPS_FLOOR, start=tries[0][0],
@@ -621,8 +624,14 @@ def refit(point: dict) -> dict:
         return {"names": names, "params": {}, "score": failed, "gap_after": math.inf,
                 "gap_train": math.inf, "converged": False,
                 "status": f"failed: {type(exc).__name__}: {str(exc)[:160]}",
-                "added": sum(len(LIBRARY[n].params) for n in names), "refined_in_time": [],
-                "at_bound": []}
+                "added": sum(len(_library(point)[n].params) for n in names),
+                "refined_in_time": [], "at_bound": []}
+
+
+def _library(point: dict) -> dict[str, Candidate]:
+    """The candidates of a refit's campaign (``point["facts"]``, its ``[rig]``, and
+    ``point["f_measured"]``, :func:`~hydrodesign.diagnosis.candidates.library`)."""
+    return library(point.get("facts"), point.get("f_measured"))
 
 
 def _refit(point: dict) -> dict:
@@ -636,24 +645,25 @@ def _refit(point: dict) -> dict:
     Returns the fitted parameters, the held-out Score, the training gap (of the last fit,
     against its defect-corrected points) and status."""
     names = list(point["names"])
-    dae, starts = build_extended(point["model"], point["where"], names)
+    lib = _library(point)
+    dae, starts = build_extended(point["model"], point["where"], names, lib)
     hold = _known(dae, point.get("hold") or {})
     dae = dae.with_parameters(**{**_known(dae, point["fixed"]), **hold})
-    own = [k for n in names for k in LIBRARY[n].params]
+    own = [k for n in names for k in lib[n].params]
     fitted = list(dict.fromkeys([*point["nominal_params"], *own]))
     fitted = [k for k in fitted if k in set(dae.parameter_names) and k not in hold
               and dae.uses(k)]
     newest = names[-1] if names else None
-    res, fit = _fit_multistart(dae, point["train"], fitted, newest, starts,
-                               point.get("statics") or ())
+    res, fit = _fit_multistart(dae, point["train"], fitted, lib[newest] if newest else None,
+                               starts, point.get("statics") or ())
     params = {**dict(res.params), **hold}
     fdae = res.fitted_dae
     wins = point.get("windows") or []
     train_w = [w for w in wins if w.role == "train"]
-    newest_params = list(LIBRARY[newest].params) if newest else []
+    newest_params = list(lib[newest].params) if newest else []
 
     def span(k: str) -> tuple[float, float]:
-        return LIBRARY[newest].range_of(dae, k, starts.get(k, params[k]))
+        return lib[newest].range_of(dae, k, starts.get(k, params[k]))
     # the parameters the SIDF cannot determine or puts at a bound: fitted in the time domain,
     # one alone by a grid and Brent, several together (from their starts, the SIDF having
     # said nothing of them) by a grid on the first and Nelder-Mead, together with the
@@ -681,7 +691,7 @@ def _refit(point: dict) -> dict:
                       if k in fitted})
         found, _ = td.refine_joint(fdae.with_parameters(**{k: starts[k] for k in refined}),
                                    spans, train_w, point["sample_rate"],
-                                   anchored=LIBRARY[newest].anchored)
+                                   anchored=lib[newest].anchored)
         params.update(found)
         fdae = fdae.with_parameters(**found)
     runs = point.get("runs")
@@ -717,7 +727,7 @@ def _refit(point: dict) -> dict:
     return {"names": names, "params": params, "score": score, "gap_after": score.gap,
             "gap_train": gap_of(res), "converged": res.converged,
             "status": "; ".join([res.status, *notes]),
-            "added": sum(len(LIBRARY[n].params) for n in names), "refined_in_time": refined,
+            "added": sum(len(lib[n].params) for n in names), "refined_in_time": refined,
             "at_bound": bound}
 
 
@@ -809,13 +819,15 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
                       refit_round: Callable[[list[str], dict[str, float], list[str], int],
                                             list[dict]],
                       max_effects: int = 2,
-                      say: Callable[[str], None] = lambda s: None) -> Selection:
+                      say: Callable[[str], None] = lambda s: None,
+                      lib: dict[str, Candidate] | None = None) -> Selection:
     """Greedy forward selection with a one-step lookahead (module docstring, item 5;
     :func:`significant`, :data:`LOOKAHEAD`). ``calibrated``: the calibrated model's
     parameters, ``score0`` its held-out score and ``train_gap0`` its training gap;
     ``refit_round(selected, hold, pool, round)``: one :func:`refit` result per candidate of
     ``pool`` on top of ``selected`` (``hold``: parameters held at their values)."""
     pool = list(pool)
+    lib = LIBRARY if lib is None else lib
     nominal_gap = score0.gap
     valve_fixed = {k: v for k, v in calibrated.items() if stage_of(k) == "valve"}
     selected: list[str] = []
@@ -842,10 +854,10 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
                 + (f"; {r['status']}" if str(r["status"]).startswith("failed")
                    or "discarded" in str(r["status"]) else ""))
         ranked = sorted(zip(pool, results, strict=True), key=lambda t: t[1]["gap_after"]
-                        * (1 + PENALTY * len(LIBRARY[t[0]].params)))
+                        * (1 + PENALTY * len(lib[t[0]].params)))
         for n, r in ranked:
-            k = len(LIBRARY[n].params)
-            own = {p: v for p, v in r["params"].items() if p in LIBRARY[n].params}
+            k = len(lib[n].params)
+            own = {p: v for p, v in r["params"].items() if p in lib[n].params}
             sig = (bool(r["converged"]) and not r["at_bound"]
                    and significant(current.gap, r["score"], k))
             if rnd == 1 or sig:  # each candidate's own score: alone on the calibrated model
@@ -856,13 +868,13 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
         # the best candidate whose fit converged inside its parameter ranges
         eligible = [(n, r) for n, r in ranked if r["converged"] and not r["at_bound"]]
         best, res = eligible[0] if eligible else (None, None)
-        k_best = len(LIBRARY[best].params) if best else 0
+        k_best = len(lib[best].params) if best else 0
         if tentative is not None:
             # the lookahead round: the pair stands only if its second is significant on top
             # of the first and the pair against the calibrated model with both
             # candidates' parameters counted
             first, res_first = tentative
-            k_pair = k_best + len(LIBRARY[first].params)
+            k_pair = k_best + len(lib[first].params)
             if best is None or not (significant(current.gap, res["score"], k_best)
                                     and significant(nominal_gap, res["score"], k_pair)):
                 say(f"lookahead: no partner makes {first} significant; it is not selected")
@@ -870,7 +882,7 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
                 current, final_train_gap, tentative = score0, train_gap0, None
                 break
             # both members are scored as the pair (neither alone closed the gap)
-            own = {p: v for p, v in res["params"].items() if p in LIBRARY[first].params}
+            own = {p: v for p, v in res["params"].items() if p in lib[first].params}
             scores[first] = dataclasses.replace(
                 scores[first], params=own, gap_after=res["gap_after"],
                 shrink=1 - res["gap_after"] / nominal_gap, round=rnd,
@@ -909,59 +921,30 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
 
 
 def nominal_model_text(campaign: Campaign) -> str:
-    """The diagnosis's default nominal model (issue 5 item 2): the campaign's ``[rig]`` facts
-    with the default nominal structure — reduced three-stage valve with *ideal critical-centre
-    ports* (no radial clearance, no port leakage: ``clearance=0``), its pilot dynamics, the
-    actuator with the listed viscous friction and bearing leakage, lines as volume, constant
-    supply, ideal sensors. (``hydrodesign identify`` starts from a radial clearance
-    instead; a clearance is a port-geometry effect the diagnosis must not assume.) The pilot
-    flow gain is constant up to the pilot-flow limit (``pilot_gain=False``; ``identify``'s
-    nominal lets it fade with the opening). Measured with the fading gain (session 10,
-    example_c): the calibrated valve fits better (held-out valve run 10.6 noise units,
-    before 22), but the nominal gap rises to 10.8 (SIDF 14.8, time 3.6; before 8.63), one
-    held-out actuator unit (a050 x_p) at 43, and the base-compliance and leakage refits,
-    at their bounds, halve it (shrink 0.57, not significant). Measured again with the null
-    leakage and the cavitation floor (session 13, whole library, two workers): example_c
-    selects nothing (nominal gap 5.62, constant gain 8.18), example_b supply-sag (99.9 →
-    19.6, pump 27.9 L/min), and example_a (session 12) spool-overlap alone (26.0 µm, shrink
-    0.41), which the constant gain did not find over every frequency then; but on the withheld
-    study two cases the constant gain passes fail: sensor-dynamics (nothing selected: from
-    all three starts the training fit gives 39.7 Hz for 40, then its defect-corrected refit
-    ends with the trim's constraints violated at 151 Hz; with that refit discarded,
-    sensor-dynamics shrinks the gap by 0.46 only and a supply-sag joins it) and
-    spool-underlap (entrained-air selected with it, remaining gap 7.4). With the corrected
-    refit started from the fit before it (session 14, :func:`_refit`) both pass with the
-    fading gain: sensor-dynamics 40.5 Hz, shrink 0.909, remaining gap 0.74; spool-underlap
-    alone, 19.2 µm, shrink 0.968, remaining 1.36. The examples with the fading gain on this
-    engine (session 15, whole library, two workers, casadi 3.8.2): example_a spool-overlap
-    alone, 26.0 µm for 25, shrink 0.409, remaining 3.56 (952 s, partly beside other work);
-    example_b supply-sag, 27.9 L/min, shrink 0.804 (802 s); example_c nothing, gap 5.62
-    (462 s; the constant gain: 301 s, session 12). The constant gain on this engine
-    (session 15) finds example_a's overlap too: spool-overlap alone, 25.8 µm, shrink 0.45
-    (746 s; 558 s since the multistart shares one NLP per candidate), and example_b's supply
-    sag (675 s; 504 s). Kept constant: with the fading gain the clean withheld campaign of
-    the default run (``TEST_CAMPAIGN``) is left unexplained (held-out gap 1.86 above the
-    noise level 1.5, nothing selected), and every diagnosis takes about 1.5 times as long.
+    """The diagnosis's default nominal model: the campaign's ``[rig]`` facts with the default
+    nominal structure (``identification.rig_model.model_from_campaign``) — the reduced
+    three-stage valve with its pilot dynamics and a constant pilot flow gain up to the
+    pilot-flow limit (``pilot_gain=False``), the actuator with the listed viscous friction and
+    bearing leakage, lines as volume, constant supply, ideal sensors, the cavitation floor of
+    the oil — and the valve's null leakage as the datasheet states it:
 
-    The valve's laminar null leakage (``null_leakage=True``, parameter ``valve.G_m``, Merritt's
-    practical critical-centre valve: the ports keep the ideal flow gain at null; started at
-    the conductance that passes the datasheet's ``valve.internal_leakage`` alone when the
-    campaign states it, ``rig_model.null_leakage_setting``) and the
-    cavitation floor of the oil (``cavitation=True``) are part of the nominal, as in
-    ``identify``'s: every real critical-centre valve leaks through its radial clearance (a
-    datasheet's "internal leakage at null"), and its conductance is calibrated with the
-    other leakage, the bearing leakage; oil cannot be drawn below 0 bar. Measured on
-    ``example_c`` (issue 4, no effect beyond its facts): the chambers' pressure–flow slope
-    is several times the listed bearing leakage, and every large run touches 0 bar.
-    Without the two, ``example_a``'s overlap (2.5 % of the stroke) was not found
-    (session 7: the overlap refit at the end of its range, gap 8.67 → 9.24); with them it
-    is (``--candidates spool-overlap spool-underlap --f-max 60``: gap 14.4 → 1.41, d =
-    20.4 µm). The across-the-piston leakage (C_li) stays a candidate; the entrained-air
-    candidate is then seen by its effect at the operating pressures."""
+    - with ``valve.internal_leakage`` listed, the main spool's radial clearance at which the
+      critical-centre ports (seed (2.24): open area h√(x² + c_r²)) together with Merritt's
+      laminar leakage of that clearance pass the stated flow
+      (``rig_model.null_leakage_setting``). The leakage then flows where a real valve's does,
+      through the clearance of the lands, so it changes with the opening and with an overlap
+      of the lands as the rig's does (a land-independent conductance would leak through an
+      overlapped spool at null, where the rig's does not);
+    - without the fact, ideal critical-centre ports (no clearance) with Merritt's laminar
+      leakage of the seed's 2 µm clearance: a port geometry that the facts do not state is
+      not assumed.
+
+    The leakage's conductance is calibrated with the bearing leakage."""
     from hydrodesign.identification.rig_model import model_from_campaign
 
-    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False, null_leakage=True,
-                               cavitation=True)
+    stated = "valve.internal_leakage" in campaign.rig
+    return model_from_campaign(campaign, clearance=None if stated else 0.0, pilot_gain=False,
+                               null_leakage=True, cavitation=True)
 
 
 def _sweep(fn, grid, scheduler, workers, desc):
@@ -1025,6 +1008,16 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     if not pts_train or not pts_held:
         raise InputError(f"{campaign.path or campaign.name}: no usable SIDF points in the "
                          f"training or held-out runs")
+    # the candidates of this campaign: those whose size the [rig] facts fix take it from
+    # them (candidates.library); a listed line far above the measured band is none
+    facts = dict(campaign.rig)
+    f_measured = max(p.frequency_hz for p in [*pts_train, *pts_held])
+    lib = library(facts, f_measured)
+    for n in [n for n in pool if n not in lib]:
+        say(f"{n}: not a candidate here (the listed lines' first resonance, "
+            f"{listed_line_resonance(facts):.0f} Hz, lies far above the measured "
+            f"{f_measured:.0f} Hz)")
+    pool = [n for n in pool if n in lib]
     _, info = loads_model(model_text, where)
     dae0 = info.dae
     nominal_params = [n for n in nominal_params if n in dae0.parameter_names and dae0.uses(n)]
@@ -1054,7 +1047,8 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
     say(f"nominal gap {nominal_gap:.3g} (SIDF {score0.g_f:.3g}, time {score0.g_t:.3g})")
     base = {"model": model_text, "where": where, "nominal_params": act_params,
             "train": pts_train, "held": pts_held, "windows": wins, "runs": sim_runs,
-            "sample_rate": campaign.sample_rate, "statics": statics}
+            "sample_rate": campaign.sample_rate, "statics": statics, "facts": facts,
+            "f_measured": f_measured}
     # refits start from the model's own values of the actuator-stage parameters and from the
     # candidates' start values (GreyBoxFit bounds each parameter to [1/4, 4] × its start, so
     # starting from an earlier fit would let the bounds drift); the valve stage stays fixed
@@ -1066,7 +1060,7 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
                 for n in pool]
         return _sweep(refit, grid, scheduler, workers, f"diagnose round {rnd}")
     sel = forward_selection(pool, cal.params, score0, cal.train_gap, refit_round,
-                            max_effects, say)
+                            max_effects, say, lib)
     selected, scores, current, fixed = sel.selected, sel.scores, sel.score, sel.params
     final_train_gap = sel.train_gap
     steps = [w for w in wins if w.role == "report"]
@@ -1077,7 +1071,7 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
                                      signals=("x_p", "x_m", "dp"))
         steps_final = steps_nominal
         if selected:
-            dae_f, _ = build_extended(model_text, where, selected)
+            dae_f, _ = build_extended(model_text, where, selected, lib)
             steps_final = td.residuals(dae_f.with_parameters(**_known(dae_f, fixed)), steps,
                                        campaign.sample_rate, signals=("x_p", "x_m", "dp"))
     explained = explained_by(current, attributed=bool(selected))

@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 
 from hydrodesign.cli import main
-from hydrodesign.commands.identify import fitted_model_text
 from hydrodesign.core.frequency import bode
 from hydrodesign.core.linearise import linearise
 from hydrodesign.identification import rig
 from hydrodesign.identification.campaign import read_campaign, write_campaign
 from hydrodesign.identification.fit import FitPoint, GreyBoxFit, fit_points
+from hydrodesign.identification.pipeline import fitted_model_text
 from hydrodesign.identification.reconstruct import (
     bulk_modulus_from_omega_h,
     chamber_volumes,
@@ -381,7 +381,7 @@ def test_pilot_flow_gain_identified_from_the_amplitude_dependence(nominal):
     within 3σ of their reported uncertainty (measured 0.596 ± 0.004, 0.1488 ± 0.0012), and
     the fit's cost is no higher than the truth's. (The limit itself trades with the fading
     gain near its corner: measured 0.264 m/s, not asserted.)"""
-    from hydrodesign.commands.identify import VALVE_PARAMETERS
+    from hydrodesign.identification.pipeline import VALVE_PARAMETERS
     from hydrodesign.identification.valve_stage import fit_valve_stage
 
     _, _, nom = nominal
@@ -412,7 +412,7 @@ def test_identify_valve_stage_fits_example_c_valve_runs(nominal):
     single-sinusoid DF inside the spool loop is approximate), meets it in the SIDF of the
     fitted model's simulation of the measured run (measured −0.25 dB / −4.2°). The fading
     share comes out well inside its range (measured 0.77 over 0.16 of the pilot flow)."""
-    from hydrodesign.commands.identify import VALVE_PARAMETERS
+    from hydrodesign.identification.pipeline import VALVE_PARAMETERS
     from hydrodesign.identification.validate import model_sidf, sidf_errors, validate_run
     from hydrodesign.identification.valve_stage import fit_valve_stage
 
@@ -632,10 +632,11 @@ def test_example_c_rest_values_need_the_radial_clearance(nominal_plain):
 @pytest.fixture(scope="module")
 def example_c_identified():
     """``identify`` on example_c with its default fit runs, cross-validated on the others."""
-    from hydrodesign.commands.identify import identify
+    from hydrodesign.identification import identify
 
     camp = read_campaign(f"{DATA}/example_c")
-    return camp, identify(camp, model_from_campaign(camp), "nominal", None, validation=True)
+    return camp, identify(camp, model_from_campaign(camp), where="nominal",
+                          validation=True).as_dict()
 
 
 def force_balance(camp) -> tuple[float, float]:
@@ -744,12 +745,12 @@ def test_example_c_chamber_pressures_stay_above_zero_as_the_rigs():
 @pytest.fixture(scope="module")
 def example_c_every_run():
     """identify on every stepped-sine run of example_c, with validation."""
-    from hydrodesign.commands.identify import identify
+    from hydrodesign.identification import identify
 
     camp = read_campaign(f"{DATA}/example_c")
     runs = [r.file for r in camp.runs if r.excitation == "stepped-sine"]
-    return camp, runs, identify(camp, model_from_campaign(camp), "nominal", runs,
-                                validation=True)
+    return camp, runs, identify(camp, model_from_campaign(camp), where="nominal",
+                                fit_runs=runs, validation=True).as_dict()
 
 
 @pytest.mark.slow

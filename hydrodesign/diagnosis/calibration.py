@@ -18,9 +18,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from hydrodesign.commands.identify import ACTUATOR_PARAMETERS, VALVE_PARAMETERS
 from hydrodesign.core.system import Dae
 from hydrodesign.identification.fit import FitPoint, FitResult, GreyBoxFit, StaticPoint
+from hydrodesign.identification.pipeline import ACTUATOR_PARAMETERS, VALVE_PARAMETERS
 from hydrodesign.identification.valve_stage import fit_valve_stage
 
 #: the parameters calibrated by default: both stages of ``hydrodesign identify``

@@ -4,14 +4,14 @@ cross-validation on held-out runs and the reconstructed physical parameters (PHY
 Needs a campaign: ``ctx.cache["campaign"]`` (a :class:`~hydrodesign.identification.data.Campaign`)
 and the model text ``ctx.cache["campaign_model_text"]`` (default: the nominal model of the
 campaign's ``[rig]``, :func:`~hydrodesign.identification.rig_model.model_from_campaign`).
-A result already computed by ``hydrodesign identify`` may be passed as
-``ctx.cache["identification"]`` (the dict of :func:`hydrodesign.commands.identify.identify`,
-``_objects`` included). Without a campaign the chapter says so and is otherwise empty.
+A result already computed may be passed as ``ctx.cache["identification"]`` (an
+:class:`~hydrodesign.identification.pipeline.Identification`). Without a campaign the
+chapter says so and is otherwise empty.
 """
 
 from __future__ import annotations
 
-from ..document import ChapterContent, Figure, ReportContext
+from ..content import ChapterContent, Figure, ReportContext
 from ..markup import Column, Markup, code, esc, figure, paragraph, table
 
 TITLE = "Identification"
@@ -28,14 +28,15 @@ def identification(ctx: ReportContext) -> ChapterContent:
             "No measurement campaign was given, so nothing was identified.")))
     result = ctx.cache.get("identification")
     if result is None:
-        from hydrodesign.commands.identify import identify
-        from hydrodesign.identification.rig_model import model_from_campaign
+        from hydrodesign.identification.pipeline import identify
 
-        text = ctx.cache.get("campaign_model_text") or model_from_campaign(campaign)
         ctx.notify("identification: fitting and cross-validating")
-        result = identify(campaign, text, "campaign model")
-        ctx.cache["identification"] = result
-    objs = result.get("_objects", {})
+        ident = identify(campaign, ctx.cache.get("campaign_model_text") or None,
+                         where="campaign model")
+        ctx.cache["identification"] = ident
+    else:
+        ident = result
+    result = ident.as_dict()
     body: list[str] = []
     figures: list[Figure] = []
     stages = result["fit"]["stages"]
@@ -69,7 +70,7 @@ def identification(ctx: ReportContext) -> ChapterContent:
                        Column("max |error|", "deg", align="right"),
                        Column("Points", align="right")], rows,
                       "Fit residuals per run", "tab:id-fit"))
-    for label, res in objs.get("stages", []):
+    for label, res in ident.stages:
         path = ctx.figure_path(f"id_fit_{label}", ".png")
         res.plot(str(path))
         figures.append(Figure(path, Markup(f"Measured SIDF (markers, ±1σ) and fitted model "
@@ -85,7 +86,7 @@ def identification(ctx: ReportContext) -> ChapterContent:
             "measured excitation and its position controller; NRMSE = ‖y_sim − y‖ / ‖y − ȳ‖."))
         body.append(table([Column("Run")] + [Column(s, "%", align="right") for s in signals],
                           rows, "Cross-validation NRMSE per run and signal", "tab:id-val"))
-        for run, v in objs.get("validations", {}).items():
+        for run, v in ident.validations.items():
             if v.measured.excitation != "step":
                 continue
             stem = run.rsplit("/", 1)[-1].split(".")[0]

@@ -39,7 +39,6 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -277,23 +276,6 @@ def insert_lines(system: System, lines: Sequence[LineSpec],
     return out
 
 
-def with_lines(model: System | str | Path | None, spec: str | Representation | None,
-               lines: Sequence[LineSpec] | None = None):
-    """The model with its lines in the representation ``spec`` (``None``: each line's own).
-
-    ``model`` is a model file path (``None``: the embedded default), read with
-    :func:`hydrodesign.modelfile.load_model` and returned as ``(System, ModelInfo)``; or a
-    System without the lines' connections plus the ``lines``, returned as a System.
-    """
-    if isinstance(model, System):
-        if lines is None:
-            raise ValueError("with_lines(System, spec): give the lines (LineSpec) too")
-        return insert_lines(model, lines, spec)
-    from .modelfile import load_model
-
-    return load_model(model, lines=spec)
-
-
 # ---- the exact composition ------------------------------------------------------------------
 @dataclass
 class ExactResult:
@@ -390,5 +372,30 @@ def exact_frequency_response(system: System, lines: Sequence[LineSpec], input: s
     return ExactResult(fr, cut_dae, op, friction)
 
 
+def frequency_response(model, input: str, output: str, f_hz: Iterable[float],
+                       at: Mapping[str, float] | None = None,
+                       free: Iterable[str] | None = None,
+                       exact: Representation | None = None) -> FrequencyResponse:
+    """FRF ``output``/``input`` of a loaded model (a :class:`~hydrodesign.modelfile.ModelInfo`)
+    at its trim (``at``, ``free`` as for :func:`~hydrodesign.core.trim.trim`).
+
+    ``exact=None``: the state-space response of ``model.dae`` (its lines in their time-domain
+    representations) linearised at the trim; ``exact`` a frequency-domain representation
+    (``exact:...``): :func:`exact_frequency_response` of ``model.base`` with ``model.lines``
+    as four-poles."""
+    if exact is not None:
+        return exact_frequency_response(model.base, model.lines, input, output, f_hz, at=at,
+                                        free=free, friction=exact.friction,
+                                        label=f"{model.name}, lines {exact}").response
+    from .core.frequency import bode
+    from .core.linearise import linearise
+    from .core.trim import trim
+
+    op = trim(model.dae, at=at, free=free)
+    ss = linearise(model.dae, op, inputs=[input], outputs=[output])
+    return bode(ss, input, output, f_hz=np.asarray(list(f_hz), dtype=float), label=model.name)
+
+
 __all__ = ["CHAMBERS", "KINDS", "ExactResult", "LineCut", "LineSpec", "Representation",
-           "exact_frequency_response", "insert_lines", "parse_representation", "with_lines"]
+           "exact_frequency_response", "frequency_response", "insert_lines",
+           "parse_representation"]

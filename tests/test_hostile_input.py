@@ -19,8 +19,8 @@ from pathlib import Path
 import pytest
 from test_fuzz_cli import campaign_text
 
-from hydrodesign import cli
 from hydrodesign.cli import main
+from hydrodesign.commands import info as info_command
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "hydrodesign" / "data" / "default.toml"
@@ -138,7 +138,7 @@ def test_internal_error_exits_1_and_debug_keeps_the_traceback(capsys, here, monk
     def broken(args):
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr(cli, "cmd_info", broken)
+    monkeypatch.setattr(info_command, "cmd_info", broken)
     refused(capsys, here, "info", status=1,
             needles=("internal error: ZeroDivisionError: a bug", "--debug"))
     with pytest.raises(ZeroDivisionError):

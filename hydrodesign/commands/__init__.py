@@ -1,2 +1,4 @@
-"""Sub-commands of ``hydrodesign`` beyond the core ones, one module each (see
-``hydrodesign.cli._command_modules``): a module defines ``register(subparsers, parents)``."""
+"""The sub-commands of ``hydrodesign``, one module each: a command module defines
+``register(subparsers, parents)`` (found by ``hydrodesign.cli._command_modules``) and parses
+its arguments, calls the library and prints or writes the result; :mod:`.shared` holds the
+steps they share."""

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..cli import count, finite
+from .shared import count, finite
 
 #: The most piston positions a control command analyses (each is a trim and a linearisation).
 MAX_POSITIONS = 25
@@ -48,21 +48,23 @@ def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
 
 
 def _write(path: str | None, data: dict) -> None:
-    from hydrodesign.cli import _wrote
     from hydrodesign.io import atomic_write
+
+    from .shared import wrote
 
     text = json.dumps(data, indent=1, default=float)
     if path:
         with atomic_write(path) as fh:
             fh.write(text)
-        _wrote(path)
+        wrote(path)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from hydrodesign.cli import _load
     from hydrodesign.control.compare import compare
 
-    system, _, _ = _load(args)
+    from .shared import load
+
+    system, _, _ = load(args)
     data = compare(system, n_positions=args.positions, simulate=not args.no_simulation)
     for row in data["strategies"]:
         stable = all(p["stable"] for p in row["positions"])
@@ -74,16 +76,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_dp_loop(args: argparse.Namespace) -> int:
-    from hydrodesign.cli import _load
     from hydrodesign.control.compare import dp_loop_json
     from hydrodesign.control.dp_loop import robust_dp_loop
     from hydrodesign.control.hinf import hinf_comparison
     from hydrodesign.control.plant import NAMES, plant_cases, stroke_positions
     from hydrodesign.errors import InputError
 
+    from .shared import load
+
     if not 0 <= args.valve_tolerance < 1:
         raise InputError(f"--valve-tolerance {args.valve_tolerance}: give a fraction in [0, 1)")
-    system, _, dae = _load(args)
+    system, _, dae = load(args)
     tol = args.valve_tolerance
     scales = (1 - tol, 1 + tol) if tol > 0 else (1.0,)
     cases = plant_cases(dae, stroke_positions(dae, args.positions), valve_scales=scales)
@@ -107,7 +110,6 @@ def cmd_dp_loop(args: argparse.Namespace) -> int:
 def cmd_codegen(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from hydrodesign.cli import _load, _wrote
     from hydrodesign.control.codegen import (
         as_json,
         build,
@@ -119,9 +121,11 @@ def cmd_codegen(args: argparse.Namespace) -> int:
     from hydrodesign.errors import InputError
     from hydrodesign.io import atomic_write
 
+    from .shared import load, wrote
+
     if not args.rate > 0:
         raise InputError(f"--rate {args.rate}: give a positive sample rate in Hz")
-    system, _, dae = _load(args)
+    system, _, dae = load(args)
     dc = design_export(dae, rate_hz=args.rate, n_positions=args.positions)
     try:
         cc = build(dc, args.out, compile=not args.no_compile)
@@ -141,7 +145,7 @@ def cmd_codegen(args: argparse.Namespace) -> int:
         for k in range(U.shape[0]):
             vals = [*U[k], *y_c[k], *y_py[k]]
             fh.write(f"{k}," + ",".join(f"{v:.17g}" for v in vals) + "\n")
-    _wrote(path)
+    wrote(path)
     dev = np.abs(y_c - y_py).max(axis=0) / np.maximum(np.abs(y_py).max(axis=0), 1e-300)
     print("compiled C vs scipy dlsim, max deviation / range: "
           + ", ".join(f"{o} {d:.2e}" for o, d in zip(dc.outputs, dev, strict=True)))

@@ -80,12 +80,13 @@ def _print(title: str, vals) -> None:
 
 
 def cmd_optimise(args: argparse.Namespace) -> int:
-    from hydrodesign.cli import _load, _Progress, _wrote
     from hydrodesign.cushion import optimise, write_design
 
+    from .shared import Progress, load, wrote
+
     spec = spec_of(args)
-    system, info, dae = _load(args)
-    bar = _Progress(12, "cushion")
+    system, info, dae = load(args)
+    bar = Progress(12, "cushion")
     try:
         run = optimise(system, dae, args.type, spec, progress=bar.step)
     finally:
@@ -111,10 +112,10 @@ def cmd_optimise(args: argparse.Namespace) -> int:
                                                    "scenarios": _figures(run.taper_validations)}}
                                         if run.taper is not None else {})}},
                       fh, indent=2)
-        _wrote(args.json)
+        wrote(args.json)
     if args.out:
         write_design(args.out, run.design.geometry, args.end)
-        _wrote(args.out)
+        wrote(args.out)
     _png(args.png, system, spec, run.validations, run.baseline_validations)
     return 0
 
@@ -122,17 +123,17 @@ def cmd_optimise(args: argparse.Namespace) -> int:
 def _png(path: str | None, system, spec, validations, baseline=()) -> None:
     if not path:
         return
-    from hydrodesign.cli import _save_png
     from hydrodesign.cushion import find_actuator
     from hydrodesign.cushion.plot import plot_responses
 
+    from .shared import save_png
+
     act = find_actuator(system)
-    _save_png(lambda: plot_responses(validations, spec, act.name, act.values["stroke"],
+    save_png(lambda: plot_responses(validations, spec, act.name, act.values["stroke"],
                                      baseline), path)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from hydrodesign.cli import _load, _wrote
     from hydrodesign.cushion import (
         CushionSpec,
         design_scenarios,
@@ -142,8 +143,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         validate,
     )
 
+    from .shared import load, wrote
+
     geometry, end = read_design(args.design)
-    system, info, dae = _load(args)
+    system, info, dae = load(args)
     spec = CushionSpec(end=end, length=geometry.length)
     m = find_actuator(system).values["M"]
     vals = [validate(system, geometry, spec, sc) for sc in design_scenarios(m)]
@@ -154,6 +157,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         with atomic_write(args.json) as fh:
             json.dump({"design": geometry.describe(), "scenarios": _figures(vals),
                        "unseen": _figures(unseen)}, fh, indent=2)
-        _wrote(args.json)
+        wrote(args.json)
     _png(args.png, system, spec, vals)
     return 0

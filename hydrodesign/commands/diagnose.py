@@ -16,9 +16,9 @@ import argparse
 import json
 import sys
 
-from ..cli import count, finite
 from ..errors import InputError
 from ..io import atomic_write
+from .shared import count, finite
 
 
 def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..cli import count
 from ..io import write_text
+from .shared import count
 
 #: The most harmonics ``sidf --harmonics`` projects each segment on (the work grows with them).
 MAX_HARMONICS = 100

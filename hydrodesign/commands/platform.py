@@ -35,23 +35,24 @@ def register(subparsers, parents) -> None:
 
 
 def cmd_platform(args: argparse.Namespace) -> int:
-    from hydrodesign.cli import _load, _trim_problem, _wrote
     from hydrodesign.platform import workspace as ws
     from hydrodesign.platform.frequencies import DOF, HydraulicModes, lowest_over
     from hydrodesign.platform.kinematics import POSE, neutral_pose
     from hydrodesign.platform.motion_system import platform_legs
     from hydrodesign.platform.requirements import cue_demand, standard_cues
 
+    from .shared import load, trim_problem, wrote
+
     if args.samples < 1:
         raise InputError(f"--samples {args.samples}: must be at least 1")
-    system, info, dae = _load(args)
+    system, info, dae = load(args)
     try:
         name, legs = platform_legs(system)
     except ValueError as err:
         raise InputError(f"{info.path}: not a motion platform model ({err})") from None
     platform = system.components[name]
     geo = platform.geometry
-    at, _ = _trim_problem(args, info, dae)
+    at, _ = trim_problem(args, info, dae)
     q0 = neutral_pose(geo)
     pose = np.array([at.get(f"{name}.{n}", v) for n, v in zip(POSE, q0, strict=True)])
     if ws.margin(geo, pose) < 0:
@@ -104,5 +105,5 @@ def cmd_platform(args: argparse.Namespace) -> int:
         }
         with atomic_write(args.json) as fh:
             json.dump(out, fh, indent=2)
-        _wrote(args.json)
+        wrote(args.json)
     return 0

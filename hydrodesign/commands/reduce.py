@@ -65,9 +65,10 @@ def hinf_on_grid(full, reduced) -> tuple[float, float]:
 
 def cmd_reduce(args: argparse.Namespace) -> int:
     """``hydrodesign reduce``."""
-    from ..cli import _cli_quantity, _load, _name_of_kind, _operating_point, write_linear
     from ..core.linearise import linearise
     from ..core.reduce import balanced_realisation, balanced_truncation, modal_truncation
+    from .linearize import write_linear
+    from .shared import cli_quantity, load, name_of_kind, operating_point
 
     if args.order is not None and args.order < 0:
         raise InputError(f"--order {args.order}: must be 0 or more")
@@ -76,12 +77,12 @@ def cmd_reduce(args: argparse.Namespace) -> int:
                          f"takes --order)")
     if args.truncate and args.method != "balanced":
         raise InputError("--truncate: only with --method balanced")
-    _, info, dae = _load(args)
+    _, info, dae = load(args)
     inputs = None if args.input is None else [
-        _name_of_kind(dae, n, ("input",), "--input") for n in args.input]
+        name_of_kind(dae, n, ("input",), "--input") for n in args.input]
     outputs = None if args.output is None else [
-        _name_of_kind(dae, n, None, "--output") for n in args.output]
-    op = _operating_point(args, info, dae)
+        name_of_kind(dae, n, None, "--output") for n in args.output]
+    op = operating_point(args, info, dae)
     ss = linearise(dae, op, inputs=inputs, outputs=outputs)
     if args.order is not None and args.order > ss.nstates:
         raise InputError(f"--order {args.order}: the linear model has {ss.nstates} states")
@@ -91,7 +92,7 @@ def cmd_reduce(args: argparse.Namespace) -> int:
             red = balanced_truncation(ss, args.order, dc_match=not args.truncate)
             bound = balanced_realisation(ss).error_bound(red.nstates)
         elif args.fmax is not None:
-            red = modal_truncation(ss, f_max_hz=_cli_quantity(args.fmax, "Hz", "--fmax"))
+            red = modal_truncation(ss, f_max_hz=cli_quantity(args.fmax, "Hz", "--fmax"))
         else:
             red = modal_truncation(ss, order=args.order)
     except ValueError as err:

@@ -21,35 +21,33 @@ from __future__ import annotations
 
 import argparse
 import ast
-import csv
 import datetime as _dt
 import importlib.util
 import math
 import os
 import re
 import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-import numpy as np
-
 from .errors import InputError
 from .io import atomic_write
+from .studies import (  # noqa: F401 - the contract, also for the scripts of studies/
+    RESULT_KEYS,
+    StudyError,
+    check_result,
+    doc_paragraph,
+    write_residue_surfaces,
+)
 
 StudyRun = Callable[[Path, bool], dict]
 
-#: the keys of the dict a study's ``run`` returns
-RESULT_KEYS = ("numbers", "conclusions", "figures", "csv")
 SECTION_FILE = "section.typ"
 SECTION_PDF = "section.pdf"
 _NAME_OK = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-
-
-class StudyError(RuntimeError):
-    """A study script broke its contract (``run`` missing, or a malformed result)."""
 
 
 @dataclass(frozen=True)
@@ -91,7 +89,7 @@ def _summary(path: Path) -> tuple[str, str] | None:
                 and isinstance(node.targets[0], ast.Name) and node.targets[0].id == "NAME"
                 and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str)):
             name = node.value.value
-    return name, _doc_paragraph(ast.get_docstring(tree))[0]
+    return name, doc_paragraph(ast.get_docstring(tree))[0]
 
 
 def list_studies(folder: Path | None = None) -> list[StudyInfo]:
@@ -135,37 +133,7 @@ def load_study(name: str, folder: Path | None = None) -> ModuleType:
     return module
 
 
-def check_result(result: Any, where: str) -> dict:
-    """``result`` of a study's ``run`` if it has the contract's shape; StudyError otherwise."""
-    if not isinstance(result, Mapping):
-        raise StudyError(f"{where}: run() returned {type(result).__name__}, not a dict")
-    missing = [k for k in RESULT_KEYS if k not in result]
-    if missing:
-        raise StudyError(f"{where}: run() result lacks {', '.join(missing)}")
-    if not isinstance(result["numbers"], Mapping):
-        raise StudyError(f"{where}: 'numbers' must be a dict of name -> number")
-    for key, value in result["numbers"].items():
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            try:
-                float(value)
-            except (TypeError, ValueError):
-                raise StudyError(f"{where}: number {key!r} is {value!r}, not a number") from None
-    for key in ("conclusions", "figures", "csv"):
-        if isinstance(result[key], str | bytes) or not isinstance(result[key], Sequence):
-            raise StudyError(f"{where}: {key!r} must be a list")
-    return dict(result)
-
-
 # ---- the report section ----------------------------------------------------------------------
-def _doc_paragraph(doc: str | None) -> tuple[str, str]:
-    """(title, first paragraph after it) of a study docstring; the title is its first
-    paragraph (the summary line, possibly wrapped), whitespace collapsed."""
-    paragraphs = [" ".join(p.split()) for p in (doc or "").strip().split("\n\n")]
-    paragraphs = [p for p in paragraphs if p]
-    return (paragraphs[0] if paragraphs else "",
-            paragraphs[1] if len(paragraphs) > 1 else "")
-
-
 _REST_CODE = re.compile(r":[a-z]+:`~?([^`]+)`|``([^`]+)``|`([^`]+)`")
 
 
@@ -212,7 +180,7 @@ def section_body(name: str, doc: str | None, result: Mapping[str, Any], root: Pa
         table,
     )
 
-    title, intro = _doc_paragraph(doc)
+    title, intro = doc_paragraph(doc)
     parts = []
     if intro:
         parts.append(paragraph(rest_markup(intro)))
@@ -247,7 +215,7 @@ def section_markup(name: str, doc: str | None, result: Mapping[str, Any], root: 
     the name) and :func:`section_body` with sub-headings one level lower."""
     from .report.markup import heading, label
 
-    title = _doc_paragraph(doc)[0] or name
+    title = doc_paragraph(doc)[0] or name
     head = heading(title, level).rstrip("\n") + f" <{label('sec:study-' + name)}>\n"
     return head + section_body(name, doc, result, root, level + 1)
 
@@ -270,17 +238,17 @@ def _typeset(name: str, doc: str | None, result: Mapping[str, Any], out_dir: Pat
     """The section as a one-chapter document with the report's layout, compiled by Typst with
     its root the common folder of the section and its figures."""
     from .io import atomic_path
-    from .report.document import ChapterContent, _compile, assemble
+    from .report.document import ChapterContent, assemble, compile_typst
 
     figs = [Path(f).resolve() for f in result["figures"]]
     root = Path(os.path.commonpath([out_dir.resolve(), *[f.parent for f in figs]]))
-    title = _doc_paragraph(doc)[0] or name
+    title = doc_paragraph(doc)[0] or name
     source = assemble([ChapterContent(title, section_body(name, doc, result, root, 2))],
                       title=f"Study {name}", short_title=f"Study {name}")
     main = out_dir / ".section-source.typ"
     try:
         main.write_text(source, encoding="utf-8")
-        data = _compile(main, root, _dt.datetime.now(_dt.UTC).replace(microsecond=0))
+        data = compile_typst(main, root, _dt.datetime.now(_dt.UTC).replace(microsecond=0))
     finally:
         main.unlink(missing_ok=True)
     target = out_dir / SECTION_PDF
@@ -348,42 +316,3 @@ def study_main(name: str, run: StudyRun, doc: str | None,
     return result
 
 
-def write_residue_surfaces(out_dir: Path, name: str, figure: str, axes: Sequence[np.ndarray],
-                           full: np.ndarray, linear: np.ndarray, columns: Sequence[str],
-                           labels: Sequence[str], suptitle: str) -> tuple[Path, Path]:
-    """The two surfaces of a non-linearity study on a 2-D grid (the seed's Figs. 2.8 and 2.11):
-    the normalised quantity ``full`` and its residue ``full − linear`` over ``axes`` (two grids
-    of the same shape), written as ``<name>.csv`` (``columns``: the two axes, full, linear,
-    residue; one row per grid point) and ``<name>_<figure>.png`` (``labels``: the two axes'
-    and the quantity's axis labels). Returns the two paths."""
-    from matplotlib.figure import Figure
-
-    from .io import atomic_path
-
-    residue = full - linear
-    out_dir.mkdir(parents=True, exist_ok=True)
-    table = out_dir / f"{name}.csv"
-    with atomic_write(table, newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(list(columns))
-        for row in zip(axes[0].ravel(), axes[1].ravel(), full.ravel(), linear.ravel(),
-                       residue.ravel(), strict=True):
-            w.writerow([f"{val:.6g}" for val in row])
-    png = out_dir / f"{name}_{figure}.png"
-    fig = Figure(figsize=(11, 4.8))
-    for k, (z, title, zlabel) in enumerate((
-            (full, "with linear contribution", labels[2]),
-            (residue, "linear contribution subtracted", f"residue of {labels[2]}"))):
-        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
-        ax.plot_surface(axes[0], axes[1], z, cmap="viridis", linewidth=0.2, edgecolor="k",
-                        alpha=0.9)
-        ax.set_xlabel(labels[0])
-        ax.set_ylabel(labels[1])
-        ax.set_zlabel(zlabel, labelpad=8)
-        ax.set_title(title)
-        ax.view_init(elev=25, azim=-60)
-    fig.suptitle(suptitle)
-    fig.subplots_adjust(left=0.02, right=0.95, wspace=0.15)
-    with atomic_path(png) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    return table, png

@@ -31,7 +31,8 @@ from hydrodesign.components.valve.two_stage import (
     flapper_flow_torque,
     neutral_nozzle_drop,
 )
-from hydrodesign.study import study_main, write_residue_surfaces
+from hydrodesign.studies import write_residue_surfaces
+from hydrodesign.study import study_main
 
 NAME = "flapper_flow_force"
 P_S, P_T = 2.01e7, 1e5  # absolute supply and tank pressure [Pa] (models/pilot_valve.toml)

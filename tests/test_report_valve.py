@@ -4,26 +4,25 @@ Facts from outside the code: the PDF text (pypdf, an independent reader) must ca
 title, the seed's Section 2.2.5 findings as the studies phrase them (seed p. 48: the torque
 motor is the one pilot non-linearity that shows; a 1 % underlap doubles the flow gain, seed
 Fig. 2.14) and a reference to the seed's pilot valve; every figure file the chapter hands in
-must be a non-empty PNG inside the work directory; without a studies/ folder the chapter is one
-sentence saying so.
+must be a non-empty PNG inside the work directory; without the repository's studies/ folder the
+chapter runs the package's studies.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import pypdf
 import pytest
-
-pypdf = pytest.importorskip("pypdf")
 
 # CPU seconds: the tests share the machine's two cores (tests/conftest.py), so wall time
 # would measure the other tests too
-from test_report import _cpu  # noqa: E402
+from test_report import _cpu
 
-from hydrodesign.modelfile import load_model  # noqa: E402
-from hydrodesign.report.chapters import title_page  # noqa: E402
-from hydrodesign.report.chapters.valve import valve_nonlinearities  # noqa: E402
-from hydrodesign.report.document import render_report  # noqa: E402
+from hydrodesign.modelfile import load_model
+from hydrodesign.report.chapters import title_page
+from hydrodesign.report.chapters.valve import valve_nonlinearities
+from hydrodesign.report.document import render_report
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -84,22 +83,41 @@ def test_figures_non_empty(rendered):
 
 
 def test_without_studies_folder(monkeypatch, tmp_path):
-    """An installed copy (no studies/): one sentence, no figures, nothing run."""
+    """An installed copy (no repository studies/ folder) still has the chapter: its four
+    studies are modules of the package (:mod:`hydrodesign.studies`), each run once."""
+    import importlib
+
     import hydrodesign.study as study
     from hydrodesign.errors import InputError
+    from hydrodesign.report.chapters.valve import STUDIES
+    from hydrodesign.report.markup import esc
 
     def absent():
         raise InputError("no studies/ folder")
 
     monkeypatch.setattr(study, "studies_dir", absent)
+    ran = []
+    for s in STUDIES:
+        module = importlib.import_module(f"hydrodesign.studies.{s.name}")
+
+        def run(out_dir, quick, name=s.name):
+            ran.append((name, quick))
+            return {"numbers": {}, "conclusions": [f"{name} concludes"], "figures": [],
+                    "csv": []}
+
+        monkeypatch.setattr(module, "run", run)
 
     class Ctx:
         workdir = tmp_path
 
-        def figure_path(self, name, suffix=".svg"):  # pragma: no cover - must not be called
-            raise AssertionError("no study may run")
+        def figure_path(self, name, suffix=".svg"):
+            return tmp_path / f"{name}{suffix}"
+
+        def note(self, message):
+            pass
 
     content = valve_nonlinearities(Ctx())
-    assert content.figures == []
-    assert "studies/" in content.markup.replace("\\", "")
-    assert content.markup.count(". ") == 0  # one sentence
+    assert ran == [(s.name, True) for s in STUDIES]
+    for s in STUDIES:
+        assert esc(f"{s.name} concludes") in content.markup
+    assert "failed" not in content.markup

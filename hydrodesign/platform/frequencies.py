@@ -27,9 +27,7 @@ from hydrodesign.components.actuator import Actuator
 
 from .dynamics import Platform, kinetic_energy
 from .geometry import LEGS
-from .kinematics import inverse_kinematics, jacobian
-
-DOF = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+from .kinematics import DOF, inverse_kinematics, jacobian
 
 
 def stiffness_function(actuator: Actuator) -> ca.Function:

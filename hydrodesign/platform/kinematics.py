@@ -24,6 +24,8 @@ import numpy as np
 from .geometry import Expr, Geometry
 
 POSE = ("x", "y", "z", "roll", "pitch", "yaw")
+#: the platform's degrees of freedom, in the order of :data:`POSE`
+DOF = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 POSE_UNITS = ("m", "m", "m", "rad", "rad", "rad")
 
 

@@ -20,9 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .frequencies import DOF
 from .geometry import Geometry
-from .kinematics import inverse_kinematics, neutral_pose
+from .kinematics import DOF, inverse_kinematics, neutral_pose
 
 
 def margins(geometry: Geometry, pose: np.ndarray) -> np.ndarray:

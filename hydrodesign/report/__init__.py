@@ -9,15 +9,8 @@ description, parameters, linear analysis). Add a chapter by writing such a funct
 """
 
 from .chapters import DEFAULT_CHAPTERS
-from .document import (
-    Chapter,
-    ChapterContent,
-    Figure,
-    ReportContext,
-    ReportError,
-    build_report,
-    render_report,
-)
+from .content import Chapter, ChapterContent, Figure, ReportContext, ReportError
+from .document import build_report, render_report
 
 __all__ = ["DEFAULT_CHAPTERS", "Chapter", "ChapterContent", "Figure", "ReportContext",
            "ReportError", "build_report", "render_report"]

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from .document import ChapterContent, Figure, ReportContext
+from .content import ChapterContent, Figure, ReportContext
 from .markup import Column, Markup, bullet_list, code, esc, figure, heading, paragraph, table
 
 TITLE = "Sim-to-real gap diagnosis"

@@ -21,90 +21,23 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
-from ..core import Dae, System
+from ..core import System
 from ..io import atomic_path
+from .content import (  # noqa: F401 - the chapters' types, also importable from here
+    Chapter,
+    ChapterContent,
+    Figure,
+    ModelInfoLike,
+    ProgressCallback,
+    ReportContext,
+    ReportError,
+)
 from .markup import esc, label
-
-
-class ReportError(RuntimeError):
-    """A chapter could not be written or the document could not be typeset."""
-
-
-class ModelInfoLike(Protocol):
-    """What the report needs to know about where a model came from (``modelfile.ModelInfo``)."""
-
-    name: str
-    path: Any
-    sha256: str
-    description: str
-
-
-@dataclass(frozen=True)
-class Figure:
-    """A figure file a chapter wrote (under the work directory), its caption, its label
-    ``name`` and a ``short`` caption for the list of figures."""
-
-    path: Path
-    caption: str
-    name: str = ""
-    short: str | None = None
-
-
-@dataclass
-class ChapterContent:
-    """What a chapter returns: its ``title`` (a numbered section unless ``numbered`` is False),
-    its Typst body ``markup`` and the ``figures`` it wrote."""
-
-    title: str
-    markup: str
-    figures: list[Figure] = field(default_factory=list)
-    numbered: bool = True
-
-
-ProgressCallback = Callable[[str, int, int], None]
-"""``progress(message, done, total)``: called before each step and once at the end."""
-
-
-@dataclass
-class ReportContext:
-    """Everything a chapter may use: the model, where to write figures, shared results.
-
-    ``cache`` lets chapters share expensive results (e.g. operating points) by key;
-    :meth:`note` reports a sub-step to the progress display.
-    """
-
-    system: System
-    dae: Dae
-    info: ModelInfoLike
-    workdir: Path
-    date: _dt.datetime
-    versions: dict[str, str]
-    cache: dict[str, Any] = field(default_factory=dict)
-    notify: Callable[[str], None] = lambda message: None
-
-    def figure_path(self, name: str, suffix: str = ".svg") -> Path:
-        """A fresh file path for a figure ``name`` inside the work directory."""
-        folder = self.workdir / "figures"
-        folder.mkdir(parents=True, exist_ok=True)
-        return folder / f"{label(name)}{suffix}"
-
-    def relative(self, path: Path) -> str:
-        """``path`` relative to the Typst root (for ``image(...)``)."""
-        return Path(path).resolve().relative_to(self.workdir.resolve()).as_posix()
-
-    def note(self, message: str) -> None:
-        """Report a sub-step (shown by the progress display)."""
-        self.notify(message)
-
-
-Chapter = Callable[[ReportContext], ChapterContent]
-"""A chapter: a function of the report context returning its content."""
 
 
 def package_versions() -> dict[str, str]:
@@ -253,7 +186,7 @@ def render_report(system: System, info: ModelInfoLike, out_pdf: str | Path,
                           short_title=str(info.name))
         main = root / "report.typ"
         main.write_text(source, encoding="utf-8")
-        pdf = _compile(main, root, date)
+        pdf = compile_typst(main, root, date)
         with atomic_path(out_pdf) as target:
             target.write_bytes(pdf)
         bar.advance()
@@ -264,7 +197,7 @@ def render_report(system: System, info: ModelInfoLike, out_pdf: str | Path,
     return out_pdf
 
 
-def _compile(main: Path, root: Path, date: _dt.datetime) -> bytes:
+def compile_typst(main: Path, root: Path, date: _dt.datetime) -> bytes:
     """Typeset ``main`` with the fonts embedded in the typst package (reproducible output)."""
     import typst
 

@@ -21,7 +21,7 @@ them a little; the loaded characteristic is flat in the middle and deviates wher
 is near neutral and the pressure difference is large — whether that matters is left to the step
 responses (``studies/step_responses.py``).
 
-Run: ``python studies/flapper_nozzle.py [--out DIR] [--quick]``.
+Run: ``python studies/flapper_nozzle.py [--out DIR] [--quick]`` (the repository's script).
 """
 
 from __future__ import annotations
@@ -33,10 +33,9 @@ import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
-from hydrodesign.components.valve.two_stage import TwoStageValve
-from hydrodesign.core import Component
-from hydrodesign.io import atomic_path, atomic_write
-from hydrodesign.study import study_main
+from ..components.valve.two_stage import TwoStageValve
+from ..core import Component
+from ..io import atomic_path, atomic_write
 
 NAME = "flapper_nozzle"
 P_S, P_T = 2.01e7, 1e5  # absolute supply and tank pressure [Pa] (models/pilot_valve.toml)
@@ -304,12 +303,3 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         fig.savefig(tmp, format="png", dpi=110)
     return {"numbers": numbers, "conclusions": conclusions, "figures": figures,
             "csv": [csv1, csv2, csv3]}
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Command line: ``--out DIR`` (default ``out/studies/flapper_nozzle``), ``--quick``."""
-    study_main(NAME, run, __doc__, argv)
-
-
-if __name__ == "__main__":
-    main()

@@ -18,7 +18,7 @@ Analyse and decide:
   underlap region, non-zero in the overlap region;
 - Fig. 2.16, unequal underlaps (clearance 0.5 %): flow and spool port pressure P_m at zero load.
 
-Run: ``python studies/spool_flow.py [--out DIR] [--quick]``.
+Run: ``python studies/spool_flow.py [--out DIR] [--quick]`` (the repository's script).
 """
 
 from __future__ import annotations
@@ -30,9 +30,8 @@ import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
-from hydrodesign.components.valve.two_stage import TwoStageValve
-from hydrodesign.io import atomic_path, atomic_write
-from hydrodesign.study import study_main
+from ..components.valve.two_stage import TwoStageValve
+from ..io import atomic_path, atomic_write
 
 NAME = "spool_flow"
 P_S, P_T = 2.01e7, 1e5  # absolute supply and tank pressure [Pa] (models/pilot_valve.toml)
@@ -327,12 +326,3 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         fig.savefig(tmp, format="png", dpi=110)
     return {"numbers": numbers, "conclusions": conclusions, "figures": figures,
             "csv": [csv_curves, csv_numbers]}
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Command line: ``--out DIR`` (default ``out/studies/spool_flow``), ``--quick``."""
-    study_main(NAME, run, __doc__, argv)
-
-
-if __name__ == "__main__":
-    main()

@@ -33,7 +33,7 @@ Decide (seed p. 48): nozzle-flow non-linearity: none visible; flapper flow force
 faster, no non-linearity; torque motor: serious deviations at 25 %; port geometry:
 non-linearity of the steady-state gain.
 
-Run: ``python studies/step_responses.py [--out DIR] [--quick]``.
+Run: ``python studies/step_responses.py [--out DIR] [--quick]`` (the repository's script).
 """
 
 from __future__ import annotations
@@ -44,14 +44,13 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from hydrodesign.components.supply import PressureSource, Tank
-from hydrodesign.components.valve.two_stage import TwoStageValve
-from hydrodesign.core import System
-from hydrodesign.core.simulate import simulate, step
-from hydrodesign.core.system import Dae
-from hydrodesign.core.trim import trim
-from hydrodesign.io import atomic_path, atomic_write
-from hydrodesign.study import study_main
+from ..components.supply import PressureSource, Tank
+from ..components.valve.two_stage import TwoStageValve
+from ..core import System
+from ..core.simulate import simulate, step
+from ..core.system import Dae
+from ..core.trim import trim
+from ..io import atomic_path, atomic_write
 
 NAME = "step_responses"
 P_S, P_T = 2.01e7, 1e5  # absolute supply and tank pressure [Pa] (models/pilot_valve.toml)
@@ -241,12 +240,3 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         fig.savefig(tmp, format="png", dpi=110)
     return {"numbers": numbers, "conclusions": conclusions, "figures": figures,
             "csv": [csv_steps, csv_17, csv_numbers]}
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Command line: ``--out DIR`` (default ``out/studies/step_responses``), ``--quick``."""
-    study_main(NAME, run, __doc__, argv)
-
-
-if __name__ == "__main__":
-    main()

@@ -12,7 +12,7 @@ Decide: the armature tip travels only l_a/l_f·x_f0/g of the air gap, so the mot
 linear in the used range (seed p. 40) and may be replaced by (2.26) in small-signal work; the
 residue grows with |x_f|, so it is the large steps that feel it (Fig. 2.18).
 
-Run: ``python studies/torque_motor.py [--out DIR] [--quick]``.
+Run: ``python studies/torque_motor.py [--out DIR] [--quick]`` (the repository's script).
 """
 
 from __future__ import annotations
@@ -22,13 +22,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from hydrodesign.components.valve.two_stage import (
+from ..components.valve.two_stage import (
     TwoStageValve,
     torque_motor,
     torque_motor_gains,
 )
-from hydrodesign.core import Component
-from hydrodesign.study import study_main, write_residue_surfaces
+from ..core import Component
+from . import write_residue_surfaces
 
 NAME = "torque_motor"
 
@@ -98,12 +98,3 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     figures = [png]
     return {"numbers": numbers, "conclusions": conclusions, "figures": figures,
             "csv": [table]}
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Command line: ``--out DIR`` (default ``out/studies/torque_motor``), ``--quick``."""
-    study_main(NAME, run, __doc__, argv)
-
-
-if __name__ == "__main__":
-    main()

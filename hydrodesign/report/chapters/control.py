@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...io import atomic_path
-from ..document import ChapterContent, Figure, ReportContext
+from ..content import ChapterContent, Figure, ReportContext
 from ..markup import Column, Markup, code, esc, figure, heading, number, paragraph, ref, table
 from ..plots import _STYLE, COLOURS, STYLES
 

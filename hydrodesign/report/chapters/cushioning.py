@@ -16,7 +16,7 @@ import numpy as np
 
 from ...components.cushion import HoleGeometry, PegGeometry, peg_diameter
 from ...io import atomic_path
-from ..document import ChapterContent, Figure, ReportContext
+from ..content import ChapterContent, Figure, ReportContext
 from ..markup import (
     Column,
     Markup,

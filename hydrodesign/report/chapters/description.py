@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ...core import Signal
-from ..document import ChapterContent, ReportContext
+from ..content import ChapterContent, ReportContext
 from ..markup import Column, Markup, code, esc, heading, number, paragraph, ref, table, unit
 
 

@@ -11,8 +11,8 @@ as the identification chapter, ``ctx.cache["campaign_model_text"]`` if given), w
 
 from __future__ import annotations
 
+from ..content import ChapterContent, ReportContext
 from ..diagnosis_chapter import TITLE, diagnosis_content
-from ..document import ChapterContent, ReportContext
 from ..markup import Markup, paragraph
 
 

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..content import ChapterContent, Figure, ReportContext
 from ..display import display, display_unit, preferred_unit
-from ..document import ChapterContent, Figure, ReportContext
 from ..markup import (
     Column,
     Markup,

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..document import ChapterContent, Figure, ReportContext
+from ..content import ChapterContent, Figure, ReportContext
 from ..markup import Column, Markup, code, esc, figure, heading, number, paragraph, ref, table
 from ..plots import Curve, bode_figure
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from ..content import ChapterContent, ReportContext
 from ..display import display
-from ..document import ChapterContent, ReportContext
 from ..markup import Column, Markup, code, esc, number, paragraph, ref, table, unit
 
 

@@ -3,7 +3,7 @@ the table of contents."""
 
 from __future__ import annotations
 
-from ..document import ChapterContent, ReportContext
+from ..content import ChapterContent, ReportContext
 from ..markup import Markup, code, esc
 
 

@@ -1,9 +1,9 @@
-"""Valve non-linearities (issue 8): the seed's Section 2.2.5 findings, from the design studies.
+"""Valve non-linearities: the seed's Section 2.2.5 findings, from the design studies.
 
-The four scripts ``studies/torque_motor.py`` (seed Fig. 2.8), ``studies/flapper_nozzle.py``
-(Figs. 2.9, 2.10), ``studies/spool_flow.py`` (Figs. 2.13–2.16) and ``studies/step_responses.py``
-(Figs. 2.17, 2.18) are run in quick mode (:func:`hydrodesign.study.load_study`, each
-``run(out_dir, quick=True)``) into the report's work directory. They analyse the seed's pilot
+The four studies of the package :mod:`hydrodesign.studies`, ``torque_motor`` (seed Fig. 2.8),
+``flapper_nozzle`` (Figs. 2.9, 2.10), ``spool_flow`` (Figs. 2.13–2.16) and ``step_responses``
+(Figs. 2.17, 2.18), are run in quick mode (each ``run(out_dir, quick=True)``) into the report's
+work directory. They analyse the seed's pilot
 valve (:class:`~hydrodesign.components.valve.two_stage.TwoStageValve` defaults, ≈ 5 L/min at
 70 bar), not the valve of the reported model; the chapter says so. Per study it shows the
 conclusions (sentences the study computes from its numbers) and its key figure; one table
@@ -11,10 +11,8 @@ collects the key numbers next to the seed's statements (seed pp. 40–48): the s
 normalised step responses per strip of Fig. 2.18, the flow-gain ratio of a 1 % underlap
 (Fig. 2.14) and the torque-motor residue after the linear motor (2.26) (Fig. 2.8).
 
-:func:`hydrodesign.study.section_body` is not used: it prints every number and every figure of
-a study with file-name captions, where this chapter shows one figure per study and a short
-table across the studies. An installed copy of the package has no ``studies/`` folder; then the
-chapter is one sentence.
+The chapter shows one figure per study and a short table across the studies, not every
+number and figure of a study as its own report section does (:mod:`hydrodesign.study`).
 """
 
 from __future__ import annotations
@@ -24,8 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ...errors import InputError
-from ..document import ChapterContent, Figure, ReportContext
+from ..content import ChapterContent, Figure, ReportContext
 from ..markup import (
     Column,
     Markup,
@@ -85,13 +82,15 @@ _STRIP_LABELS = ("all linear", "+ nozzle flows", "+ flapper flow forces", "+ tor
 
 def _run(ctx: ReportContext, study: _Study) -> tuple[Any, dict] | str:
     """(module, result) of ``study`` run in quick mode into the work directory, or why not."""
-    from ...study import check_result, load_study
+    import importlib
+
+    from ...studies import check_result
 
     out_dir = ctx.figure_path(f"valve-{study.name}", suffix="")
     ctx.note(f"study {study.name} (quick)")
     try:
-        module = load_study(study.name)
-        result = check_result(module.run(out_dir, True), f"studies/{study.name}.py")
+        module = importlib.import_module(f"hydrodesign.studies.{study.name}")
+        result = check_result(module.run(out_dir, True), module.__name__)
     except Exception as err:  # noqa: BLE001 - reported in the chapter, per study
         return f"{type(err).__name__}: {err}"
     return module, result
@@ -152,15 +151,7 @@ def _key_table(results: Mapping[str, tuple[Any, dict]]) -> Markup | None:
 def valve_nonlinearities(ctx: ReportContext) -> ChapterContent:
     """The seed's Section 2.2.5 valve non-linearity findings, reproduced by the four studies
     (quick mode, seed pilot valve): conclusions, key figures and a key-number table."""
-    from ...study import _doc_paragraph, studies_dir
-
-    try:
-        studies_dir()
-    except InputError:
-        return ChapterContent(TITLE, paragraph(
-            "The valve non-linearity studies (seed Section 2.2.5) are scripts in the studies/ "
-            "folder of the source repository, which this installed copy of hydrodesign does not "
-            "have, so they are not part of this report."))
+    from ...studies import doc_paragraph
 
     results: dict[str, tuple[Any, dict]] = {}
     errors: dict[str, str] = {}
@@ -193,7 +184,7 @@ def valve_nonlinearities(ctx: ReportContext) -> ChapterContent:
                 f"*The study {code(study.name)} failed:* {esc(errors[study.name])}")))
             continue
         module, result = results[study.name]
-        title = _doc_paragraph(module.__doc__)[0].rstrip(".")
+        title = doc_paragraph(module.__doc__)[0].rstrip(".")
         fig = _key_figure(ctx, study, result)
         lead = f"Study {code(study.name)}" + (f" ({esc(title)})" if title else "")
         if fig is not None:

@@ -163,16 +163,7 @@ def test_atomic_write_leaves_nothing_on_error(tmp_path):
     assert fresh.stat().st_mode & 0o777 == 0o666 & ~umask   # as open(..., "w"), not 0600
 
 
-def _report_available() -> str:
-    try:
-        from hydrodesign.report import build_report  # noqa: F401
-    except ImportError as err:
-        return f"hydrodesign.report is not importable yet ({err})"
-    return ""
-
-
 @pytest.mark.xdist_group("default_report")  # conftest.py: the one default-report build
-@pytest.mark.skipif(bool(_report_available()), reason=_report_available() or "n/a")
 def test_report_writes_a_pdf():
     from test_report import DEFAULT_ARGV, cli_report  # the session's one default-report build
 

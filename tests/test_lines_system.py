@@ -43,9 +43,6 @@ from hydrodesign.lines import (
 from hydrodesign.modelfile import load_model, loads_model
 
 ROOT = Path(__file__).resolve().parents[1]
-HAVE_LINE = importlib.util.find_spec("hydrodesign.components.line") is not None
-needs_line = pytest.mark.skipif(not HAVE_LINE, reason="hydrodesign/components/line.py "
-                                "(LumpedLine, ModalLine) not present")
 
 
 def _bench():
@@ -206,7 +203,6 @@ def test_first_line_resonance_of_the_default_is_below_the_valve_f90():
     assert first < f90, (first, f90)
 
 
-@needs_line
 @pytest.mark.parametrize("spec", ["modal:4", "lumped:16"])
 def test_time_domain_lines_show_badly_damped_modes_in_dp(spec):
     f = np.logspace(1, 3, 1500)
@@ -219,7 +215,6 @@ def test_time_domain_lines_show_badly_damped_modes_in_dp(spec):
     assert _peaks(fr, 150.0).size >= 2 and _peaks(vol, 150.0).size == 0
 
 
-@needs_line
 def test_exact_agrees_with_converged_lumped_and_with_modal_at_low_frequency():
     _, info = load_model(None)
     # 40 frequencies below 150 Hz and a fine band around the first line mode (fast: the
@@ -239,7 +234,6 @@ def test_exact_agrees_with_converged_lumped_and_with_modal_at_low_frequency():
 
 
 # ---- the peer circuit against Hopsan --------------------------------------------------------
-@needs_line
 @pytest.mark.parametrize("run", ["step", "sine"])
 def test_peer_circuit_reproduces_hopsan(run):
     bench = _bench()
@@ -250,7 +244,6 @@ def test_peer_circuit_reproduces_hopsan(run):
         assert bench.nrmse(sim[col], ref[col]) < 0.03, col
 
 
-@needs_line
 def test_peer_circuit_with_lossless_modal_lines_reproduces_hopsan():
     """The peer's lines are lossless (ν = 0): modal:4 with undamped modes, first 0.3 s of the
     step run (through the valve step at 0.1 s and the transient of the lines)."""
@@ -318,8 +311,7 @@ def test_cli_bode_exact_and_refusals(capsys, tmp_path):
     assert code == 2 and "states no [lines]" in err
 
 
-@pytest.mark.parametrize("spec", ["volume", pytest.param("modal:2", marks=needs_line),
-                                  pytest.param("lumped:4", marks=needs_line)])
+@pytest.mark.parametrize("spec", ["volume", "modal:2", "lumped:4"])
 def test_cli_lines_on_linearize_bode_simulate(capsys, tmp_path, spec):
     import json
 

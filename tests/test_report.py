@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib.metadata
-import importlib.resources
 import os
 import re
 import tempfile
@@ -20,20 +19,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from unittest import mock
 
+import pypdf
 import pytest
 
-pypdf = pytest.importorskip("pypdf")
-
-from hydrodesign.components import Actuator, Tank  # noqa: E402
-from hydrodesign.core import Component, Effect, System, positive  # noqa: E402
-from hydrodesign.report import (  # noqa: E402
+from hydrodesign.components import Actuator, Tank
+from hydrodesign.core import Component, Effect, System, positive
+from hydrodesign.report import (
     DEFAULT_CHAPTERS,
     ChapterContent,
     build_report,
     render_report,
 )
-from hydrodesign.report.display import display  # noqa: E402
-from hydrodesign.report.markup import esc  # noqa: E402
+from hydrodesign.report.display import display
+from hydrodesign.report.markup import esc
 
 #: the default report is built once per session; its readers elsewhere join this group
 #: (tests/conftest.py)
@@ -145,11 +143,6 @@ def test_a_chapter_is_a_function_of_the_context(tmp_path):
     assert _flat(f"5 states <{NASTY}>") in text
 
 
-def _default_available() -> bool:
-    res = importlib.resources.files("hydrodesign").joinpath("data", "default.toml")
-    return res.is_file()
-
-
 # ---- the report of the embedded default, built once ------------------------------------------
 #: the README's first command (tests/test_readme.py checks that it is this one)
 DEFAULT_ARGV = ("report", "--out", "report.pdf")
@@ -221,7 +214,6 @@ def cli_report(argv: tuple[str, ...]) -> CliReport:
     return CliReport(code, pdf, _flat(_text(pdf)), workdir, seconds, cpu)
 
 
-@pytest.mark.skipif(not _default_available(), reason="embedded default model not written yet")
 def test_report_of_the_embedded_default():
     """`hydrodesign report --out report.pdf`: every chapter present and numbered in order, the
     title page carries the model's name, SHA-256 and the package versions, no chapter is a
@@ -272,8 +264,6 @@ def _small_campaign():
     """Two valve and two actuator stepped-sine runs of example_c: one of each setup for
     training, one held out (diagnosis.split_runs)."""
     shared = Path(__file__).resolve().parents[2] / "shared" / "data" / "example_c"
-    if not shared.is_dir():
-        pytest.skip(f"shared campaign not found at {shared}")
     from hydrodesign.identification.campaign import read_campaign
 
     campaign = read_campaign(shared)

@@ -13,14 +13,12 @@ import re
 
 import pytest
 
-pypdf = pytest.importorskip("pypdf")
-
-from hydrodesign.control.compare import compare  # noqa: E402
-from hydrodesign.control.dp_loop import critical_gain  # noqa: E402
-from hydrodesign.control.plant import plant_cases, stroke_positions  # noqa: E402
-from hydrodesign.modelfile import load_model  # noqa: E402
-from hydrodesign.report.chapters.control import N_POSITIONS, TITLE  # noqa: E402
-from hydrodesign.report.markup import number  # noqa: E402
+from hydrodesign.control.compare import compare
+from hydrodesign.control.dp_loop import critical_gain
+from hydrodesign.control.plant import plant_cases, stroke_positions
+from hydrodesign.modelfile import load_model
+from hydrodesign.report.chapters.control import N_POSITIONS, TITLE
+from hydrodesign.report.markup import number
 
 
 def _plain(markup: str) -> str:

@@ -18,6 +18,7 @@ import time
 from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
+import distributed
 import numpy as np
 import pytest
 
@@ -26,8 +27,6 @@ from hydrodesign.cli import main
 from hydrodesign.errors import InputError
 from hydrodesign.report.markup import esc
 from hydrodesign.sweep import SweepError, grid_product, sweep, using, with_seeds
-
-distributed = pytest.importorskip("distributed")
 
 
 @pytest.fixture(scope="module")

@@ -298,8 +298,8 @@ class ModalLine(Component):
     the kept modes (with their window weight w_k) are subtracted, so the window's missing
     residue (1 − w_k) goes into the residual modes. Why Gauss: near the N-th mode the
     valve-port impedance has antiresonances of quality ~1/ζ (ζ ≈ 10⁻³ at D_n = 10⁻⁴), so the
-    reactive tail must be right to ~10⁻³ there; one moment-matched mode is not (measured: up
-    to 2.4 dB / 21° at N = 8, D_n = 10⁻⁴; Gauss: 0.3 dB / 1.6° with the exact friction).
+    reactive tail must be right to ~10⁻³ there, which one moment-matched mode is not (up to
+    2.4 dB / 21° off at N = 8, D_n = 10⁻⁴, against 0.3 dB / 1.6° with the Gauss modes).
 
     Friction per mode (structural, from the parameter values): y_k = kπ/D_n (the mode in S);
     the fitted poles σ_j ∈ [y_k/5, 1.5·y_k] are kept; faster ones are merged into one pole with
@@ -323,7 +323,7 @@ class ModalLine(Component):
     from the parameter value) has undamped modes ω_k = θ_k/T and neither friction states nor
     q_f. Simulation cost: the far Gauss node lies near
     3·ω_N and is lightly damped (ζ ≈ 0.01); in the default model CVODES slows down sharply for
-    N ≥ 9 (measured in benchmarks/bench_lines.py), so use the smallest N for the band.
+    N ≥ 9 (benchmarks/bench_lines.py), so use the smallest N for the band.
     """
 
     KIND = "line-modal"

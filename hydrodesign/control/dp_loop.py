@@ -333,9 +333,8 @@ def robust_dp_loop(cases: Sequence[PlantCase], structure: FixedStructure | None 
     w = freq_grid(1.0, 3000.0, 300) if w is None else w
     t0 = time.perf_counter()
     K0 = best_proportional_gain(cases, max_S, max_T, w, names)
-    # Ipopt's iteration budget: measured 479 iterations to Solve_Succeeded on the SIMONA
-    # reduced plant's 3 positions × 2 valve bandwidths with casadi 3.8.2 (session 14; an
-    # earlier environment needed fewer than 300)
+    # Ipopt's iteration budget: the SIMONA reduced plant's 3 positions × 2 valve bandwidths
+    # take about 500 iterations to Solve_Succeeded
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": 1000,
             "ipopt.tol": 1e-6}
     opts.update(ipopt_options or {})

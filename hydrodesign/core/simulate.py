@@ -107,9 +107,9 @@ def spline(t: np.ndarray, values: np.ndarray, text: str = "") -> TimeFunction:
     time, so that the integrator is not restarted at every sample as for a piecewise-linear
     :class:`Sampled` input (whose slope jumps at each sample). For a record of a band-limited
     excitation (a stepped sine sampled at ≥ 5 samples per period) the spline is the closer
-    reconstruction of the continuous signal, and the simulation costs what one with the
-    analytic excitation costs: measured 0.92 s against 1.58 s (linear, restarted) and 0.61 s
-    (analytic) for a 17 s actuator run at 2 kHz. Outside the record the end values hold."""
+    reconstruction of the continuous signal, and the simulation costs about what one with the
+    analytic excitation costs, less than the piecewise-linear input's restarts. Outside the
+    record the end values hold."""
     s = Sampled(t, values)  # the same checks
     f = ca.interpolant("spline", "bspline", [s.t], s.values)
     t0, t1 = float(s.t[0]), float(s.t[-1])
@@ -207,10 +207,9 @@ def simulate(dae: Dae, t: np.ndarray, inputs: Mapping[str, object] | None = None
     correction exceeds :data:`NEWTON_TOL` of the nominal values raises
     :class:`SimulationError`.
 
-    The outputs are evaluated after the integration, mapped over the samples with the
-    parameters substituted as numbers (measured on the 17 simulated runs of the default
-    run's clean diagnosis: 7.4 s with the parameters mapped as one column per sample, 6.3 s
-    with only the wanted outputs, 1.2 s with the parameters substituted as well).
+    The outputs are evaluated after the integration, only the wanted ones, mapped over the
+    samples with the parameters substituted as numbers (several times faster than mapping
+    the parameters as one column per sample).
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):

@@ -55,8 +55,8 @@ dynamics of the reduced, physically structured model in the frequency domain. He
   moves an identified parameter by about λ²(θ − 1)σ_θ² (σ_θ its relative standard
   deviation; 5·10⁻⁹ for σ_θ = 10 % and a start 50 % off), far below σ_θ; it is not part of
   the reported cost or of the uncertainty. It is weak: Ipopt stops once its gradient is
-  below the tolerance, so a flat direction ends near the start, not on it (measured: an
-  unseen bulk modulus at 1.11 × start; λ = 10⁻² made a multimodal valve fit fail);
+  below the tolerance, so a flat direction ends near the start, not on it (a stronger
+  λ = 10⁻² makes a multimodal valve fit fail);
 - uncertainty: the Jacobian S = dr/dθ at the optimum with the trim eliminated by the implicit
   function theorem (dx₀/dθ = −c_x⁻¹ c_θ), covariance (SᵀS)⁻¹ s², s² = Σr²/(N − n) (the
   residual variance, so that a noise weight that is off by a factor does not bias the
@@ -323,11 +323,9 @@ def _admission_distortion(row: SidfPoint,
     friction b from the hydraulic damping of the resonance (valve K_c, leakage).
 
     The premise is linear mechanics. A friction force non-linearity (Coulomb) makes the
-    admitted low-frequency points rest on the friction's describing function; measured: the
-    diagnosis study's campaign with withheld Coulomb friction, diagnosed with this rule (its
-    first form, the velocity's distortion from x_p alone), has its friction refit to the
-    bound and not selected (shrink 0.28), one reason the diagnosis keeps the own-distortion
-    rule (``diagnosis.core.MOTION_DISTORTION``)."""
+    admitted low-frequency points rest on the friction's describing function: on a campaign
+    with withheld Coulomb friction the diagnosis's friction refit then runs to its bound,
+    so the diagnosis keeps the own-distortion rule (``diagnosis.core.MOTION_DISTORTION``)."""
     own = row.distortion if np.isfinite(row.distortion) else 0.0
     if row.output not in (*MOTION_OUTPUTS, "dp"):
         return own
@@ -737,13 +735,10 @@ class GreyBoxFit:
     pin only combinations: the holding command pins the spool opening that passes the
     leakage, i.e. an overlap plus an opening set by the bearing leakage over the port width,
     and the pressures pin the ratio of the leakages. Alone they would move the parameters
-    along that valley, which no SIDF point bounds and the weak prior does not hold. Measured
-    on the study's spool-overlap campaign, whose actuator runs give x_m points only (every
-    ΔP and x_p point distorted by the dead band beyond the admission limits): from the overlap
-    starts −4, −10, −25 µm the fit ended at −22.9, −29.5, −29.5 µm with port width 0.61,
-    1.16, 1.81 ×, bulk modulus 0.88, 1.45, 2.50 × and the same cost (4.617); the calibration
-    of the critical-centre nominal put the port width at ¼ and the bearing leakage at its
-    bound to open the spool by the measured 31.5 µm.
+    along that valley, which no SIDF point bounds and the weak prior does not hold: on a
+    spool-overlap campaign whose actuator runs give x_m points only (every ΔP and x_p point
+    distorted by the dead band beyond the admission limits), fits from different overlap
+    starts end at different overlaps, port widths and bulk moduli with the same cost.
     """
 
     def __init__(self, dae: Dae, points: Sequence[FitPoint],
@@ -1365,10 +1360,8 @@ class GreyBoxFit:
         """The trim and lifted FRF variables that satisfy the constraints at ``th`` (Newton
         from ``near``, e.g. the last solve's values for a warm start, then from the start's):
         a held parameter away from its start would otherwise begin Ipopt from an infeasible
-        point, where a fit built at that value begins feasible (measured on a clean
-        virtual-rig campaign: the entrained-air candidate, its air content time-refined to
-        the bound and held, refitted from the inconsistent start to a held-out gap of 8.1
-        instead of 0.75). The start's values when Newton fails from both."""
+        point, where a fit built at that value begins feasible (and an infeasible start can
+        end in a far worse optimum). The start's values when Newton fails from both."""
         if self._newton is None:
             self._newton = ca.rootfinder(
                 "w_at", "newton",

@@ -19,14 +19,12 @@ reported uncertainty are exactly those of the fit of the orbits' describing func
 SIDF. Converged when no parameter moves by more than :data:`ORBIT_STEP_TOL` of its standard
 deviation in a pass, or the pass lowers the cost by less than :data:`ORBIT_COST_RTOL` of it.
 
-Why: on example_c (session 20) the quasi-linear DF of the smallest run's chamber pressures is
-up to 0.6 Np (5 dB) off the model's own orbit at 1 Hz: the main spool swings through its null
+Why: on example_c the quasi-linear DF of the smallest run's chamber pressures is up to
+0.6 Np (5 dB) off the model's own orbit at 1 Hz: the main spool swings through its null
 region (10–24 µm against a clearance of 1.5 µm), and the chambers' common mode (p₁ + p₂)/2 is
-the small difference of two port flows. Fitted on the quasi-linear DF without the chamber
-pressures, that run's p_1 was 18.9° / 0.92 dB and p_2 1.46 dB off at 1 Hz; fitted on the
-orbits with them, every output of every stepped-sine run is within 1 dB / 5° (7 passes on
-the default fit runs; ``identify`` 47 s without the cross-validation, 84 s with it,
-session 21). With the constant correction alone
+the small difference of two port flows. Fitted on the orbits with the chamber pressures,
+every output of every stepped-sine run is within 1 dB / 5° (``tests/test_identify.py``).
+With the constant correction alone
 the iteration crept (contraction ≈ 0.75 a pass along C_lb/G_m, 14 passes) to a point that is
 not the orbit fit's optimum (its stationarity is the quasi-linear Jacobian's): on the default
 fit runs b came out at 2441 N s/m, 7 % above the force balance of the measured harmonics
@@ -152,8 +150,7 @@ def orbit_fit(fit: GreyBoxFit, first: FitResult, runs: Mapping[str, Run],
     pass's solve is a step of a descent on the orbit fit's own objective
     (:meth:`~.fit.GreyBoxFit.merit` with the orbits' gains): where it does not lower it, the
     step is halved (at most :data:`ORBIT_HALVINGS` times), since the corrected model is exact
-    to first order only (measured on example_c's default fit runs: full steps alone cycled
-    between two points 4 σ apart)."""
+    to first order only (full steps alone can cycle between two points several σ apart)."""
     names = fit.names
     params = {n: float(first.params[n]) for n in names if n in first.params}
     log: list[OrbitPass] = []

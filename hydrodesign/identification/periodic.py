@@ -185,8 +185,8 @@ class PeriodicResponse:
         self._flow = ca.Function("flow", [x0, p_mx], [xf])
         # the monodromy matrix from the variational equations integrated along the orbit,
         # Φ' = f_x Φ + f_z Ψ, 0 = g_x Φ + g_z Ψ (Ψ = ∂z/∂x₀), Φ(0) = I: exact derivatives
-        # from CasADi, 7× faster here than the integrator's own forward sensitivities
-        # (example_c's loop, 9 states: 0.12 s against 0.8 s a period)
+        # from CasADi, several times faster here than the integrator's own forward
+        # sensitivities
         var = _variational(ode, xs, zs, n)
         var.update({"t": tau, "p": prm})
         self._variational = ca.integrator("monodromy", plugin, var, 0.0, 1.0, opts)

@@ -194,8 +194,7 @@ def _duration(run: Run) -> float:
 
 #: the recorded-reference splines built so far, by run file and the bytes of its t and r: a
 #: diagnosis simulates every run once per candidate model, and the interpolant's
-#: construction is the same each time (measured serially on example_c, whole library: 746
-#: simulations, 14 s of 626 s in ``casadi.interpolant``); at most ``_SPLINES_MAX`` kept, the
+#: construction is the same each time; at most ``_SPLINES_MAX`` kept, the
 #: oldest dropped first (a spline holds its record: 0.6 MB for a 20 s run at 2 kHz)
 _SPLINES: dict[tuple[str, str], TimeFunction] = {}
 _SPLINES_MAX = 64

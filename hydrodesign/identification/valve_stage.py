@@ -4,16 +4,11 @@ main-loop gain, the pilot flow gain that fades with the opening (if the model ha
 Used by ``hydrodesign identify`` and by the diagnosis's calibration.
 
 The fading share ``valve.r_pg`` is fitted additively over :data:`FADING_SHARE_RANGE` (a share
-may be zero; below 1 the flow keeps growing with the opening). Why the effect, measured on
-example_c's valve runs (``identify``'s settings): with a constant pilot gain the three
-amplitudes fit with cost 8585, a002 5.0° off at 94 Hz and the 10 % run lagging the data by
-1–2.4° from 36 Hz on, while the 2 % run alone fits to its noise (cost 2.7) with a 4 % higher
-K_i than the 10 % run: the loop gain falls as the pilot opens. With the effect: cost 1355,
-r_pg 0.77 over y_pg 0.16, and every run within 1 dB / 5° up to 100 Hz (the 40 % run in its
-simulated SIDF; the fit's DF is 5.7° off at 58 Hz, where the pilot flow saturates). The
-hard limit is then not determined and held (the fading curve is the saturation the data
-show; fitted, it runs to its upper bound). The numbers below, for the diagnosis's
-calibration, are of a nominal model without the effect.
+may be zero; below 1 the flow keeps growing with the opening). Why the effect: on example_c's
+valve runs the loop gain falls as the pilot opens (the 2 % run alone fits with a higher K_i
+than the 10 % run), which a constant pilot gain cannot follow (5° off at 94 Hz); with the
+effect every run is within 1 dB / 5° up to 100 Hz (``tests/test_identify.py``). The hard
+limit is then not determined and held: the fading curve is the saturation the data show.
 
 One fit of all parameters on every given valve point, the pilot-flow limit ``valve.v_m_max``
 over the wide range :data:`VELOCITY_LIMIT_RANGE` about the model's value (fitted through its
@@ -31,24 +26,15 @@ If a fit's points do not determine the limit (standard deviation above half its 
 run reaches it), it is held at the model's value and the rest refitted.
 
 Why the wide range: the datasheet sizing of the limit (v_m_max = K_i, the main-spool
-velocity at full pilot command) is a guess, seen 6× off on the example campaigns (0.14
-against 0.82 m/s), so the default bounds do not reach it. Fitted within those bounds on
-``example_c``'s training runs (a002, a040), the limit ended at its lower bound (0.205 m/s)
-and the pilot sections took up the large run's saturation (f_p1 1586 Hz, ζ_p1 2.8 at its
-bound): the held-out valve run a010 was then 1 dB / 14° off at 94 Hz, 30 noise units, and
-the campaign's held-out gap 12.9; with this stage 8.63 (the pre-fit's start stops at 200
-iterations there; from the model's values: f_p1 2000 Hz at its bound, f_p2 244 Hz, K_i
-0.587, v_m_max 0.142 m/s). Why the fallback: on the study campaigns (valve runs at 2 % and
-15 %) the fit from the pre-fit does not converge (K_i 1.87, v_m_max 0.037). Why two kinds of
-bounds, measured: with bounds about the model's values ``identify``'s fit of example_c's
-three valve runs from its pre-fit (f_p1 at 2000 Hz, its bound) does not converge (a040
-off by 133 dB), with bounds about the start it is the fit the identification tests were
-measured with; with bounds about the start and the lower-cost start kept, the calibration
-of the study's spool-overlap case changed and its overlap refit then failed (E at 0.34 ×,
-b at its bound), so the calibration keeps the bounds and the order it was measured with.
-Why the hold: fitted over the wide range on a single small valve run
-(``tests/test_diagnosis.py``'s clean campaign, 0.03 of full command) the limit went to
-0.025 m/s (σ 0.067) and the larger held-out run then saturated.
+velocity at full pilot command) is a guess, up to 6× off on the example campaigns, so the
+default bounds do not reach it; held within them the limit ends at its bound and the pilot
+sections take up the large run's saturation, which the held-out runs then miss. Why the
+fallback: on campaigns with few valve amplitudes the fit from the pre-fit may not converge.
+Why two kinds of bounds: about the model's values ``identify``'s fit of example_c's valve
+runs from its pre-fit runs to a bound and does not converge, so ``identify`` bounds about
+the start; the diagnosis's calibration keeps the bounds about the model, under which its
+refits of the study campaigns converge. Why the hold: a single small valve run does not
+reach the limit, and a limit fitted to it is far too low for larger runs.
 """
 
 from __future__ import annotations

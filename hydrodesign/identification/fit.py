@@ -1,5 +1,9 @@
 """Grey-box identification: physical parameters fitted to SIDF data (PHYSICS.md §5).
 
+The NLP and its result are here (:class:`GreyBoxFit`, :class:`FitResult`); the points it is
+fitted to in :mod:`.points`, the describing-function linearisation in :mod:`.describing`, the
+covariance in :mod:`.covariance`.
+
 The procedure of the thesis (PHYSICS.md §5, seed Chapter 3 as read there): fit the linear
 dynamics of the reduced, physically structured model in the frequency domain. Here:
 
@@ -19,9 +23,9 @@ dynamics of the reduced, physically structured model in the frequency domain. He
   solution X is lifted into the NLP as variables with that system as equality constraints
   (small, sparse expressions instead of a symbolic inverse per frequency);
 - actuator runs: A, B, C, D are the equivalent (describing-function) linearisation for the
-  segment's measured spool amplitude (:func:`_equivalent`; Gelb & Vander Velde 1968), since
-  a critical-centre valve's flow gain and pressure-flow coefficient at null depend on the
-  opening amplitude, which the plain Jacobian at the trim does not see;
+  segment's measured spool amplitude (:func:`~.describing._equivalent`; Gelb & Vander Velde
+  1968), since a critical-centre valve's flow gain and pressure-flow coefficient at null
+  depend on the opening amplitude, which the plain Jacobian at the trim does not see;
 - the describing function can be centred on the measured window means of x_m, p_1, p_2
   with the measured pressure swing averaged along (``df_centre="measured"``, a two-input
   DF): a spool that rests at the edge of an overlapped land to hold the load moves its mean
@@ -60,8 +64,8 @@ dynamics of the reduced, physically structured model in the frequency domain. He
 - uncertainty: the Jacobian S = dr/dθ at the optimum with the trim eliminated by the implicit
   function theorem (dx₀/dθ = −c_x⁻¹ c_θ), covariance (SᵀS)⁻¹ s², s² = Σr²/(N − n) (the
   residual variance, so that a noise weight that is off by a factor does not bias the
-  uncertainty), computed on the identifiable subspace (:func:`_covariance`): a parameter
-  the data do not see has an infinite standard deviation, and does not make the others'
+  uncertainty), computed on the identifiable subspace (:func:`~.covariance._covariance`): a
+  parameter the data do not see has an infinite standard deviation, and does not make the others'
   infinite. Standard deviations are reported in SI.
 """
 
@@ -80,15 +84,32 @@ from scipy.sparse.linalg import spsolve
 from hydrodesign.core.system import Dae
 from hydrodesign.core.trim import trim
 
+from .covariance import _covariance
 from .data import Campaign
+from .describing import (
+    PILOT_NODES,
+    _equivalent,
+    _first_harmonic,
+    _first_harmonic_function,
+    _frf_system,
+    _linear_blocks,
+)
+
+# corrected_points and static_points: re-exported for hydrodesign/diagnosis/ until its
+# redesign imports them from .points
+from .points import (  # noqa: F401
+    NEPER_DB,
+    FitPoint,
+    StaticPoint,
+    corrected_points,
+    fit_points,
+    static_points,
+)
 from .rig import COLUMNS, valve_alone
-from .sidf import SidfPoint, SidfTable, estimate_sidf
+from .sidf import SidfTable
 
 #: weight λ of the pull to the start values in the NLP objective (module docstring)
 PRIOR_WEIGHT = 1e-3
-#: an eigen-direction of the column-normalised information matrix below this fraction of the
-#: largest eigenvalue is not identified (condition number 10¹²)
-IDENTIFIABLE_RTOL = 1e-12
 #: a fitted parameter whose column of the SIDF residuals' sensitivity (noise units per unit
 #: of the scaled parameter, i.e. per 100 % change) has a norm below this at the start is not
 #: seen by the SIDF points (``GreyBoxFit`` ``hold_unseen``)
@@ -103,92 +124,6 @@ DEFAULT_PARAMETERS: tuple[str, ...] = (
     "valve.f_p1", "valve.f_p2", "valve.K_i", "valve.h_m",
     "actuator.E", "actuator.M", "actuator.b", "actuator.C_lb",
 )
-
-NEPER_DB = 20.0 / math.log(10.0)  # 1 Np in dB
-
-
-@dataclasses.dataclass(frozen=True)
-class FitPoint:
-    """One SIDF measurement used in a fit: relative noise ``eps`` (std of log N)."""
-
-    run: str
-    output: str
-    frequency_hz: float
-    gain: complex
-    eps: float
-    setup: str
-    position: float | None
-    spool_amplitude: float = 0.0  # measured first-harmonic amplitude of x_m (normalised)
-    distortion: float = 0.0
-    #: measured means over the window, (column, SI value): x_m, p_1, p_2 where measured
-    means: tuple[tuple[str, float], ...] = ()
-    #: measured first harmonics of p_1, p_2 relative to that of x_m, (column, Y/X_m), SI per 1
-    harmonics: tuple[tuple[str, complex], ...] = ()
-    #: measured first-harmonic amplitude of the piston velocity [m/s] (ω·|X_p|, or |A_p|/ω
-    #: without x_p), for the velocity describing function (Coulomb friction); 0: none
-    velocity_amplitude: float = 0.0
-
-
-@dataclasses.dataclass(frozen=True)
-class StaticPoint:
-    """The rig at rest at one piston position: measured means of campaign columns (``values``,
-    SI) and their uncertainties (``sigma``), e.g. the chamber pressures and the command that
-    hold the load. The fit compares them with the model's trim at ``position``: they carry the
-    valve's null leakage (radial clearance, under/overlap) and the bearing leakage, which the
-    SIDF sees only through the damping."""
-
-    run: str
-    position: float
-    values: Mapping[str, float]
-    sigma: Mapping[str, float]
-
-
-#: uncertainty floors of a static value (SI): pressures 1 bar (0.5 % of a 200 bar supply: the
-#: model's static accuracy asked for, well above the standard error of a 0.2 s mean), the
-#: command 2e-4 (0.02 % of full scale)
-STATIC_FLOOR: dict[str, float] = {"p_1": 1e5, "p_2": 1e5, "dp": 1e5, "u": 2e-4}
-
-
-def static_points(campaign: Campaign, runs: Iterable[str] | None = None,
-                  columns: Sequence[str] = ("p_1", "p_2", "u"), min_duration: float = 0.05,
-                  floor: Mapping[str, float] | None = None,
-                  excitations: Sequence[str] = ("step",)) -> list[StaticPoint]:
-    """Rest windows of the actuator runs of the kinds ``excitations``: the samples before the
-    first reference step of a step run, or before the first segment of a stepped-sine run
-    (its rest prelude), at least ``min_duration`` long: per run the mean of ``columns`` and
-    of x_p (the position), with σ = max(standard error of the mean, ``floor`` (default
-    :data:`STATIC_FLOOR`)). A run that records ΔP but not both chamber pressures gives the
-    mean ΔP instead (with both, ΔP would count the same information twice)."""
-    floor = dict(STATIC_FLOOR if floor is None else floor)
-    chosen = set(runs) if runs is not None else None
-    out: list[StaticPoint] = []
-    for kind in excitations:
-        for run in campaign.runs_of("actuator", kind):
-            if (chosen is not None and run.file not in chosen) or "x_p" not in run.data:
-                continue
-            starts = ([s.t for s in run.steps] if kind == "step"
-                      else [s.t_start for s in run.segments])
-            if not starts:
-                continue
-            t = run.t
-            k = t < min(starts)
-            if not k.any() or t[k][-1] - t[0] < min_duration:
-                continue
-            cols = list(columns)
-            if "dp" in run.data and not {"p_1", "p_2"} <= set(run.data) \
-                    and {"p_1", "p_2"} & set(cols) and "dp" not in cols:
-                cols = [c for c in cols if c not in ("p_1", "p_2")] + ["dp"]
-            vals, sig = {}, {}
-            for c in cols:
-                if c in run.data:
-                    y = run.data[c][k]
-                    vals[c] = float(np.mean(y))
-                    sig[c] = max(float(np.std(y)) / math.sqrt(y.size), floor.get(c, 0.0))
-            if vals:
-                out.append(StaticPoint(run.file, float(np.mean(run.data["x_p"][k])), vals,
-                                       sig))
-    return out
-
 
 @dataclasses.dataclass
 class RunResidual:
@@ -299,166 +234,6 @@ class FitResult:
         return fig
 
 
-# ---- data selection ---------------------------------------------------------------------------
-#: the measured signals of the piston motion and the power k^power that turns their k-th
-#: harmonic into the velocity's (x_p → ẋ: k; a_p → ẋ: 1/k), :func:`_admission_distortion`
-MOTION_OUTPUTS: dict[str, int] = {"x_p": 1, "a_p": -1}
-
-
-def _admission_distortion(row: SidfPoint,
-                          rows: Mapping[tuple[str, str, float], SidfPoint]) -> float:
-    """The distortion that admits ``row`` to a fit (:func:`fit_points`): its own HOSIDF
-    distortion, except for the piston's motion and force outputs (x_p, a_p, ΔP), judged by
-    the distortion of the segment's piston *velocity*, from whichever of x_p and a_p gives
-    the smaller value (both measure it; noise only adds to a harmonic's estimate, and the
-    position's harmonics are buried in noise at high frequency, the acceleration's at low).
-
-    Why: the non-linearity of an actuator run is the valve's flow, which sets the velocity;
-    the rest of the chain to x_p, a_p and ΔP is an integrator and the mechanics
-    A ΔP = M ẍ + b ẋ + F, linear, and a linear filter passes the first harmonic exactly,
-    however it weighs the higher ones. ΔP and a_p weigh the k-th harmonic of the motion up to
-    k² times more than x_p does, so their own distortion is large wherever the motion carries a
-    few per cent of harmonics (example_c, 1–4 Hz: x_p 0.03–0.07, ΔP and a_p 0.11–0.47): judged
-    by it the fit lost the low-frequency force balance, which alone separates the viscous
-    friction b from the hydraulic damping of the resonance (valve K_c, leakage).
-
-    The premise is linear mechanics. A friction force non-linearity (Coulomb) makes the
-    admitted low-frequency points rest on the friction's describing function: on a campaign
-    with withheld Coulomb friction the diagnosis's friction refit then runs to its bound,
-    so the diagnosis keeps the own-distortion rule (``diagnosis.core.MOTION_DISTORTION``)."""
-    own = row.distortion if np.isfinite(row.distortion) else 0.0
-    if row.output not in (*MOTION_OUTPUTS, "dp"):
-        return own
-    est = [ref.weighted_distortion(power) for out, power in MOTION_OUTPUTS.items()
-           if (ref := rows.get((row.run, out, row.frequency_hz))) is not None
-           and ref.harmonic_ratios]
-    return min(est) if est else own
-
-
-def corrected_points(points: Sequence[FitPoint], quasi_linear: np.ndarray,
-                     model: np.ndarray) -> list[FitPoint]:
-    """The points with the quasi-linear describing function's error taken out of their
-    targets, G'_meas = G_meas · G_ql / G_model per point (G_model the model's describing
-    function by other means: its periodic orbit, its simulated SIDF); a point without either
-    gain keeps its measured one. A fit of the quasi-linear model to these points has the
-    residuals of G_model at the parameters where both were evaluated (defect correction)."""
-    out = []
-    for p, q, g in zip(points, quasi_linear, model, strict=True):
-        ok = np.isfinite(q) and np.isfinite(g) and abs(q) > 0 and abs(g) > 0
-        out.append(dataclasses.replace(p, gain=complex(p.gain * q / g)) if ok else p)
-    return out
-
-
-def fit_points(campaign: Campaign, table: SidfTable | None = None,
-               runs: Iterable[str] | None = None,
-               outputs: Mapping[str, Sequence[str]] | None = None,
-               f_max: float | None = None, eps_max: float = 0.2,
-               distortion_max: float = 0.1, motion_distortion: bool = True
-               ) -> list[FitPoint]:
-    """The SIDF points a fit uses: stepped-sine runs ``runs`` (default all), the outputs per
-    setup (default ``valve``: x_m; ``actuator``: x_p, dp, a_p, x_m), frequencies up to
-    ``f_max``, points whose relative noise is below ``eps_max`` (a noise-dominated point
-    biases a log error) and whose harmonic distortion (HOSIDF, module ``sidf``) is below
-    ``distortion_max`` (a strongly non-linear point, e.g. a saturated pilot, is not described
-    by the quasi-linear model; with ``motion_distortion`` x_p, a_p and ΔP by the piston
-    velocity's distortion, :func:`_admission_distortion`, else by their own). Each point
-    carries the measured spool amplitude of its segment (the x_m row of the same run and
-    frequency) for the equivalent linearisation."""
-    outputs = dict(outputs or {"valve": ("x_m",), "actuator": ("x_p", "dp", "a_p", "x_m")})
-    table = table if table is not None else estimate_sidf(campaign, runs)
-    chosen = set(runs) if runs is not None else None
-    by_file = {r.file: r for r in campaign.runs}
-    spool = {(r.run, r.frequency_hz): r.output_amplitude for r in table.rows if r.output == "x_m"}
-    first = {(r.run, r.output, r.frequency_hz): r.gain for r in table.rows}
-    amplitude = {(r.run, r.output, r.frequency_hz): r.output_amplitude for r in table.rows}
-    drift = _nonstationarity(campaign, table)
-    rows = {(r.run, r.output, r.frequency_hz): r for r in table.rows}
-    pts: list[FitPoint] = []
-    for row in table.rows:
-        run = by_file.get(row.run)
-        if run is None or (chosen is not None and row.run not in chosen):
-            continue
-        if row.output not in outputs.get(run.setup, ()):
-            continue
-        if f_max is not None and row.frequency_hz > f_max:
-            continue
-        # the drift between the window's halves is the ringing of a free oscillation; where
-        # the SIDF removed one (module sidf, "free response"), its regression noise stands
-        ringing = 0.0 if math.isfinite(row.free_mode_hz) else drift.get(
-            (row.run, row.output, row.frequency_hz), 0.0)
-        eps = max(row.gain_db_std / NEPER_DB, ringing)
-        if not np.isfinite(eps) or eps > eps_max or row.gain == 0:
-            continue
-        # without the motion's rows every point is judged by its own distortion
-        dist = _admission_distortion(row, rows if motion_distortion else {})
-        if dist > distortion_max:
-            continue
-        pos = None
-        if run.setup == "actuator":
-            pos = float(np.mean(run.data["x_p"])) if "x_p" in run.data else run.piston_position
-        x_amp = spool.get((row.run, row.frequency_hz), row.input_amplitude)
-        seg = next((s for s in run.segments if s.frequency == row.frequency_hz), None)
-        means: tuple[tuple[str, float], ...] = ()
-        if seg is not None:
-            k = (run.t >= seg.t_measure) & (run.t < seg.t_end)
-            means = tuple((c, float(np.mean(run.data[c][k]))) for c in ("x_m", "p_1", "p_2")
-                          if c in run.data and k.any())
-        gx = first.get((row.run, "x_m", row.frequency_hz))
-        harm = tuple((c, complex(first[(row.run, c, row.frequency_hz)] / gx))
-                     for c in ("p_1", "p_2") if gx and (row.run, c, row.frequency_hz) in first)
-        om = 2.0 * math.pi * row.frequency_hz
-        v_amp = 0.0
-        if run.setup == "actuator":
-            if (row.run, "x_p", row.frequency_hz) in amplitude:
-                v_amp = om * amplitude[(row.run, "x_p", row.frequency_hz)]
-            elif (row.run, "a_p", row.frequency_hz) in amplitude:
-                v_amp = amplitude[(row.run, "a_p", row.frequency_hz)] / om
-        pts.append(FitPoint(row.run, row.output, row.frequency_hz, complex(row.gain), eps,
-                            run.setup, pos, float(x_amp), float(dist), means, harm,
-                            float(v_amp)))
-    return pts
-
-
-def _nonstationarity(campaign: Campaign, table: SidfTable) -> dict[tuple, float]:
-    """Per (run, output, frequency): half the relative difference of N = Y₁/U₁ between the
-    first and the second half of the measured window (whole periods each). A transient left
-    from the previous segment (the lightly damped hydraulic resonance rings for a few tenths
-    of a second) is not in the SIDF's white-noise estimate but shows up here; the fit takes
-    the larger of the two as the point's uncertainty, except at points whose free
-    oscillation the SIDF removed (:func:`fit_points`)."""
-    from hydrodesign.core.frequency import fourier_coefficient
-
-    by_file = {r.file: r for r in campaign.runs}
-    out: dict[tuple, float] = {}
-    for run_name in table.runs:
-        run = by_file.get(run_name)
-        if run is None:
-            continue
-        t = run.t
-        for seg in run.segments:
-            k = np.flatnonzero((t >= seg.t_measure) & (t < seg.t_end))
-            periods = int(np.floor((t[k[-1]] - t[k[0]]) * seg.frequency + 1e-9)) if k.size else 0
-            if periods < 2:
-                continue
-            t_mid = t[k[-1]] - (periods // 2) * (1.0 / seg.frequency)
-            halves = [k[t[k] <= t_mid], k[t[k] >= t_mid]]
-            for o in run.outputs:
-                if o not in run.data:
-                    continue
-                ns = []
-                for h in halves:
-                    try:
-                        u1 = fourier_coefficient(t[h], run.data[run.input][h], seg.frequency)
-                        y1 = fourier_coefficient(t[h], run.data[o][h], seg.frequency)
-                    except ValueError:
-                        break
-                    ns.append(y1 / u1 if u1 != 0 else np.nan)
-                if len(ns) == 2 and np.all(np.isfinite(ns)) and abs(ns[1]) > 0:
-                    out[(run.file, o, seg.frequency)] = 0.5 * float(abs(ns[0] - ns[1])
-                                                                    / abs(ns[1]))
-    return out
-
-
 # ---- the NLP ----------------------------------------------------------------------------------
 @dataclasses.dataclass
 class _Group:
@@ -479,155 +254,6 @@ class _Group:
     fixed_u: dict[int, float]
     free_u: list[int]
     x_free: list[int]
-
-
-def _linear_blocks(dae: Dae, outputs: Sequence[str], u_index: int):
-    """A, B, C, D (SX, functions of x, z, u, p) with the algebraic part eliminated."""
-    h = ca.vertcat(*[dae.expr(o) for o in outputs])
-    fx, fu = ca.jacobian(dae.f, dae.x), ca.jacobian(dae.f, dae.u)[:, u_index]
-    hx, hu = ca.jacobian(h, dae.x), ca.jacobian(h, dae.u)[:, u_index]
-    if dae.z.numel():
-        gz = ca.jacobian(dae.g, dae.z)
-        fz, hz = ca.jacobian(dae.f, dae.z), ca.jacobian(h, dae.z)
-        gx, gu = ca.jacobian(dae.g, dae.x), ca.jacobian(dae.g, dae.u)[:, u_index]
-        sx, su = ca.solve(gz, gx), ca.solve(gz, gu)
-        fx, fu, hx, hu = fx - fz @ sx, fu - fz @ su, hx - hz @ sx, hu - hz @ su
-    return fx, fu, hx, hu
-
-
-#: nodes of the describing-function quadrature over one period of the spool motion
-DF_NODES = 12
-#: nodes of the pilot-flow-limit describing function (a sharper corner than the port flows)
-PILOT_NODES = 24
-#: nodes of the piston-velocity describing function (midpoint rule on f(V sin θ)·sin θ: for a
-#: relay the integrand is F_c|sin θ|, kinks at the interval ends only, error ≈ 0.2 %)
-VELOCITY_NODES = 24
-
-
-def _equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float,
-                rate: tuple[int, object, ca.Function] | None = None,
-                rate_nodes: int = 0, co: Sequence[tuple[int, complex]] = (),
-                vel: tuple[int, float, ca.Function] | None = None) -> list:
-    """A, B, C, D of the equivalent (describing-function) linearisation for a sinusoidal spool
-    motion of amplitude ``amp`` about the operating point (Gelb & Vander Velde 1968): the
-    Jacobians are averaged over the phase θ of x_m = x_m0 + amp·sin θ, the spool column with
-    the weight 2cos²θ (the exact first-harmonic gain of a static non-linearity,
-    N = (1/π)∫q'(a sin θ)cos²θ dθ), every other column with the mean (the cycle-averaged
-    slope, e.g. the valve's pressure-flow coefficient K_c, which grows with the opening).
-    ``amp = 0``: the plain Jacobians at the operating point. ``co = [(j, c), ...]``: states
-    that move with the spool over the averaging, x_j = x_j0 + |c|·amp·sin(θ + arg c) (the
-    chamber pressures, with c their measured first harmonic relative to the spool's: a
-    two-input describing function, the pressure swing changing the flow gain over the cycle).
-
-    ``rate = (iy, A, col)``: in addition the column of state ``iy`` (the pilot flow that drives
-    the main spool through the pilot-flow limit) is replaced by its describing-function gain
-    for a sinusoid of amplitude ``A`` (an expression: :class:`GreyBoxFit` solves it from the
-    measured spool amplitude), the same 2cos²θ weight over ``rate_nodes`` nodes with only that
-    state varied (the saturation depends on it alone). ``col(x, z, u, p)`` gives that column
-    of A and C (the algebraic equations must not depend on the state, so that elimination
-    leaves the column as it is).
-
-    ``vel = (iv, V, fh)``: the column of the piston-velocity state ``iv`` is replaced by the
-    first-harmonic (secant) gain of the state derivatives and outputs ``fh(x, z, u, p) = [f, h]``
-    for a velocity sinusoid of amplitude ``V`` about the operating point, only that state
-    varied: N(V) = (1/(πV))∫₀^{2π} f(v₀ + V sin θ) sin θ dθ (Gelb & Vander Velde 1968), which is
-    b + 4F_c/(πV) for viscous plus Coulomb friction, where the Jacobian at v = 0 would give
-    the smoothing slope F_c/v_smooth (a damper orders of magnitude too stiff). Exact for a
-    friction that depends on the velocity alone; the algebraic equations must not depend on
-    the velocity (as for ``rate``)."""
-    mats = _spool_equivalent(lin, X, Z, U, p, im, amp, co)
-    if rate is not None:
-        mats = _rate_column(mats, X, Z, U, p, rate, rate_nodes)
-    if vel is not None:
-        iv, v_amp, fh = vel
-        fa, fc = 0, 0
-        for k in range(VELOCITY_NODES):
-            th = 2 * math.pi * (k + 0.5) / VELOCITY_NODES
-            Xk = ca.vertcat(X[:iv], X[iv] + v_amp * math.sin(th), X[iv + 1:])
-            f_k, h_k = fh(Xk, Z, U, p)
-            w = 2.0 * math.sin(th) / (VELOCITY_NODES * v_amp)
-            fa, fc = fa + f_k * w, fc + h_k * w
-        A, B, C, D = mats
-        A = ca.horzcat(A[:, :iv], fa, A[:, iv + 1:])
-        C = ca.horzcat(C[:, :iv], fc, C[:, iv + 1:])
-        mats = [A, B, C, D]
-    return mats
-
-
-def _spool_equivalent(lin: ca.Function, X, Z, U, p, im: int | None, amp: float,
-                      co: Sequence[tuple[int, complex]]) -> list:
-    """The spool part of :func:`_equivalent`."""
-    if im is None or amp <= 0.0:
-        mats = list(lin(X, Z, U, p))
-    else:
-        acc = None
-        col = None
-        for k in range(DF_NODES):
-            th = 2 * math.pi * (k + 0.5) / DF_NODES
-            Xk = ca.vertcat(X[:im], X[im] + amp * math.sin(th), X[im + 1:])
-            for j, cj in co:
-                Xk = ca.vertcat(Xk[:j], Xk[j] + abs(cj) * amp * math.sin(th + np.angle(cj)),
-                                Xk[j + 1:])
-            mk = lin(Xk, Z, U, p)
-            wc = 2 * math.cos(th) ** 2 - 1.0
-            acc = [m / DF_NODES for m in mk] if acc is None else \
-                [a + m / DF_NODES for a, m in zip(acc, mk, strict=True)]
-            cc = [mk[0][:, im] * wc / DF_NODES, mk[2][:, im] * wc / DF_NODES]
-            col = cc if col is None else [col[0] + cc[0], col[1] + cc[1]]
-        A, B, C, D = acc
-        A = ca.horzcat(A[:, :im], A[:, im] + col[0], A[:, im + 1:])
-        C = ca.horzcat(C[:, :im], C[:, im] + col[1], C[:, im + 1:])
-        mats = [A, B, C, D]
-    return mats
-
-
-def _rate_column(mats: list, X, Z, U, p, rate: tuple[int, object, ca.Function],
-                 rate_nodes: int) -> list:
-    """The pilot-flow-limit part of :func:`_equivalent`."""
-    iy, amp_y, colf = rate
-    n = rate_nodes or DF_NODES
-    ca_col, cc_col = 0, 0
-    for k in range(n):
-        th = 2 * math.pi * (k + 0.5) / n
-        Xk = ca.vertcat(X[:iy], X[iy] + amp_y * math.sin(th), X[iy + 1:])
-        a_k, c_k = colf(Xk, Z, U, p)
-        w = 2 * math.cos(th) ** 2 / n
-        ca_col = ca_col + a_k * w
-        cc_col = cc_col + c_k * w
-    A, B, C, D = mats
-    A = ca.horzcat(A[:, :iy], ca_col, A[:, iy + 1:])
-    C = ca.horzcat(C[:, :iy], cc_col, C[:, iy + 1:])
-    return [A, B, C, D]
-
-
-def _first_harmonic(f: ca.Function, X, Z, U, p, iy: int, amp_y, n: int):
-    """First-harmonic (sine) amplitude of f(x with x_iy = x_iy0 + amp_y sin θ) over θ."""
-    acc = 0
-    for k in range(n):
-        th = 2 * math.pi * (k + 0.5) / n
-        Xk = ca.vertcat(X[:iy], X[iy] + amp_y * math.sin(th), X[iy + 1:])
-        acc = acc + f(Xk, Z, U, p) * (2.0 * math.sin(th) / n)
-    return acc
-
-
-def _first_harmonic_function(f: ca.Function, iy: int) -> ca.Function:
-    """:func:`_first_harmonic` of ``f`` over state ``iy`` as one Function of (x, z, u, p,
-    amplitude), for repeated numeric evaluation (one call instead of ``PILOT_NODES``)."""
-    x, z, u, p = f.mx_in()
-    a = ca.MX.sym("a")
-    return ca.Function("fh", [x, z, u, p, a],
-                       [_first_harmonic(f, x, z, u, p, iy, a, PILOT_NODES)])
-
-
-def _frf_system(A, B, s: np.ndarray, omega: float):
-    """(M, rhs) of the real 2n system [−A_s, −ωI; ωI, −A_s][X_r; X_i] = [B_s; 0] for
-    (jωI − A)X = B with the states scaled by ``s`` (A_s = S⁻¹AS, B_s = S⁻¹B)."""
-    S, Si = ca.diag(ca.DM(s)), ca.diag(ca.DM(1.0 / s))
-    As, Bs = Si @ A @ S, Si @ B
-    n = A.shape[0]
-    eye = ca.DM.eye(n)
-    M = ca.vertcat(ca.horzcat(-As, -omega * eye), ca.horzcat(omega * eye, -As))
-    return M, ca.vertcat(Bs, ca.DM.zeros(n, 1))
 
 
 @dataclasses.dataclass
@@ -671,36 +297,6 @@ class _LiftedStart:
         row = np.max(np.abs(M0), axis=1)
         row[row == 0] = 1.0
         return vals, row
-
-
-def _covariance(S: np.ndarray, sigma2: float) -> tuple[np.ndarray, np.ndarray]:
-    """(standard deviations, correlation matrix) of θ from the sensitivity S = dr/dθ: the
-    pseudo-inverse of SᵀS on its identifiable subspace. The columns are normalised first
-    (so that the threshold does not depend on the parameters' scaling); an eigen-direction
-    below :data:`IDENTIFIABLE_RTOL` of the largest is not identified, and a parameter with a
-    share of more than 10⁻⁶ in such a direction gets an infinite standard deviation (its
-    correlations NaN); a parameter the residuals do not depend on at all (a zero column,
-    e.g. a multiplicative parameter that starts at 0) likewise."""
-    n = S.shape[1]
-    norms = np.linalg.norm(S, axis=0)
-    seen = norms > 0
-    std = np.full(n, np.inf)
-    corr = np.full((n, n), np.nan)
-    if not seen.any():
-        return std, corr
-    Sn = S[:, seen] / norms[seen]
-    w, V = np.linalg.eigh(Sn.T @ Sn)
-    keep = w > IDENTIFIABLE_RTOL * max(float(w.max()), 1e-300)
-    cov_n = (V[:, keep] / w[keep]) @ V[:, keep].T * sigma2
-    lost = np.sum(V[:, ~keep] ** 2, axis=1) > 1e-6
-    idx = np.flatnonzero(seen)
-    d = np.diag(cov_n)
-    ok = (~lost) & (d > 0)
-    std[idx[ok]] = np.sqrt(d[ok]) / norms[idx[ok]]
-    sd_n = np.where(ok, np.sqrt(np.abs(d)), np.nan)
-    c = cov_n / np.outer(sd_n, sd_n)
-    corr[np.ix_(idx, idx)] = c
-    return std, corr
 
 
 class GreyBoxFit:

@@ -41,8 +41,9 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from .data import Run
-from .fit import FitResult, GreyBoxFit, corrected_points
+from .fit import FitResult, GreyBoxFit
 from .periodic import OrbitGuess, OrbitSensitivities, run_gain_sensitivities
+from .points import corrected_points
 
 #: passes at most (each: the orbits of every fitted segment with their parameter
 #: sensitivities, the quasi-linear Jacobian, and a warm-started Ipopt solve)

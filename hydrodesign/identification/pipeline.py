@@ -5,7 +5,7 @@ stages as the thesis does: the valve parameters on the valve-alone runs
 (:mod:`~hydrodesign.identification.valve_stage`: the valve on the small runs first, then with
 the pilot-flow limit), then the actuator parameters (and the valve's flow gain) on the
 actuator runs and the rest values of the step runs
-(:func:`~hydrodesign.identification.fit.static_points`), the valve fixed, on the model's
+(:func:`~hydrodesign.identification.points.static_points`), the valve fixed, on the model's
 periodic orbits (:mod:`~hydrodesign.identification.orbit_fit`). Then cross-validation of the
 fitted non-linear model on the runs not used for fitting
 (:mod:`~hydrodesign.identification.validate`), the fitted model's describing function from
@@ -205,7 +205,8 @@ def _fit_stages(campaign, table, dae, runs: list[str], passes: int,
     """(stages, orbit logs, fitted DAE): the valve stage, then the actuator stage, each on
     its runs among ``runs`` and with the parameters of its list that the model uses."""
     from . import orbit_fit as of
-    from .fit import GreyBoxFit, fit_points, static_points
+    from .fit import GreyBoxFit
+    from .points import fit_points, static_points
     from .valve_stage import fit_valve_stage
 
     by_file = {r.file: r for r in campaign.runs}
@@ -231,7 +232,7 @@ def _fit_stages(campaign, table, dae, runs: list[str], passes: int,
                                               bounds_about="start")
         else:
             # the rest values of the step runs (chamber pressures, holding command) carry
-            # the valve's null leakage and the bearing leakage (fit.StaticPoint)
+            # the valve's null leakage and the bearing leakage (points.StaticPoint)
             fit = GreyBoxFit(current, pts, names, statics=static_points(campaign))
             # on the orbits: the quasi-linear optimum in the NLP the orbit passes correct
             res = fit.solve(correction=fit.no_correction() if on_orbits else None)

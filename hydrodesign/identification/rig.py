@@ -308,7 +308,7 @@ def stepped_sine_run(file: str, setup: str, frequencies: Sequence[float],
     least ``t_min_settle``: the hydraulic resonance is lightly damped (ζ ≈ 0.1, transient
     decay ~ e^(−ζω_h t)), and a transient left in the measured part biases the SIDF there.
     ``t_rest`` [s]: the rig at rest (no excitation) before the first segment, whose means
-    are the run's rest values (:func:`~hydrodesign.identification.fit.static_points`)."""
+    are the run's rest values (:func:`~hydrodesign.identification.points.static_points`)."""
     if not (math.isfinite(t_rest) and t_rest >= 0.0):
         raise ValueError(f"stepped_sine_run {file}: t_rest must be >= 0, got {t_rest}")
     amps = np.broadcast_to(np.asarray(amplitude, dtype=float), (len(frequencies),))

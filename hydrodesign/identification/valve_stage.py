@@ -44,7 +44,8 @@ from collections.abc import Sequence
 
 from hydrodesign.core.system import Dae
 
-from .fit import FitPoint, FitResult, GreyBoxFit
+from .fit import FitResult, GreyBoxFit
+from .points import FitPoint
 
 VELOCITY_LIMIT = "valve.v_m_max"
 #: range of the pilot-flow limit, factors on the model's value (module docstring); the

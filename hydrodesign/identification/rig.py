@@ -194,8 +194,7 @@ def _duration(run: Run) -> float:
 
 #: the recorded-reference splines built so far, by run file and the bytes of its t and r: a
 #: diagnosis simulates every run once per candidate model, and the interpolant's
-#: construction is the same each time (measured serially on example_c, whole library: 746
-#: simulations, 14 s of 626 s in ``casadi.interpolant``); at most ``_SPLINES_MAX`` kept, the
+#: construction is the same each time; at most ``_SPLINES_MAX`` kept, the
 #: oldest dropped first (a spline holds its record: 0.6 MB for a 20 s run at 2 kHz)
 _SPLINES: dict[tuple[str, str], TimeFunction] = {}
 _SPLINES_MAX = 64
@@ -309,7 +308,7 @@ def stepped_sine_run(file: str, setup: str, frequencies: Sequence[float],
     least ``t_min_settle``: the hydraulic resonance is lightly damped (ζ ≈ 0.1, transient
     decay ~ e^(−ζω_h t)), and a transient left in the measured part biases the SIDF there.
     ``t_rest`` [s]: the rig at rest (no excitation) before the first segment, whose means
-    are the run's rest values (:func:`~hydrodesign.identification.fit.static_points`)."""
+    are the run's rest values (:func:`~hydrodesign.identification.points.static_points`)."""
     if not (math.isfinite(t_rest) and t_rest >= 0.0):
         raise ValueError(f"stepped_sine_run {file}: t_rest must be >= 0, got {t_rest}")
     amps = np.broadcast_to(np.asarray(amplitude, dtype=float), (len(frequencies),))

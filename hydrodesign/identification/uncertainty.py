@@ -4,13 +4,11 @@ The local covariance (SᵀS)⁻¹ s² of a least-squares fit (S = dr/dθ, s² = 
 independent residuals. A fitted model is never the rig: its error shows as residuals that are
 smooth in frequency and shared by the outputs at one frequency (the ΔP and x_p responses of one
 excitation err together), so N residuals carry far fewer than N independent pieces of
-information and the local covariance is too narrow: on the rig's example_c a bulk modulus at
-±0.3 % and a viscous friction whose 2σ band excludes what the force balance of the same
-harmonics gives.
+information and the local covariance is too narrow.
 
 The heteroskedasticity-and-autocorrelation-consistent (HAC) sandwich (Newey & West 1987,
 *Econometrica* 55:703; with clustered series as in Arellano 1987) replaces the s² in the middle
-by the measured covariance of the residual scores::
+by the empirical covariance of the residual scores::
 
     V = H⁻¹ Ω H⁻¹,   H = SᵀS,
     Ω = Σ_series Σ_t Σ_τ w(|t − τ|) g_t g_τᵀ,   g_t = Σ_{i ∈ t} S_iᵀ r_i,

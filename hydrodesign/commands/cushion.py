@@ -9,7 +9,10 @@
   [Pa], ``final_speed`` [m/s], ``entry_speed`` [m/s], ``ideal_deceleration`` a* =
   (v₀² − v_f²)/(2 s_c) [m/s²] and ``ratio_to_ideal``), ``baselines`` (the same for the naive
   design; for a PIH also ``baselines.taper``, the best straight taper, both diameters
-  optimised on the same scenarios and limits);
+  optimised on the same scenarios and limits; for a CDH ``baselines.equal_holes``, the best
+  equally spaced equal holes, the diameter optimised; each with ``limits_met``), ``limits``
+  (peak pressure [Pa] = the cylinder's rated pressure × a stated factor, its source, final
+  speed [m/s], ``met``: every design and unseen scenario within them);
 - ``cushion simulate [MODEL] --design DESIGN.toml [--json FILE]`` — the validation figures of a
   design file on the design and unseen scenarios.
 
@@ -79,6 +82,18 @@ def _print(title: str, vals) -> None:
               f"{v.peak_pressure / 1e5:6.1f} bar  final speed {v.final_speed:6.3f} m/s")
 
 
+def _print_limits(run) -> None:
+    """The limits with their source, and a warning on stderr where the design breaks them."""
+    import sys
+
+    lim = run.spec.limits()
+    print(f"limits: peak pressure {lim['peak_pressure'] / 1e5:.0f} bar "
+          f"({lim['pressure_source']}), final speed {lim['final_speed']:g} m/s")
+    if not run.limits_met():
+        print("warning: the design breaks a limit on a design or unseen scenario (figures "
+              "above)", file=sys.stderr)
+
+
 def cmd_optimise(args: argparse.Namespace) -> int:
     from hydrodesign.cli import _load, _Progress, _wrote
     from hydrodesign.cushion import optimise, write_design
@@ -99,17 +114,29 @@ def cmd_optimise(args: argparse.Namespace) -> int:
     _print("naive baseline:", run.baseline_validations)
     if run.taper is not None:
         _print("best straight taper (tuned baseline):", run.taper_validations)
+    if run.equal_holes is not None:
+        _print(f"best equal holes (tuned baseline, diameter "
+               f"{run.equal_holes.diameters[0] * 1e3:.3g} mm):", run.equal_holes_validations)
+    _print_limits(run)
+    from hydrodesign.cushion import limits_met
+
+    tuned = {}
+    for key, geometry, vals in (("taper", run.taper, run.taper_validations),
+                                ("equal_holes", run.equal_holes, run.equal_holes_validations)):
+        if geometry is not None:
+            tuned[key] = {"design": geometry.describe(), "scenarios": _figures(vals),
+                          "limits_met": all(limits_met(v, spec) for v in vals)}
     if args.json:
         with atomic_write(args.json) as fh:
             json.dump({"design": {**run.design.geometry.describe(), "end": args.end,
                                   **({"holes": spec.holes} if args.type == "cdh" else {})},
-                       "nlp": {"status": run.design.status, "seconds": run.design.seconds},
+                       "nlp": {"status": run.design.status, "seconds": run.design.seconds,
+                               "pressure_bound": run.p_design},
+                       "limits": {**spec.limits(), "met": run.limits_met()},
                        "scenarios": _figures(run.validations), "unseen": _figures(run.unseen),
                        "baselines": {"design": run.baseline.describe(),
                                      "scenarios": _figures(run.baseline_validations),
-                                     **({"taper": {"design": run.taper.describe(),
-                                                   "scenarios": _figures(run.taper_validations)}}
-                                        if run.taper is not None else {})}},
+                                     **tuned}},
                       fh, indent=2)
         _wrote(args.json)
     if args.out:

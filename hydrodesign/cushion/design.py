@@ -240,9 +240,10 @@ class CushionProblem:
         T = float(t[past[0]]) if past.size else horizon
         return t, X, T
 
-    def evaluate(self, theta: np.ndarray) -> float:
+    def evaluate(self, theta: np.ndarray, weight: float = 10.0) -> float:
         """The NLP objective (max_j or Σ_j of â_j/a*_j) by forward simulation, with penalties
-        for the constraints (for derivative-free optimisers)."""
+        ``weight`` × the relative excess of the pressure and final-speed limits and for not
+        reaching the end (for derivative-free optimisers)."""
         total = 0.0
         ratios = []
         for sc in self.scenarios:
@@ -258,9 +259,9 @@ class CushionProblem:
                           / ideal_deceleration(v0, self.spec))
             pc = X[keep, self.ipc].max()
             v_end = abs(np.interp(T, t, X[:, self.iv]))
-            total += 10.0 * max(0.0, pc / self.spec.p_max - 1.0) \
-                + 10.0 * max(0.0, v_end / self.spec.v_final - 1.0) \
-                + (10.0 if T >= t[-1] else 0.0)
+            total += weight * max(0.0, pc / self.spec.p_design - 1.0) \
+                + weight * max(0.0, v_end / self.spec.v_final - 1.0) \
+                + (weight if T >= t[-1] else 0.0)
         peak = max(ratios) if self.objective == "max" else sum(ratios)
         return peak + total + self._geometry_penalty(theta)
 

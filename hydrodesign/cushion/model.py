@@ -52,7 +52,10 @@ class CushionSpec:
 
     end: int = 2
     length: float = 0.2            # cushion length s_c
-    p_max: float = 5.0e7           # peak cushion pressure limit (absolute)
+    rated_pressure: float = 2.5e7  # the cylinder's rated pressure (ISO 6022 250 bar series,
+    #                                the series above the model's 200 bar supply)
+    pressure_factor: float = 2.0   # the cushion peak allowed as a multiple of the rated
+    #                                pressure (assumed: a brief transient, not a working load)
     v_final: float = 0.1           # allowed speed at the end cap
     dead_volume: float = 5.0e-5    # trapped volume left at full insertion (V_c0)
     bore: float = 0.03             # PIH bore diameter
@@ -61,6 +64,20 @@ class CushionSpec:
     pressure_margin: float = 0.05  # the NLP keeps p ≤ (1 − margin)·p_max (model differences)
     entry: float = 0.025           # steady run starts this far before the cushion (before
     #                                the CDH main port, 20 mm, starts to close)
+
+    @property
+    def p_max(self) -> float:
+        """Peak cushion pressure limit (absolute): rated pressure × pressure factor."""
+        return self.rated_pressure * self.pressure_factor
+
+    def limits(self) -> dict:
+        """The limits and their source, SI (for JSON and the report)."""
+        return {"peak_pressure": self.p_max, "rated_pressure": self.rated_pressure,
+                "pressure_factor": self.pressure_factor,
+                "pressure_source": f"cylinder rated pressure {self.rated_pressure / 1e5:g} bar "
+                                   f"(ISO 6022 250 bar series) x {self.pressure_factor:g} "
+                                   f"(assumed allowance for the brief cushion peak)",
+                "final_speed": self.v_final}
 
     @property
     def p_design(self) -> float:

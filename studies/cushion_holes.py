@@ -41,26 +41,49 @@ QUICK_HOLES = (2, 4, 8)
 
 
 def design_point(point: dict) -> dict:
-    """One n: the design run's worst ratios to a*, peak pressures and the limits."""
-    from hydrodesign.cushion import CushionSpec, optimise
+    """One n: the design run's worst ratios to a*, peak pressures and the limits (the
+    optimised figures NaN where the design NLP finds no feasible point)."""
+    from hydrodesign.cushion import (
+        CushionSpec,
+        best_equal_holes,
+        design_scenarios,
+        find_actuator,
+        limits_met,
+        optimise,
+        validate,
+        valve_equivalent,
+    )
     from hydrodesign.modelfile import load_model
 
     system, info = load_model(None)
     spec = CushionSpec(holes=int(point["holes"]))
-    run = optimise(system, info.dae, "cdh", spec)
 
     def worst(vals) -> float:
         return max(v.peak_deceleration / v.ideal_deceleration for v in vals)
 
+    nan = float("nan")
+    try:
+        run = optimise(system, info.dae, "cdh", spec)
+    except RuntimeError:        # no feasible design: the equal holes alone
+        scs = design_scenarios(find_actuator(system).values["M"])
+        eq = best_equal_holes(system, spec, scs, valve_equivalent(system, info.dae, spec))
+        vals = [validate(system, eq.geometry, spec, sc) for sc in scs]
+        return {"holes": spec.holes, "ratio_optimised": nan, "ratio_equal_holes": worst(vals),
+                "peak_pressure_bar": nan,
+                "peak_pressure_equal_bar": max(v.peak_pressure for v in vals) / 1e5,
+                "limit_bar": spec.p_max / 1e5, "limits_met": False,
+                "equal_limits_met": all(limits_met(v, spec) for v in vals),
+                "equal_hole_diameter_mm": eq.geometry.diameters[0] * 1e3}
+    eqv = run.equal_holes_validations
     return {"holes": spec.holes,
             "ratio_optimised": worst(run.validations),
-            "ratio_equal_holes": worst(run.equal_holes_validations),
+            "ratio_equal_holes": worst(eqv),
             "peak_pressure_bar": max(v.peak_pressure for v in run.validations + run.unseen)
             / 1e5,
-            "peak_pressure_equal_bar": max(v.peak_pressure
-                                           for v in run.equal_holes_validations) / 1e5,
+            "peak_pressure_equal_bar": max(v.peak_pressure for v in eqv) / 1e5,
             "limit_bar": spec.p_max / 1e5,
             "limits_met": run.limits_met(),
+            "equal_limits_met": all(limits_met(v, spec) for v in eqv),
             "equal_hole_diameter_mm": run.equal_holes.diameters[0] * 1e3}
 
 
@@ -75,7 +98,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     with atomic_write(table, newline="") as fh:
         w = csv.writer(fh)
         w.writerow(keys)
-        w.writerow(["1", "1", "1", "bar", "bar", "bar", "1", "mm"])
+        w.writerow(["1", "1", "1", "bar", "bar", "bar", "1", "1", "mm"])
         for r in rows:
             w.writerow([r[k] for k in keys])
     fig = Figure(figsize=(6.3, 3.6))
@@ -100,15 +123,17 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         numbers[f"ratio_optimised_{r['holes']}_holes"] = r["ratio_optimised"]
         numbers[f"ratio_equal_holes_{r['holes']}_holes"] = r["ratio_equal_holes"]
         numbers[f"peak_pressure_bar_{r['holes']}_holes"] = r["peak_pressure_bar"]
-    best = min(rows, key=lambda r: r["ratio_optimised"] if r["limits_met"] else 1e9)
     conclusions = [
-        f"n = {r['holes']}: optimised {r['ratio_optimised']:.3f} a*, best equal holes "
-        f"{r['ratio_equal_holes']:.3f} a* ("
-        f"{100 * (1 - r['ratio_optimised'] / r['ratio_equal_holes']):.1f} % lower), peak "
-        f"pressure {r['peak_pressure_bar']:.0f} bar of {r['limit_bar']:.0f}"
-        f"{'' if r['limits_met'] else ' (a limit broken)'}" for r in rows]
-    conclusions.append(f"lowest worst-case ratio within the limits: {best['ratio_optimised']:.3f}"
-                       f" a* with {best['holes']} holes")
+        f"n = {r['holes']}: optimised {r['ratio_optimised']:.3f} a* (peak pressure "
+        f"{r['peak_pressure_bar']:.0f} bar of {r['limit_bar']:.0f}"
+        f"{'' if r['limits_met'] else ', a limit broken or no feasible design'}), best equal "
+        f"holes {r['ratio_equal_holes']:.3f} a* ({r['peak_pressure_equal_bar']:.0f} bar"
+        f"{'' if r['equal_limits_met'] else ', a limit broken'})" for r in rows]
+    within = [r for r in rows if r["limits_met"]]
+    if within:
+        best = min(within, key=lambda r: r["ratio_optimised"])
+        conclusions.append(f"lowest worst-case ratio within the limits: "
+                           f"{best['ratio_optimised']:.3f} a* with {best['holes']} holes")
     return {"numbers": numbers, "conclusions": conclusions, "figures": [fig_path],
             "csv": [table]}
 

@@ -37,7 +37,8 @@ that is a folder or cannot be written, a number or nesting too large print one l
 ``hydrodesign: error: ...`` on stderr and exit with status 2; an internal error exits with 1
 (the line says so), Ctrl-C with 130, SIGTERM with 143 and SIGHUP with 129, after temporary files
 are removed; ``--debug`` shows the traceback instead. Output files are written atomically
-(:mod:`hydrodesign.io`). Long work shows a tqdm progress bar on stderr (when it is a terminal).
+(:mod:`hydrodesign.io`). Long work shows its progress on stderr (:mod:`hydrodesign.progress`: a
+bar on a terminal, one-line updates otherwise).
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ import numpy as np
 
 from .errors import InputError
 from .io import atomic_path, atomic_write
+from .progress import Progress
 from .units import format_quantity, is_dimensionless, to_si
 
 PROG = "hydrodesign"
@@ -449,29 +451,8 @@ def _one_line(err: BaseException) -> str:
 
 
 # ---- shared steps ----------------------------------------------------------------------------
-class _Progress:
-    """A tqdm bar on stderr over named steps (silent when stderr is not a terminal)."""
-
-    def __init__(self, steps: int, desc: str):
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=steps, desc=desc, file=sys.stderr, disable=None, leave=False,
-                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
-
-    def step(self, what: str) -> None:
-        self.bar.set_postfix_str(what)
-        self.bar.update(1)
-
-    def fraction(self, base: int, span: int) -> Callable[[float], None]:
-        """A callback ``f(fraction)`` advancing the bar from ``base`` over ``span`` steps."""
-        def update(frac: float) -> None:
-            self.bar.set_postfix_str(f"{frac:.0%} of the time span", refresh=False)
-            self.bar.n = base + frac * span
-            self.bar.refresh()
-        return update
-
-    def close(self) -> None:
-        self.bar.close()
+#: the shared progress of long commands (hydrodesign.progress)
+_Progress = Progress
 
 
 def _load(args: argparse.Namespace):
@@ -1013,15 +994,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     out = args.out or f"{Path(args.model).stem if args.model else 'default'}_report.pdf"
     if not out.lower().endswith(".pdf"):
         raise InputError(f"--out {out}: the report is a PDF; give a file name ending in .pdf")
-    from tqdm import tqdm
-
-    bar = tqdm(total=1, desc="report", file=sys.stderr, disable=None, leave=False)
+    bar = Progress(1, "report")
 
     def progress(message: str, done: int, total: int) -> None:
-        bar.total = total
-        bar.n = done
-        bar.set_postfix_str(message[:40])
-        bar.refresh()
+        bar.update(done, message[:60], total=total)
 
     cache = {}
     if args.campaign:

@@ -133,11 +133,21 @@ def sweep(fn: Callable[[Point], Any], grid: Sequence[Mapping[str, Any]],
         bar.close()
 
 
-def _bar(total: int, desc: str, enabled: bool):
-    from tqdm import tqdm
+class _Quiet:
+    """The progress of a sweep that shows none."""
 
-    return tqdm(total=total, desc=desc, unit="point", file=sys.stderr, leave=False,
-                disable=None if enabled else True, dynamic_ncols=True)
+    def step(self, what: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _bar(total: int, desc: str, enabled: bool):
+    """The sweep's progress over its points (:class:`hydrodesign.progress.Progress`)."""
+    from .progress import Progress
+
+    return Progress(total, desc) if enabled else _Quiet()
 
 
 def _failed(i: int, point: Point, err: BaseException) -> SweepError:
@@ -152,7 +162,7 @@ def _serial(fn: Callable[[Point], Any], points: list[Point], bar) -> list[Any]:
             out.append(fn(point))
         except Exception as err:
             raise _failed(i, point, err) from err
-        bar.update(1)
+        bar.step(f"point {i + 1} done")
     return out
 
 
@@ -257,7 +267,7 @@ def _distributed(client, fn: Callable[[Point], Any], points: list[Point], bar) -
                     err = future.exception()
                     raise _failed(i, points[i], err) from err
                 results[i] = future.result()
-                bar.update(1)
+                bar.step("a point done")
     finally:
         client.cancel(futures)
     return results

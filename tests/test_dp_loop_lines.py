@@ -20,3 +20,4 @@ def test_volume_designed_loop_fails_on_the_lines_where_the_line_aware_one_keeps_
     assert 150.0 < r["f_line_hz"] < 250.0
     assert not r["volume_stable"] or r["volume_margin"] < 0.3, r
     assert r["lines_stable"] and r["lines_margin"] >= 0.49, r
+

@@ -61,9 +61,15 @@ def _write(path: str | None, data: dict) -> None:
 def cmd_compare(args: argparse.Namespace) -> int:
     from hydrodesign.cli import _load
     from hydrodesign.control.compare import compare
+    from hydrodesign.progress import Progress
 
     system, _, _ = _load(args)
-    data = compare(system, n_positions=args.positions, simulate=not args.no_simulation)
+    bar = Progress(1, "control compare")
+    try:
+        data = compare(system, n_positions=args.positions, simulate=not args.no_simulation,
+                       progress=lambda what, done, total: bar.update(done, what, total))
+    finally:
+        bar.close()
     for row in data["strategies"]:
         stable = all(p["stable"] for p in row["positions"])
         bw = min((p["position_bw_3db_hz"] or 0.0) for p in row["positions"])

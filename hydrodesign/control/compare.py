@@ -5,7 +5,7 @@ and the tracking errors on the task's references from non-linear simulation."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import control
 import numpy as np
@@ -119,14 +119,16 @@ def output_stage(st: Strategy) -> dict:
 
 
 def compare(system: System, names: PlantNames = NAMES, n_positions: int = 5,
-            references: Sequence | None = None, simulate: bool = True) -> dict:
+            references: Sequence | None = None, simulate: bool = True,
+            progress: Callable[[str, int, int], None] | None = None) -> dict:
     """Every strategy analysed at ``n_positions`` across the stroke, tracking from mid-stroke.
 
     A model with a static load (``actuator.gravity_force`` F_L ≠ 0, e.g. an upright leg) is
     tracked with the specific-force references a_ref = ẍ_ref + F_L/M
     (:class:`~hydrodesign.control.task.Loaded`): the load is known to the cascades' ΔP
     reference, so what remains of its effect is the valve's load-pressure dependence that
-    strategy (e) compensates."""
+    strategy (e) compensates. ``progress(what, done, total)`` is told each analysis and
+    tracking run."""
     dae = system.flatten()
     cases = plant_cases(dae, stroke_positions(dae, n_positions), names=names)
     mid = cases[len(cases) // 2]
@@ -141,8 +143,20 @@ def compare(system: System, names: PlantNames = NAMES, n_positions: int = 5,
         refs = [Loaded(r, load / M) for r in refs]
     strats, _ = strategies(system, names)
     rows = []
+    total = len(strats) * (len(cases) + (len(refs) if simulate else 0))
+    done = 0
+
+    def tick(what: str) -> None:
+        nonlocal done
+        done += 1
+        if progress:
+            progress(what, done, total)
+
     for st in strats:
-        per = [{"x": c.x, **analyse(st, c, names=names)} for c in cases]
+        per = []
+        for c in cases:
+            per.append({"x": c.x, **analyse(st, c, names=names)})
+            tick(f"{st.name}: x = {c.x:.3f} m")
         row = {"name": st.name, "description": st.description,
                "controller": {**controller_json(st.ctrl, st.inputs),
                               "output_stage": output_stage(st)},
@@ -158,6 +172,7 @@ def compare(system: System, names: PlantNames = NAMES, n_positions: int = 5,
                     trk.append({k: v for k, v in out.items() if k != "result"})
                 except Exception as err:  # an unstable loop may stop the integrator
                     trk.append({"reference": r.label, "error": str(err).splitlines()[0][:160]})
+                tick(f"{st.name}: tracking {r.label}")
             row["tracking"] = trk
         rows.append(row)
     return {"model": dae.name, "positions": [c.x for c in cases], "load_force_N": load,

@@ -22,6 +22,8 @@ where the line's quarter-wave resonance c/(4L) will be; when that resonance fall
 loop's band the volume design goes unstable. The line-aware design keeps |S| ≤ 2
 (modulus margin 0.5) at every length, at a lower bandwidth where the resonance is low.
 
+The computation is :func:`hydrodesign.control.line_loop.length_point`.
+
 Run: ``python studies/dp_loop_lines.py [--out DIR] [--quick]`` or
 ``hydrodesign study dp_loop_lines`` (each length is one or two loop designs; ``--quick``: the
 default 1.6 m and 0.4 m).
@@ -30,13 +32,11 @@ default 1.6 m and 0.4 m).
 from __future__ import annotations
 
 import csv
-import math
-from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 from matplotlib.figure import Figure
 
+from hydrodesign.control.line_loop import length_point
 from hydrodesign.io import atomic_path, atomic_write
 from hydrodesign.study import study_main
 
@@ -44,72 +44,6 @@ NAME = "dp_loop_lines"
 #: line-1 lengths [m] (line 2 at the default ratio 1/4)
 LENGTHS = (0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2)
 QUICK_LENGTHS = (0.4, 1.6)
-#: the highest frequency the modal lines must represent [Hz]
-F_LINES = 1000.0
-VALVE_SCALES = (0.8, 1.2)
-POSITIONS = 3
-
-
-def line_setup():
-    """(model info, the default lines)."""
-    from hydrodesign.modelfile import load_model
-
-    _, info = load_model(None)
-    return info, list(info.lines)
-
-
-def quarter_wave_hz(line, length: float) -> float:
-    """First resonance c/(4L) of a line closed at the chamber end, c = √(E/ρ) [Hz]."""
-    return math.sqrt(line.E / line.rho) / (4.0 * length)
-
-
-def modes_for(line, length: float) -> int:
-    """N: the line modes (2k − 1)c/(4L) below :data:`F_LINES`, at least 2 (module doc)."""
-    f1 = quarter_wave_hz(line, length)
-    return max(2, sum(1 for k in range(1, 200) if (2 * k - 1) * f1 < F_LINES))
-
-
-def plants(length: float, representation: str):
-    """The plant set at line-1 length ``length`` with the lines as ``representation``."""
-    from hydrodesign.control.plant import plant_cases, stroke_positions
-    from hydrodesign.lines import insert_lines
-
-    info, lines = line_setup()
-    scaled = [replace(ln, length=length * ln.length / lines[0].length) for ln in lines]
-    dae = insert_lines(info.base, scaled, representation).flatten()
-    return plant_cases(dae, stroke_positions(dae, POSITIONS), valve_scales=VALVE_SCALES)
-
-
-def closed_on(design, cases) -> tuple[bool, float]:
-    """(every loop stable, worst modulus margin min_ω |1 + L|) of ``design`` on ``cases``."""
-    import casadi as ca
-
-    from hydrodesign.control.dp_loop import loop_stable, plant_frfs
-    from hydrodesign.control.loops import freq_grid
-
-    w = freq_grid(0.05, 5000.0, 1500)
-    cr, ci = design.structure.frf(design.params, ca.DM(w))
-    c_w = np.array(cr).ravel() + 1j * np.array(ci).ravel()
-    margin = min(float(np.abs(1.0 + c_w * p).min()) for p in plant_frfs(cases, w))
-    return all(loop_stable(c, design.controller) for c in cases), margin
-
-
-def length_point(point: dict) -> dict:
-    """One length: both designs closed on the plant with lines."""
-    from hydrodesign.control.dp_loop import robust_dp_loop
-
-    length = float(point["length"])
-    _, lines = line_setup()
-    n = modes_for(lines[0], length)
-    with_lines = plants(length, f"modal:{n}")
-    volume_design = robust_dp_loop(plants(length, "volume"))
-    line_design = robust_dp_loop(with_lines)
-    v_stable, v_margin = closed_on(volume_design, with_lines)
-    l_stable, l_margin = closed_on(line_design, with_lines)
-    return {"length_m": length, "modes": n, "f_line_hz": quarter_wave_hz(lines[0], length),
-            "volume_bw_hz": volume_design.bandwidth_hz, "volume_stable": v_stable,
-            "volume_margin": v_margin, "lines_bw_hz": line_design.bandwidth_hz,
-            "lines_stable": l_stable, "lines_margin": l_margin}
 
 
 def longest(rows: list[dict], key: str) -> dict | None:

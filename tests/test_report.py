@@ -154,7 +154,8 @@ def _default_available() -> bool:
 #: the README's first command (tests/test_readme.py checks that it is this one)
 DEFAULT_ARGV = ("report", "--out", "report.pdf")
 CHAPTER_TITLES = SECTION_TITLES + ("Valve non-linearities", "Transmission lines",
-                                   "Control design", "Cushioning")
+                                   "Control design", "ΔP loop: lines and the H∞ bound",
+                                   "Cushioning")
 #: what a chapter prints when it could not do its job (hydrodesign/report/chapters/*.py)
 PLACEHOLDERS = ("analysis failed", "model failed", "could not be computed", "design failed",
                 "No cushion design", "No linear analysis", "No measurement campaign",
@@ -242,7 +243,8 @@ def test_report_of_the_embedded_default():
         assert title in text, title
     # numbered top-level sections, in the order of DEFAULT_CHAPTERS (after the contents)
     numbered = ("System description", "Parameters", "Linear analysis",
-                "Valve non-linearities", "Transmission lines", "Control design", "Cushioning")
+                "Valve non-linearities", "Transmission lines", "Control design",
+                "ΔP loop: lines and the H∞ bound", "Cushioning")
     last = 0
     for i, title in enumerate(numbered, start=1):
         at = [m.start() for m in re.finditer(rf"(?<![0-9.]){i} {re.escape(title)}", text)]

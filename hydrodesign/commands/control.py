@@ -24,6 +24,8 @@ def register(subparsers: argparse._SubParsersAction, parents: dict) -> None:
                    help="piston positions analysed across the stroke (default 5)")
     q.add_argument("--no-simulation", action="store_true",
                    help="skip the non-linear tracking simulations")
+    q.add_argument("--png", metavar="FILE", help="write the tracking responses (position "
+                   "error per strategy, one panel per reference)")
     q.set_defaults(func=cmd_compare)
     q = sub.add_parser("dp-loop", parents=[parents["common"], parents["model"], parents["lines"]],
                        help="robust fixed-structure ΔP loop (Ipopt) vs the best proportional gain")
@@ -59,15 +61,21 @@ def _write(path: str | None, data: dict) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from hydrodesign.cli import _load
-    from hydrodesign.control.compare import compare
+    from hydrodesign.cli import _load, _save_png
+    from hydrodesign.control.compare import compare, plot_responses
+    from hydrodesign.errors import InputError
     from hydrodesign.progress import Progress
 
+    if args.png and args.no_simulation:
+        raise InputError("--png: the responses are the tracking simulations; drop "
+                         "--no-simulation")
     system, _, _ = _load(args)
     bar = Progress(1, "control compare")
+    responses: list = []
     try:
         data = compare(system, n_positions=args.positions, simulate=not args.no_simulation,
-                       progress=lambda what, done, total: bar.update(done, what, total))
+                       progress=lambda what, done, total: bar.update(done, what, total),
+                       responses=responses)
     finally:
         bar.close()
     for row in data["strategies"]:
@@ -76,6 +84,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(f"{row['name']:28s} stable at all positions: {str(stable):5s}  "
               f"worst −3 dB position bandwidth {bw:7.2f} Hz")
     _write(args.json, data)
+    if args.png:
+        _save_png(lambda: plot_responses(responses), args.png)
     return 0
 
 

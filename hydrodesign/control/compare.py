@@ -120,7 +120,8 @@ def output_stage(st: Strategy) -> dict:
 
 def compare(system: System, names: PlantNames = NAMES, n_positions: int = 5,
             references: Sequence | None = None, simulate: bool = True,
-            progress: Callable[[str, int, int], None] | None = None) -> dict:
+            progress: Callable[[str, int, int], None] | None = None,
+            responses: list | None = None) -> dict:
     """Every strategy analysed at ``n_positions`` across the stroke, tracking from mid-stroke.
 
     A model with a static load (``actuator.gravity_force`` F_L ≠ 0, e.g. an upright leg) is
@@ -128,7 +129,8 @@ def compare(system: System, names: PlantNames = NAMES, n_positions: int = 5,
     (:class:`~hydrodesign.control.task.Loaded`): the load is known to the cascades' ΔP
     reference, so what remains of its effect is the valve's load-pressure dependence that
     strategy (e) compensates. ``progress(what, done, total)`` is told each analysis and
-    tracking run."""
+    tracking run; ``responses``, a list, receives per tracking run ``strategy``,
+    ``reference``, ``t`` [s], ``x`` and ``x_ref`` [m]."""
     dae = system.flatten()
     cases = plant_cases(dae, stroke_positions(dae, n_positions), names=names)
     mid = cases[len(cases) // 2]
@@ -169,7 +171,10 @@ def compare(system: System, names: PlantNames = NAMES, n_positions: int = 5,
                 t = np.linspace(0.0, dur, 1501)
                 try:
                     out = track(system, st, mid, r, t, names)
-                    trk.append({k: v for k, v in out.items() if k != "result"})
+                    trk.append({k: v for k, v in out.items() if k not in ("result", "x_ref")})
+                    if responses is not None:
+                        responses.append({"strategy": st.name, "reference": r.label, "t": t,
+                                          "x": out["result"][names.x], "x_ref": out["x_ref"]})
                 except Exception as err:  # an unstable loop may stop the integrator
                     trk.append({"reference": r.label, "error": str(err).splitlines()[0][:160]})
                 tick(f"{st.name}: tracking {r.label}")
@@ -191,3 +196,32 @@ def dp_loop_json(design: DpLoopDesign) -> dict:
                              "bandwidth_hz": design.bandwidth_proportional_hz},
             "stable": design.stable, "status": design.status, "seconds": design.seconds,
             "cases": design.metrics}
+
+
+def plot_responses(responses: list[dict]):
+    """The tracking runs of :func:`compare` (its ``responses``): one panel per reference, the
+    position error x − x_ref [mm] against time per strategy, the legend beside the panels."""
+    import matplotlib.pyplot as plt
+
+    refs = list(dict.fromkeys(r["reference"] for r in responses))
+    names = list(dict.fromkeys(r["strategy"] for r in responses))
+    cols = 2 if len(refs) > 1 else 1
+    rows = -(-len(refs) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(9.0, 2.6 * rows), squeeze=False,
+                             layout="constrained")
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, ref in zip(axes.ravel(), refs, strict=False):
+        for r in responses:
+            if r["reference"] == ref:
+                k = names.index(r["strategy"])
+                ax.plot(r["t"], (r["x"] - r["x_ref"]) * 1e3, color=colours[k % len(colours)],
+                        linewidth=0.9, label=r["strategy"])
+        ax.set_title(ref, fontsize=9)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("x − x_ref [mm]")
+        ax.grid(True, alpha=0.45)
+    for ax in axes.ravel()[len(refs):]:
+        ax.set_visible(False)
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right upper", fontsize=8)
+    return fig

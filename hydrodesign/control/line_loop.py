@@ -70,20 +70,32 @@ def closed_on(design, cases) -> tuple[bool, float]:
     return all(loop_stable(c, design.controller) for c in cases), margin
 
 
-def length_point(point: dict) -> dict:
-    """One line-1 length ``point["length"]`` [m]: both designs closed on the plants with
-    lines (module docstring)."""
+def designs_at(length: float):
+    """(volume-designed loop, line-aware loop, the volume plants, the plants with lines) at
+    line-1 length ``length`` [m]."""
     from .dp_loop import robust_dp_loop
 
-    length = float(point["length"])
     _, lines = line_setup()
-    n = modes_for(lines[0], length)
-    with_lines = plants(length, f"modal:{n}")
-    volume_design = robust_dp_loop(plants(length, "volume"))
-    line_design = robust_dp_loop(with_lines)
+    with_lines = plants(length, f"modal:{modes_for(lines[0], length)}")
+    volume = plants(length, "volume")
+    return robust_dp_loop(volume), robust_dp_loop(with_lines), volume, with_lines
+
+
+def row_of(length: float, volume_design, line_design, with_lines) -> dict:
+    """The figures of both designs closed on the plants with lines (module docstring)."""
+    _, lines = line_setup()
     v_stable, v_margin = closed_on(volume_design, with_lines)
     l_stable, l_margin = closed_on(line_design, with_lines)
-    return {"length_m": length, "modes": n, "f_line_hz": quarter_wave_hz(lines[0], length),
+    return {"length_m": length, "modes": modes_for(lines[0], length),
+            "f_line_hz": quarter_wave_hz(lines[0], length),
             "volume_bw_hz": volume_design.bandwidth_hz, "volume_stable": v_stable,
             "volume_margin": v_margin, "lines_bw_hz": line_design.bandwidth_hz,
             "lines_stable": l_stable, "lines_margin": l_margin}
+
+
+def length_point(point: dict) -> dict:
+    """One line-1 length ``point["length"]`` [m]: both designs closed on the plants with
+    lines (module docstring; a sweep point of the study)."""
+    length = float(point["length"])
+    volume_design, line_design, _, with_lines = designs_at(length)
+    return row_of(length, volume_design, line_design, with_lines)

@@ -340,7 +340,8 @@ def analyse(strategy: Strategy, case: PlantCase, w: np.ndarray | None = None,
 def track(system, strategy: Strategy, case: PlantCase, reference, t: np.ndarray,
           names: PlantNames = NAMES, saturation: bool = True) -> dict:
     """Non-linear closed-loop simulation of ``reference`` (:mod:`hydrodesign.control.task`)
-    from the rest state of ``case``; RMS and peak position error after ``reference.settle()``."""
+    from the rest state of ``case``; RMS and peak position error after ``reference.settle()``,
+    the simulation (``result``) and the reference x_ref(t) (``x_ref``)."""
     from hydrodesign.core.simulate import simulate
 
     from .closedloop import controller_component, initial_state, with_controller
@@ -363,4 +364,4 @@ def track(system, strategy: Strategy, case: PlantCase, reference, t: np.ndarray,
     keep = t >= t[0] + reference.settle()
     e = x[keep] - xr[keep]
     return {"reference": reference.label, "rms_error": float(np.sqrt(np.mean(e ** 2))),
-            "max_error": float(np.max(np.abs(e))), "result": res}
+            "max_error": float(np.max(np.abs(e))), "result": res, "x_ref": xr}

@@ -13,6 +13,7 @@ from .cushioning import cushioning
 from .description import system_description
 from .diagnosis import sim_to_real_diagnosis
 from .identification import identification
+from .line_loop import line_loop_chapter
 from .linear import linear_analysis
 from .lines import transmission_lines
 from .parameters import parameter_table
@@ -21,12 +22,13 @@ from .valve import valve_nonlinearities
 
 #: The standard report, in order. Later chapters (simulation, valve sizing, ...) are appended.
 DEFAULT_CHAPTERS = [title_page, contents, system_description, parameter_table, linear_analysis,
-                    valve_nonlinearities, transmission_lines, control_design, cushioning]
+                    valve_nonlinearities, transmission_lines, control_design, line_loop_chapter,
+                    cushioning]
 
 #: Appended when the report is given a measurement campaign (``hydrodesign report --campaign``).
 CAMPAIGN_CHAPTERS = [identification, sim_to_real_diagnosis]
 
 __all__ = ["CAMPAIGN_CHAPTERS", "DEFAULT_CHAPTERS", "contents", "control_design", "cushioning",
-           "identification", "linear_analysis", "parameter_table", "sim_to_real_diagnosis",
-           "system_description",
+           "identification", "line_loop_chapter", "linear_analysis", "parameter_table",
+           "sim_to_real_diagnosis", "system_description",
            "title_page", "transmission_lines", "valve_nonlinearities"]

@@ -172,6 +172,28 @@ def _figures_table(run, kind: str, label_text: str) -> Markup:
                  name=f"tab:cushion-{kind}", groups=groups)
 
 
+def _tuned_sentence(run) -> Markup:
+    """The design's worst case against the tuned baseline's (best straight taper or best
+    equal holes) and whether the limits hold."""
+    from ...cushion import limits_met
+
+    tuned = run.taper_validations or run.equal_holes_validations
+    name = "best straight taper" if run.taper_validations else "best equal-hole design"
+    worst = max(v.peak_deceleration for v in run.validations)
+    text = ""
+    if tuned:
+        t_worst = max(v.peak_deceleration for v in tuned)
+        t_ok = all(limits_met(v, run.spec) for v in tuned)
+        text = (f"Worst-case peak deceleration {number(worst)} m/s#super[2] against the "
+                f"{name}'s {number(t_worst)} m/s#super[2] (its parameters optimised on the "
+                f"same scenarios and limits; {'within' if t_ok else 'it breaks'} the limits), "
+                f"{number(100 * (1 - worst / t_worst), 3)} % lower. ")
+    ok = run.limits_met()
+    return Markup(text + ("The design keeps the pressure and final-speed limits on the design "
+                          "and the unseen scenarios." if ok else
+                          "The design breaks a limit on a design or unseen scenario (table)."))
+
+
 def cushioning(ctx: ReportContext) -> ChapterContent:
     """PIH and CDH cushion designs, their naive counterparts and the validation figures."""
     from ...cushion import CushionSpec
@@ -189,8 +211,11 @@ def cushioning(ctx: ReportContext) -> ChapterContent:
         f"Safety cushions must stop the actuator from full speed when control fails: the "
         f"valve saturated towards the end, the supply still pushing (PHYSICS.md §7). The "
         f"cushion at end {spec.end} has the length s#sub[c] = {number(spec.length * 1e3)} mm; "
-        f"the limits are the peak cushion pressure {number(spec.p_max / 1e5)} bar and the "
-        f"speed {number(spec.v_final)} m/s at the end cap. The ideal stop has the constant "
+        f"the limits are the peak cushion pressure {number(spec.p_max / 1e5)} bar (the "
+        f"cylinder's rated pressure {number(spec.rated_pressure / 1e5)} bar × "
+        f"{number(spec.pressure_factor)}, an assumed allowance for the brief cushion peak) "
+        f"and the speed {number(spec.v_final)} m/s at the end cap. The ideal stop has the "
+        f"constant "
         f"deceleration")))
     body.append(equation("a^* = (v_0^2 - v_f^2) / (2 s_c), quad v(xi) = sqrt(v_0^2 - 2 a^* xi),"
                          " quad A(xi) prop v(xi)", "eq:cushion-ideal"))
@@ -233,6 +258,7 @@ def cushioning(ctx: ReportContext) -> ChapterContent:
             f"({ref(f'tab:cushion-{kind}')}, {ref(f'fig:cushion-{kind}')}).{holes} The same "
             f"design and its design file come from "
             f"{code(cli_command(kind, str(ctx.info.path)))}.")))
+        body.append(paragraph(_tuned_sentence(run)))
         resp = _response_figure(ctx, run, kind, label_text)
         figures.append(resp)
         body.append(figure(ctx.relative(resp.path), resp.caption, resp.name, short=resp.short))

@@ -14,7 +14,7 @@
   (peak pressure [Pa] = the cylinder's rated pressure × a stated factor, its source, final
   speed [m/s], ``met``: every design and unseen scenario within them);
 - ``cushion simulate [MODEL] --design DESIGN.toml [--json FILE]`` — the validation figures of a
-  design file on the design and unseen scenarios.
+  design file on the design and unseen scenarios, and ``limits`` as above.
 
 Both write with ``--png FILE`` the deceleration and the cushion pressure against the
 penetration of the design scenarios (:func:`hydrodesign.cushion.plot.plot_responses`).
@@ -177,10 +177,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     unseen = [validate(system, geometry, spec, sc) for sc in unseen_scenarios(m)]
     _print("design scenarios:", vals)
     _print("unseen scenarios:", unseen)
+    from hydrodesign.cushion import limits_met
+
+    met = all(limits_met(v, spec) for v in vals + unseen)
+    lim = spec.limits()
+    status = "met on every scenario" if met else "broken on a scenario (figures above)"
+    print(f"limits: peak pressure {lim['peak_pressure'] / 1e5:.0f} bar "
+          f"({lim['pressure_source']}), final speed {lim['final_speed']:g} m/s: {status}")
     if args.json:
         with atomic_write(args.json) as fh:
-            json.dump({"design": geometry.describe(), "scenarios": _figures(vals),
-                       "unseen": _figures(unseen)}, fh, indent=2)
+            json.dump({"design": geometry.describe(), "limits": {**lim, "met": met},
+                       "scenarios": _figures(vals), "unseen": _figures(unseen)}, fh, indent=2)
         _wrote(args.json)
     _png(args.png, system, spec, vals)
     return 0

@@ -894,7 +894,8 @@ def _read_csv_column(path: str, column: str, where: str) -> tuple[np.ndarray, np
         raise InputError(f"{where}: cannot read {path} ({err.strerror})") from None
     if len(rows) < 3:
         raise InputError(f"{where}: {path} needs a header and at least two rows")
-    header = [h.strip() for h in rows[0]]
+    # a header may carry its unit, ``name [unit]`` (as simulate --csv writes it)
+    header = [re.sub(r"\s*\[[^\]]*\]$", "", h.strip()) for h in rows[0]]
     if column not in header:
         raise InputError(f"{where}: {path} has no column {column!r} (columns: "
                          f"{', '.join(header)})")

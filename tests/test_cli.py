@@ -102,12 +102,19 @@ def test_simulate_csv_png(capsys, tmp_path):
                        "--csv", str(out_csv), "--png", str(png))
     assert code == 0
     rows = list(csv.reader(out_csv.open()))
-    assert rows[0] == ["t", "u", "x", "dp"]
+    assert rows[0] == ["t [s]", "u [1]", "x [m]", "dp [Pa]"]
     data = np.array(rows[1:], dtype=float)
     assert data.shape == (41, 4) and data[-1, 0] == pytest.approx(0.02)
     t, u = data[:, 0], data[:, 1]
     assert np.allclose(u, u[0] + 0.05 * np.sin(2 * np.pi * 10 * t), atol=1e-9)
     assert png.exists()
+    # the headers carry units, and the file reads back as an input by its column's name
+    again = tmp_path / "again.csv"
+    code, _, _ = run(capsys, "simulate", "--input", f"u=csv({out_csv}, u)", "--duration",
+                     "20 ms", "--points", "41", "--output", "u", "--csv", str(again))
+    assert code == 0
+    back = np.array(list(csv.reader(again.open()))[1:], dtype=float)
+    assert np.allclose(back[:, 1], u, atol=1e-9)
 
 
 @pytest.mark.parametrize(("argv", "needle"), [

@@ -156,11 +156,13 @@ class SimResult:
         return fig
 
     def to_csv(self, path: str, names: list[str] | None = None) -> None:
-        """CSV with ``t`` first and one column per signal (SI)."""
+        """CSV with ``t`` first and one column per signal (SI), each header ``name [unit]``
+        (``t [s]``; ``[1]`` for a dimensionless signal)."""
         names = names or list(self.signals)
         cols = [self[n] for n in names]
+        heads = [f"{n} [{self.units.get(self.aliases.get(n, n)) or '1'}]" for n in names]
         with atomic_write(path) as fh:
-            fh.write(",".join(["t", *names]) + "\n")
+            fh.write(",".join(["t [s]", *heads]) + "\n")
             for k in range(self.t.size):
                 fh.write(",".join(f"{v:.10g}" for v in [self.t[k], *(c[k] for c in cols)]) + "\n")
 

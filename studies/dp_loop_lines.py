@@ -18,9 +18,14 @@ stability from the eigenvalues of the exact closed-loop A, and the modulus margi
 min_ω |1 + L(jω)| = 1/‖S‖∞ on a dense grid 0.05 Hz … 5 kHz (worst plant).
 
 Decide: the volume plant has no resonance above the hydraulic mode, so its design puts gain
-where the line's quarter-wave resonance c/(4L) will be; when that resonance falls into the
-loop's band the volume design goes unstable. The line-aware design keeps |S| ≤ 2
-(modulus margin 0.5) at every length, at a lower bandwidth where the resonance is low.
+where the line's quarter-wave resonance c/(4L) will be; when that resonance comes down towards
+the loop's band the volume design goes unstable. The line-aware design sees the resonance and
+trades bandwidth for margin. Measured (full run): the volume design (≈ 47 Hz) stays stable on
+the lines up to 0.8 m (c/(4L) = 396 Hz, its modulus margin already down to 0.20) and is
+unstable from 1.2 m (264 Hz) on; the line-aware design is stable at every length up to 3.2 m
+(99 Hz), with the modulus margin 0.50 of its design up to 1.6 m and 0.34 at 2.4 m (a sharp line
+resonance between the NLP's grid frequencies) and 0.48 at 3.2 m, its bandwidth falling from
+46 Hz (0.2 m) to 33 Hz (1.6 m) and 12 Hz (3.2 m).
 
 The computation is :func:`hydrodesign.control.line_loop.length_point`.
 

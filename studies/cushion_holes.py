@@ -18,7 +18,10 @@ area falls linearly with the penetration where the ideal one falls as √(1 − 
 (PHYSICS.md §7), so it lies above; the gap to a* shrinks with more holes, until the webs
 between holes (≥ 2 mm) and the hole-diameter bounds limit it. Few large holes close with a
 pressure oscillation of the trapped volume that the design model's mesh does not resolve
-(the full model flags it: ``limits met`` false).
+(the full model flags it: ``limits met`` false). Measured (quick run, n = 2, 4, 8): the design
+NLP finds no feasible point for 2 and 4 holes; with 8 the optimised pattern reaches 1.73 a*
+within the limits (478 bar) against 2.54 a* of the best equal holes, and no equal-hole
+diameter keeps the 500 bar limit at any of the three counts (884, 677, 517 bar).
 
 Run: ``python studies/cushion_holes.py [--out DIR] [--quick]`` or
 ``hydrodesign study cushion_holes`` (each n is one design run of a minute or more; ``--quick``
@@ -106,10 +109,17 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     n = [r["holes"] for r in rows]
     ax.plot(n, [r["ratio_optimised"] for r in rows], "o-", label="optimised holes")
     ax.plot(n, [r["ratio_equal_holes"] for r in rows], "s--", label="best equal holes")
-    bad = [r for r in rows if not r["limits_met"]]
+    bad = [(r["holes"], r[key]) for r in rows
+           for key, ok in (("ratio_optimised", "limits_met"), ("ratio_equal_holes",
+                                                                "equal_limits_met"))
+           if not r[ok] and r[key] == r[key]]
     if bad:
-        ax.plot([r["holes"] for r in bad], [r["ratio_optimised"] for r in bad], "x",
-                color="red", markersize=10, label="a limit broken")
+        ax.plot(*zip(*bad, strict=True), "x", color="red", markersize=10,
+                label="a limit broken")
+    for r in rows:
+        if r["ratio_optimised"] != r["ratio_optimised"]:    # NaN: no feasible design
+            ax.annotate("no feasible\ndesign", (r["holes"], 1.0), textcoords="offset points",
+                        xytext=(0, 8), ha="center", fontsize=7)
     ax.axhline(1.0, color="0.3", linestyle=":", label="ideal a*")
     ax.set_xlabel("number of CDH holes n")
     ax.set_ylabel("worst peak deceleration / a*")

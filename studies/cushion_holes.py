@@ -21,7 +21,10 @@ pressure oscillation of the trapped volume that the design model's mesh does not
 (the full model flags it: ``limits met`` false). Measured (quick run, n = 2, 4, 8): the design
 NLP finds no feasible point for 2 and 4 holes; with 8 the optimised pattern reaches 1.73 a*
 within the limits (478 bar) against 2.54 a* of the best equal holes, and no equal-hole
-diameter keeps the 500 bar limit at any of the three counts (884, 677, 517 bar).
+diameter keeps the 500 bar limit at any of the three counts (884, 677, 517 bar). With 12
+holes (one point, :func:`design_point`) the NLP does not converge (no design) while the best
+equal holes meet the limits at 1.80 a* (475 bar): the hole-pattern NLP started from the ideal
+area's holes is fragile away from 8 holes, which the full sweep shows point by point.
 
 Run: ``python studies/cushion_holes.py [--out DIR] [--quick]`` or
 ``hydrodesign study cushion_holes`` (each n is one design run of a minute or more; ``--quick``

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1] / "hydrodesign"
 #: geometry, kinematics and rigid-body dynamics are physics (a kernel component, used by the
 #: component registry); its motion system composes components into a System, as the lines do.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("base", ("hydrodesign.errors", "hydrodesign.io", "hydrodesign.units")),
+    ("base", ("hydrodesign.errors", "hydrodesign.io", "hydrodesign.progress", "hydrodesign.units")),
     ("core", ("hydrodesign.core",)),
     ("components", ("hydrodesign.components", "hydrodesign.platform.geometry",
                     "hydrodesign.platform.kinematics", "hydrodesign.platform.dynamics")),

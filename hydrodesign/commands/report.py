@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from ..errors import InputError
@@ -30,15 +29,12 @@ def cmd_report(args: argparse.Namespace) -> int:
     out = args.out or f"{Path(args.model).stem if args.model else 'default'}_report.pdf"
     if not out.lower().endswith(".pdf"):
         raise InputError(f"--out {out}: the report is a PDF; give a file name ending in .pdf")
-    from tqdm import tqdm
+    from ..progress import Progress
 
-    bar = tqdm(total=1, desc="report", file=sys.stderr, disable=None, leave=False)
+    bar = Progress(1, "report")
 
     def progress(message: str, done: int, total: int) -> None:
-        bar.total = total
-        bar.n = done
-        bar.set_postfix_str(message[:40])
-        bar.refresh()
+        bar.update(done, message[:60], total=total)
 
     cache = {}
     if args.campaign:

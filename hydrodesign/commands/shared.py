@@ -8,7 +8,6 @@ library.
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -16,6 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import atomic_path
+from ..progress import Progress  # noqa: F401 - the commands' progress, one helper
 from ..units import format_quantity, to_si
 
 
@@ -43,31 +43,6 @@ def finite(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text} is not a finite number")
     return value
 
-
-
-class Progress:
-    """A tqdm bar on stderr over named steps (silent when stderr is not a terminal)."""
-
-    def __init__(self, steps: int, desc: str):
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=steps, desc=desc, file=sys.stderr, disable=None, leave=False,
-                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
-
-    def step(self, what: str) -> None:
-        self.bar.set_postfix_str(what)
-        self.bar.update(1)
-
-    def fraction(self, base: int, span: int) -> Callable[[float], None]:
-        """A callback ``f(fraction)`` advancing the bar from ``base`` over ``span`` steps."""
-        def update(frac: float) -> None:
-            self.bar.set_postfix_str(f"{frac:.0%} of the time span", refresh=False)
-            self.bar.n = base + frac * span
-            self.bar.refresh()
-        return update
-
-    def close(self) -> None:
-        self.bar.close()
 
 
 def load(args: argparse.Namespace):

@@ -27,7 +27,6 @@ from hydrodesign.diagnosis import timedomain as td
 from hydrodesign.diagnosis.core import (
     GAP_NOISE,
     Score,
-    changed_units,
     combine,
     explained_by,
     forward_selection,
@@ -150,25 +149,6 @@ def test_significance_rule_and_explained_on_hand_made_scores():
     # one at the noise level is not a gap
     assert not explained_by(even, attributed=False)
     assert explained_by(quiet, attributed=False)
-
-
-def test_significance_is_judged_on_the_units_the_refit_changes():
-    """A refit of the actuator stage leaves the valve-alone unit as it was; the rule judges the
-    reduction and the spread where the refit acts, so a large unchanged valve error neither
-    dilutes the reduction nor counts as scatter: every actuator unit halved is significant
-    (over all units it would not be: the valve unit's 12 inflates the spread to 3.2 and
-    dilutes the reduction to 1.3), one that reshuffles the actuator units is not."""
-    before = _score({"valve": 12.0, "dp": 8.0, "x_p": 4.0, "a_p": 7.5, "time:x_p": 5.4})
-    halved = _score({"valve": 12.0, "dp": 4.2, "x_p": 1.7, "a_p": 4.0, "time:x_p": 1.1})
-    assert changed_units(before, halved) == ["dp", "x_p", "a_p", "time:x_p"]
-    assert significant(before, halved, 1)
-    assert not significant(before.gap, halved, 1)
-    reshuffled = _score({"valve": 12.0, "dp": 4.0, "x_p": 8.0, "a_p": 5.4, "time:x_p": 7.5})
-    assert not significant(before, reshuffled, 1)
-    assert not significant(before, before, 1) and changed_units(before, before) == []
-    # at the noise level nothing is attributed, however much a refit changes
-    quiet = _score({"valve": 1.0, "dp": 1.4, "x_p": 1.2, "a_p": 1.3, "time:x_p": 1.1})
-    assert not significant(quiet, _score({**quiet.units, "dp": 0.2, "a_p": 0.2}), 1)
 
 
 def _refit_result(units: dict[str, float], params: dict[str, float]) -> dict:

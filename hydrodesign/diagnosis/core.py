@@ -100,11 +100,6 @@ from .candidates import LIBRARY, Candidate, factor_range, library, listed_line_r
 
 #: penalty per added parameter on the validated gap (ranking and significance)
 PENALTY = 0.05
-#: a held-out unit whose gap a refit changes by less than this fraction is unchanged by it
-#: (:func:`spread`)
-UNCHANGED_RTOL = 1e-6
-#: the fewest changed units whose spread the significance rule uses (:func:`threshold`)
-SPREAD_MIN_UNITS = 3
 EPS_FLOOR = 0.005
 #: a candidate's parameter within this log-distance of an end of its range is at the bound
 #: (1 %): the data ask for more than the candidate's physics gives inside its stated range,
@@ -295,8 +290,6 @@ class Score:
     g_t: float
     gap: float
     units: dict[str, float]
-    #: each unit's weight in gap² (gap² = Σ_u w_u·g_u², :func:`combine`); empty: equal weights
-    weights: dict[str, float] = dataclasses.field(default_factory=dict)
 
     @staticmethod
     def of(sidf: FitResult | HeldSidf | None, time: list[td.SignalResidual]) -> Score:
@@ -304,29 +297,15 @@ class Score:
             sidf = HeldSidf.of(sidf)
         g_f = gap_of(sidf) if sidf is not None else math.nan
         g_t = td.td_gap(time)
-        both = bool(np.isfinite(g_f) and np.isfinite(g_t))
         units: dict[str, float] = {}
-        weights: dict[str, float] = {}
         if sidf is not None:
             r = weighted_residuals(sidf)
             for run, sig in dict.fromkeys((p.run, p.output) for p in sidf.points):
                 idx = [i for i, p in enumerate(sidf.points) if p.run == run and p.output == sig]
                 units[f"{run}:{sig}"] = float(math.sqrt(np.mean(r[idx] ** 2)))
-                weights[f"{run}:{sig}"] = (W_SIDF if both else 1.0) * len(idx) / len(r)
-        n_time = sum(1 for s in time if np.isfinite(s.normalised))
         for s in time:
             units[f"{s.window}:{s.signal}"] = float(s.normalised)
-            weights[f"{s.window}:{s.signal}"] = (W_TIME if both else 1.0) / max(n_time, 1)
-        return Score(sidf, list(time), g_f, g_t, combine(g_f, g_t), units, weights)
-
-    def gap_over(self, units: Iterable[str]) -> float:
-        """The gap over some of the held-out units: √(Σ w_u g_u² / Σ w_u) (the whole gap over
-        all of them)."""
-        us = [u for u in units if u in self.units and np.isfinite(self.units[u])]
-        w = np.array([self.weights.get(u, 1.0) for u in us])
-        g = np.array([self.units[u] for u in us])
-        return float(math.sqrt(np.sum(w * g ** 2) / np.sum(w))) if us and np.sum(w) > 0 \
-            else math.nan
+        return Score(sidf, list(time), g_f, g_t, combine(g_f, g_t), units)
 
 
 def spread(units: dict[str, float]) -> float:
@@ -335,61 +314,23 @@ def spread(units: dict[str, float]) -> float:
     return float(np.std(v, ddof=1)) if v.size > 1 else 0.0
 
 
-def changed_units(before: Score, after: Score) -> list[str]:
-    """The held-out units whose gap a refit changed (by more than :data:`UNCHANGED_RTOL`): where
-    the refitted effect and parameters act. A valve-alone run, when the valve stage stays
-    calibrated, is not among them."""
-    return [u for u, x in after.units.items() if np.isfinite(x) and not (
-        u in before.units and abs(x - before.units[u])
-        <= UNCHANGED_RTOL * max(1.0, abs(before.units[u])))]
-
-
-def significant(gap_before: float | Score, after: Score, k: int) -> bool:
+def significant(gap_before: float, after: Score, k: int) -> bool:
     """The significance rule: a candidate with ``k`` added parameters is significant when the
-    gap before it is above the noise level (a model within :data:`GAP_NOISE` noise units of
-    the data has no gap left to attribute) and its penalised validated gap reduction exceeds
-    the spread of the after-model's gap across the held-out units (runs, time-domain signals),
+    gap before it is above the noise level (``gap_before > GAP_NOISE``: a model within 1.5
+    noise units of the data has no gap left to attribute) and its penalised validated gap
+    reduction exceeds the spread of the after-model's gap across the held-out units (runs,
+    time-domain signals),
 
-        g_before − g_after · (1 + PENALTY·k)  >  std_u(g_after,u).
-
-    Given the model it started from as a :class:`Score`, the rule is judged where the refit
-    acts: g_before, g_after and the spread over the units it changed (:func:`changed_units`,
-    :func:`threshold`;
-    "where" and "which" agree, a unit it leaves as it was says nothing of this candidate:
-    the calibrated valve's error at 400 Hz in a valve-alone run neither dilutes the
-    reduction nor counts as scatter of the remainder). Given a number, over all units.
+        gap_before − gap_after · (1 + PENALTY·k)  >  std_u(gap_after,u).
 
     Why: with the effect in the model, what remains of the gap is ordinary error and noise,
-    which scatter from unit to unit by about that spread; an improvement smaller than the
+    which scatter from run to run by about that spread; an improvement smaller than the
     scatter is indistinguishable from re-fitting ordinary error (the clean campaign), while a
     missing effect concentrated in some runs (an overlap at small amplitudes) leaves a large
     reduction and, once added, an even remainder. The threshold is measured on the data, not
     a tuned fraction, so it does not move with the number of frequencies."""
-    if not np.isfinite(after.gap):
-        return False
-    if isinstance(gap_before, Score):
-        if gap_before.gap <= GAP_NOISE:
-            return False
-        where = changed_units(gap_before, after)
-        if not where:
-            return False
-        g_b, g_a = gap_before.gap_over(where), after.gap_over(where)
-        scatter = threshold(gap_before, after)
-    else:
-        if gap_before <= GAP_NOISE:
-            return False
-        g_b, g_a, scatter = gap_before, after.gap, spread(after.units)
-    return bool(g_b - g_a * (1 + PENALTY * k) > scatter)
-
-
-def threshold(before: Score, after: Score) -> float:
-    """The spread the significance rule compares a reduction with (:func:`significant`): over
-    the units the refit changed, or over all units when it changed fewer than
-    :data:`SPREAD_MIN_UNITS` (too few to show a scatter)."""
-    where = changed_units(before, after)
-    if len(where) < SPREAD_MIN_UNITS:
-        return spread(after.units)
-    return spread({u: after.units[u] for u in where})
+    return bool(np.isfinite(after.gap) and gap_before > GAP_NOISE and
+                gap_before - after.gap * (1 + PENALTY * k) > spread(after.units))
 
 
 def explained_by(score: Score, attributed: bool = True) -> bool:
@@ -909,7 +850,7 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
         results = refit_round(list(selected), dict(hold), list(pool), rnd)
         for n, r in zip(pool, results, strict=True):
             say(f"  {n}: gap {r['gap_after']:.3g} (SIDF {r['score'].g_f:.3g}, time "
-                f"{r['score'].g_t:.3g}), spread {threshold(current, r['score']):.3g}"
+                f"{r['score'].g_t:.3g}), spread {spread(r['score'].units):.3g}"
                 + (f"; {r['status']}" if str(r["status"]).startswith("failed")
                    or "discarded" in str(r["status"]) else ""))
         ranked = sorted(zip(pool, results, strict=True), key=lambda t: t[1]["gap_after"]
@@ -918,12 +859,12 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
             k = len(lib[n].params)
             own = {p: v for p, v in r["params"].items() if p in lib[n].params}
             sig = (bool(r["converged"]) and not r["at_bound"]
-                   and significant(current, r["score"], k))
+                   and significant(current.gap, r["score"], k))
             if rnd == 1 or sig:  # each candidate's own score: alone on the calibrated model
                 scores[n] = CandidateScore(n, own, r["gap_after"],
                                            1 - r["gap_after"] / nominal_gap, sig,
                                            bool(r["converged"]), rnd, r["score"].g_f,
-                                           r["score"].g_t, threshold(current, r["score"]))
+                                           r["score"].g_t, spread(r["score"].units))
         # the best candidate whose fit converged inside its parameter ranges
         eligible = [(n, r) for n, r in ranked if r["converged"] and not r["at_bound"]]
         best, res = eligible[0] if eligible else (None, None)
@@ -934,8 +875,8 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
             # candidates' parameters counted
             first, res_first = tentative
             k_pair = k_best + len(lib[first].params)
-            if best is None or not (significant(current, res["score"], k_best)
-                                    and significant(score0, res["score"], k_pair)):
+            if best is None or not (significant(current.gap, res["score"], k_best)
+                                    and significant(nominal_gap, res["score"], k_pair)):
                 say(f"lookahead: no partner makes {first} significant; it is not selected")
                 selected, hold, fixed, scores = [], {}, dict(calibrated), scores_alone
                 current, final_train_gap, tentative = score0, train_gap0, None
@@ -946,13 +887,13 @@ def forward_selection(pool: Sequence[str], calibrated: dict[str, float], score0:
                 scores[first], params=own, gap_after=res["gap_after"],
                 shrink=1 - res["gap_after"] / nominal_gap, round=rnd,
                 gap_sidf=res["score"].g_f, gap_time=res["score"].g_t,
-                threshold=threshold(score0, res["score"]))
+                threshold=spread(res["score"].units))
             say(f"lookahead: {first} with {best} is significant (gap {nominal_gap:.3g} -> "
                 f"{res['gap_after']:.3g}; {first} alone {res_first['gap_after']:.3g})")
             tentative = None
         elif best is None:
             break
-        elif not significant(current, res["score"], k_best):
+        elif not significant(current.gap, res["score"], k_best):
             if best in scores and scores[best].round == rnd:
                 scores[best].significant = False
             if not (LOOKAHEAD and not selected and max_effects >= 2 and len(pool) > 1

@@ -281,10 +281,13 @@ def test_cli_simulates_the_peer_run_from_rest(capsys, tmp_path):
                      "--input", "u=step(0.1, 0.5)", "--duration", "2 s", "--points", "201",
                      "--output", "v", "x", "actuator.p_1", "--csv", str(csv_path))
     assert code == 0
-    sim = np.genfromtxt(csv_path, delimiter=",", names=True)
+    header = csv_path.read_text(encoding="utf-8").splitlines()[0].split(",")
+    assert header[:3] == ["t [s]", "v [m/s]", "x [m]"]
+    data = np.loadtxt(csv_path, delimiter=",", skiprows=1)
+    sim = {h.split(" [")[0]: data[:, i] for i, h in enumerate(header)}
     ref = _bench().read_hopsan("step")
     assert sim["v"][0] == 0.0 and sim["x"][0] == 0.5
-    assert sim["actuatorp_1"][0] == pytest.approx(1e5)
+    assert sim["actuator.p_1"][0] == pytest.approx(1e5)
     assert sim["v"][-1] == pytest.approx(ref["v_p"][-1], rel=2e-3)
     assert sim["x"][-1] == pytest.approx(ref["x_p"][-1], rel=2e-3)
     for argv, message in ((["--pressures", "1bar"], "only with --from-rest"),

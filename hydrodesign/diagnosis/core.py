@@ -924,27 +924,18 @@ def nominal_model_text(campaign: Campaign) -> str:
     """The diagnosis's default nominal model: the campaign's ``[rig]`` facts with the default
     nominal structure (``identification.rig_model.model_from_campaign``) — the reduced
     three-stage valve with its pilot dynamics and a constant pilot flow gain up to the
-    pilot-flow limit (``pilot_gain=False``), the actuator with the listed viscous friction and
-    bearing leakage, lines as volume, constant supply, ideal sensors, the cavitation floor of
-    the oil — and the valve's null leakage as the datasheet states it:
-
-    - with ``valve.internal_leakage`` listed, the main spool's radial clearance at which the
-      critical-centre ports (seed (2.24): open area h√(x² + c_r²)) together with Merritt's
-      laminar leakage of that clearance pass the stated flow
-      (``rig_model.null_leakage_setting``). The leakage then flows where a real valve's does,
-      through the clearance of the lands, so it changes with the opening and with an overlap
-      of the lands as the rig's does (a land-independent conductance would leak through an
-      overlapped spool at null, where the rig's does not);
-    - without the fact, ideal critical-centre ports (no clearance) with Merritt's laminar
-      leakage of the seed's 2 µm clearance: a port geometry that the facts do not state is
-      not assumed.
-
-    The leakage's conductance is calibrated with the bearing leakage."""
+    pilot-flow limit (``pilot_gain=False``), *ideal critical-centre ports* (no radial
+    clearance: a port geometry the facts do not state is not assumed), the actuator with the
+    listed viscous friction and bearing leakage, lines as volume, constant supply, ideal
+    sensors, the cavitation floor of the oil — and the valve's null leakage as a laminar
+    conductance G_m of the lands (Merritt's practical critical-centre valve, ``valve.G_m``):
+    with ``valve.internal_leakage`` listed, the conductance that passes the stated flow alone
+    (``rig_model.null_leakage_setting``), otherwise Merritt's for the seed's 2 µm clearance.
+    It is calibrated with the bearing leakage."""
     from hydrodesign.identification.rig_model import model_from_campaign
 
-    stated = "valve.internal_leakage" in campaign.rig
-    return model_from_campaign(campaign, clearance=None if stated else 0.0, pilot_gain=False,
-                               null_leakage=True, cavitation=True)
+    return model_from_campaign(campaign, clearance=0.0, pilot_gain=False, null_leakage=True,
+                               cavitation=True)
 
 
 def _sweep(fn, grid, scheduler, workers, desc):

@@ -641,6 +641,12 @@ def example_c_identified():
                           validation=True).as_dict()
 
 
+@pytest.fixture(scope="module")
+def example_c_force_balance(example_c_identified) -> tuple[float, float]:
+    """:func:`force_balance` of example_c, estimated once for the tests that compare with it."""
+    return force_balance(example_c_identified[0])
+
+
 def force_balance(camp) -> tuple[float, float]:
     """M and b of the rig's mechanics from its measured first harmonics alone:
     A·ΔP₁ = (−Mω² + jωb)·X₁ (M ẍ = A ΔP − b ẋ − F, linear), linear least squares over every
@@ -662,20 +668,22 @@ def force_balance(camp) -> tuple[float, float]:
     return float(m_fb), float(b_fb)
 
 
-def test_example_c_fit_keeps_the_rigs_moving_mass(example_c_identified):
+def test_example_c_fit_keeps_the_rigs_moving_mass(example_c_identified,
+                                                  example_c_force_balance):
     """The moving mass of ``identify``'s fit is the force balance's (:func:`force_balance`)
     within 1 %, and the force balance itself is the listed 1000 kg within the few percent a
     real rig deviates from its facts. The points that carry the force balance have ΔP and a_p
     distortions of 0.1–0.5 (their k² weighting of the motion's harmonics), so the fit admits
     them by the piston velocity's distortion."""
     camp, out = example_c_identified
-    m_fb, _ = force_balance(camp)
+    m_fb, _ = example_c_force_balance
     assert m_fb == pytest.approx(camp.rig["load.mass"], rel=0.06)
     assert out["converged"]
     assert out["params"]["actuator.M"] == pytest.approx(m_fb, rel=0.01)
 
 
-def test_example_c_uncertainties_hold_on_the_cost_profile(example_c_identified):
+def test_example_c_uncertainties_hold_on_the_cost_profile(example_c_identified,
+                                                         example_c_force_balance):
     """Issue 30 item 4: no reported 2σ interval of the actuator stage is narrower than the
     data allow: refitting with a parameter held at either end of its interval raises the
     cost at least as much as the quadratic ½(2)²s² (ρ ≥ 1, within the solver's tolerance),
@@ -687,7 +695,7 @@ def test_example_c_uncertainties_hold_on_the_cost_profile(example_c_identified):
     for name in checked:
         assert min(stage["profile"][name]) > 0.95, (name, stage["profile"][name])
         assert out["uncertainty"][name] >= stage["uncertainty_local"][name]
-    m_fb, _ = force_balance(camp)
+    m_fb, _ = example_c_force_balance
     assert abs(out["params"]["actuator.M"] - m_fb) < 2 * out["uncertainty"]["actuator.M"]
 
 
@@ -696,10 +704,11 @@ def test_example_c_uncertainties_hold_on_the_cost_profile(example_c_identified):
                    "with the valve's null leakage held at the datasheet's 2 L/min, b 2063 "
                    "and the fit's cost doubles (2242 -> 4796): the rig's null leakage has "
                    "another form than the nominal valve's clearance and laminar leakage")
-def test_example_c_fit_keeps_the_rigs_viscous_friction(example_c_identified):
+def test_example_c_fit_keeps_the_rigs_viscous_friction(example_c_identified,
+                                                       example_c_force_balance):
     """The viscous friction of ``identify``'s fit is the force balance's within 4 %."""
     camp, out = example_c_identified
-    _, b_fb = force_balance(camp)
+    _, b_fb = example_c_force_balance
     assert out["params"]["actuator.b"] == pytest.approx(b_fb, rel=0.04)
 
 

@@ -33,12 +33,12 @@ takes n = 2, 4, 8).
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from hydrodesign.io import atomic_path, atomic_write
+from hydrodesign.io import atomic_path
+from hydrodesign.studies import write_unit_table
 from hydrodesign.study import study_main
 
 NAME = "cushion_holes"
@@ -100,13 +100,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     rows = sweep(design_point, [{"holes": n} for n in holes])
     out_dir.mkdir(parents=True, exist_ok=True)
     table = out_dir / "cushion_holes.csv"
-    keys = list(rows[0])
-    with atomic_write(table, newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(keys)
-        w.writerow(["1", "1", "1", "bar", "bar", "bar", "1", "1", "mm"])
-        for r in rows:
-            w.writerow([r[k] for k in keys])
+    write_unit_table(table, rows, ["1", "1", "1", "bar", "bar", "bar", "1", "1", "mm"])
     fig = Figure(figsize=(6.3, 3.6))
     ax = fig.add_subplot()
     n = [r["holes"] for r in rows]

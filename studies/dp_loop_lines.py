@@ -36,13 +36,13 @@ default 1.6 m and 0.4 m).
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 from matplotlib.figure import Figure
 
 from hydrodesign.control.line_loop import length_point
-from hydrodesign.io import atomic_path, atomic_write
+from hydrodesign.io import atomic_path
+from hydrodesign.studies import write_unit_table
 from hydrodesign.study import study_main
 
 NAME = "dp_loop_lines"
@@ -68,13 +68,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     rows = sweep(length_point, [{"length": L} for L in lengths])
     out_dir.mkdir(parents=True, exist_ok=True)
     table = out_dir / "dp_loop_lines.csv"
-    keys = list(rows[0])
-    with atomic_write(table, newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(keys)
-        w.writerow(["m", "1", "Hz", "Hz", "1", "1", "Hz", "1", "1"])
-        for r in rows:
-            w.writerow([r[k] for k in keys])
+    write_unit_table(table, rows, ["m", "1", "Hz", "Hz", "1", "1", "Hz", "1", "1"])
     fig = Figure(figsize=(6.3, 3.6))
     ax = fig.add_subplot()
     L = [r["length_m"] for r in rows]

@@ -58,6 +58,21 @@ def doc_paragraph(doc: str | None) -> tuple[str, str]:
             paragraphs[1] if len(paragraphs) > 1 else "")
 
 
+def write_unit_table(path: Path, rows: Sequence[Mapping[str, Any]],
+                     units: Sequence[str]) -> None:
+    """A study's table as CSV, written atomically: the rows' keys, then a row of their units,
+    then one row per result."""
+    keys = list(rows[0])
+    if len(units) != len(keys):
+        raise ValueError(f"{path}: {len(units)} units for {len(keys)} columns")
+    with atomic_write(path, newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(keys)
+        w.writerow(list(units))
+        for r in rows:
+            w.writerow([r[k] for k in keys])
+
+
 def write_residue_surfaces(out_dir: Path, name: str, figure: str, axes: Sequence[np.ndarray],
                            full: np.ndarray, linear: np.ndarray, columns: Sequence[str],
                            labels: Sequence[str], suptitle: str) -> tuple[Path, Path]:

@@ -1,5 +1,5 @@
 """Calibration of the nominal model before the diagnosis, in the two stages of
-``hydrodesign identify`` (:mod:`hydrodesign.commands.identify`, PHYSICS.md §5): the valve
+``hydrodesign identify`` (:func:`hydrodesign.identification.identify`, PHYSICS.md §5): the valve
 parameters on the valve-alone runs, then the actuator parameters (and the valve's port width,
 which only the actuator runs see) on the actuator runs, the valve fixed at its stage-1 values.
 

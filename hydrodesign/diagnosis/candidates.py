@@ -10,7 +10,7 @@ plausible range stated per candidate.
   reduced three-stage valve (seed (2.23)–(2.25), ``components/valve/ports.py``), tied to one
   value d for all four lands (a symmetric spool); overlap is d < 0. Seen by the SIDF through
   the equivalent (describing-function) linearisation over the measured spool amplitude
-  (``identification.fit._equivalent``): an overlap lowers the flow gain at small amplitudes.
+  (``identification.describing._equivalent``): an overlap lowers the flow gain at small amplitudes.
 - ``leakage``: laminar internal leakage across the piston Q = C_li (p₁ − p₂)
   (``Actuator`` effect ``internal_leakage``, PHYSICS.md §3).
 - ``entrained-air``: free air in the oil, pressure-dependent bulk modulus

@@ -155,7 +155,7 @@ DEFECT_ITERATIONS = 1
 TRANSIENTS = "none"
 #: which distortion admits a point of x_p, a_p and ΔP (``fit_points``): False, the point's own,
 #: the rule every gate and finding of the diagnosis was measured with. ``identify`` judges them
-#: by the piston velocity's distortion (``fit._admission_distortion``), which admits the
+#: by the piston velocity's distortion (``points._admission_distortion``), which admits the
 #: low-frequency force balance; the diagnosis is not re-measured with it yet
 MOTION_DISTORTION = False
 #: noise level of the gap: a model whose held-out gap is at most this many noise units has

@@ -152,19 +152,23 @@ def with_effect(component: str, effect: str, **values: float) -> Callable[[Syste
     return extend
 
 
+def substituted(dae: Dae, old: ca.SX, new: ca.SX) -> Dae:
+    """``dae`` with the parameter symbols ``old`` replaced by the expressions ``new`` in its
+    equations, outputs and explicit variables (a ``Candidate.tie``)."""
+    def sub(e: ca.SX) -> ca.SX:
+        return ca.substitute(e, old, new)
+    return dataclasses.replace(dae, f=sub(dae.f), g=sub(dae.g), h=sub(dae.h),
+                               explicit={k: sub(v) for k, v in dae.explicit.items()})
+
+
 def tie_lands(valve: str = "valve", stage: str = "m") -> Callable[[Dae], Dae]:
     """``tie`` that makes the four lands' under/overlaps of ``valve`` one parameter
     (``d_{stage}1`` used for all four: a symmetric spool)."""
 
     def tie(dae: Dae) -> Dae:
         idx = [dae.kind_of(f"{valve}.d_{stage}{i}")[1] for i in range(1, 5)]
-        old = ca.vertcat(*[dae.p[i] for i in idx[1:]])
-        new = ca.vertcat(*[dae.p[idx[0]]] * 3)
-
-        def sub(e: ca.SX) -> ca.SX:
-            return ca.substitute(e, old, new)
-        return dataclasses.replace(dae, f=sub(dae.f), g=sub(dae.g), h=sub(dae.h),
-                                   explicit={k: sub(v) for k, v in dae.explicit.items()})
+        return substituted(dae, ca.vertcat(*[dae.p[i] for i in idx[1:]]),
+                           ca.vertcat(*[dae.p[idx[0]]] * 3))
     return tie
 
 
@@ -237,12 +241,7 @@ def _tie_lines(dae: Dae) -> Dae:
         d = dae.parameter_value(f"{name}.inner_diameter")
         old.append(sym[f"actuator.{vol}"])
         new.append(dae.parameter_value(f"actuator.{vol}") - math.pi * d * d / 4.0 * L)
-    o, n = ca.vertcat(*old), ca.vertcat(*new)
-
-    def sub(e: ca.SX) -> ca.SX:
-        return ca.substitute(e, o, n)
-    return dataclasses.replace(dae, f=sub(dae.f), g=sub(dae.g), h=sub(dae.h),
-                               explicit={k: sub(v) for k, v in dae.explicit.items()})
+    return substituted(dae, ca.vertcat(*old), ca.vertcat(*new))
 
 
 #: listed lines: (line name = the ``[rig]`` facts' prefix, valve port, chamber port, the
@@ -334,12 +333,7 @@ def _listed_line_dynamics(facts: Mapping[str, float]) -> Callable[[System], None
 def _tie_line_moduli(dae: Dae) -> Dae:
     """One effective bulk modulus of the oil in both lines (``line_1.E``: one hose and oil)."""
     sym = {s.name: dae.p[i] for i, s in enumerate(dae.parameters)}
-    old, new = sym["line_2.E"], sym["line_1.E"]
-
-    def sub(e: ca.SX) -> ca.SX:
-        return ca.substitute(e, old, new)
-    return dataclasses.replace(dae, f=sub(dae.f), g=sub(dae.g), h=sub(dae.h),
-                               explicit={k: sub(v) for k, v in dae.explicit.items()})
+    return substituted(dae, sym["line_2.E"], sym["line_1.E"])
 
 
 def library(facts: Mapping[str, float] | None = None,

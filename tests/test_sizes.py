@@ -27,10 +27,6 @@ EQUATION_BLOCKS = {
 
 #: Modules and functions over the limits that still mix several concerns (the next splits).
 TO_SPLIT = {
-    "hydrodesign/identification/fit.py": "GreyBoxFit: the NLP's construction, its solves and "
-                                         "the result with its uncertainty in one class",
-    "hydrodesign/identification/fit.py:GreyBoxFit._build": "the NLP: groups, lifted FRFs, "
-                                                           "statics and the solver in one body",
     "hydrodesign/identification/campaign.py": "reading, checking and writing campaigns",
     "hydrodesign/identification/campaign.py:read_campaign": "reads and checks every table",
     "hydrodesign/identification/sidf.py": "the estimator, free-response removal and the table",

@@ -27,8 +27,6 @@ EQUATION_BLOCKS = {
 
 #: Modules and functions over the limits that still mix several concerns (the next splits).
 TO_SPLIT = {
-    "hydrodesign/identification/campaign.py": "reading, checking and writing campaigns",
-    "hydrodesign/identification/campaign.py:read_campaign": "reads and checks every table",
     "hydrodesign/identification/sidf.py": "the estimator, free-response removal and the table",
     "hydrodesign/modelfile.py": "parsing, components, connections, lines and the platform",
     "hydrodesign/identification/rig_model.py:model_from_campaign": "the nominal model written "

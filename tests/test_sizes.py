@@ -29,8 +29,6 @@ EQUATION_BLOCKS = {
 TO_SPLIT = {
     "hydrodesign/identification/sidf.py": "the estimator, free-response removal and the table",
     "hydrodesign/modelfile.py": "parsing, components, connections, lines and the platform",
-    "hydrodesign/identification/rig_model.py:model_from_campaign": "the nominal model written "
-                                                                   "as TOML text",
     "hydrodesign/core/simulate.py:simulate": "input checks, grid, the integration methods",
     "hydrodesign/core/system.py:System.flatten": "composition, elimination and checks",
     "hydrodesign/core/trim.py:trim": "problem set-up, the Newton and Ipopt solves, checks",

@@ -219,12 +219,10 @@ def model_from_campaign(campaign: Campaign, clearance: float | None = None,
         raise InputError(f"{where}: rig.valve.kind: {kind!r}; the nominal model has a "
                          f"three-stage valve only")
     act_kind = campaign.rig.get("actuator.kind", "double-concentric")
-    src = "campaign [rig] "
     q_n, dp_n, f90, stroke_v = (_fact(campaign, k) for k in _VALVE_KEYS)
     valve = ReducedThreeStageValve.from_datasheet("valve", q_n, dp_n, f90, stroke_v)
     mu = _fact(campaign, "fluid.density") * _fact(campaign, "fluid.kinematic_viscosity")
     c_rm, g_m, c_src, g_src = _null_leakage(campaign, valve, clearance, null_leakage, mu)
-    sized = src + ", ".join(_VALVE_KEYS) + " (sized as ReducedThreeStageValve.from_datasheet)"
 
     def line_volume(i: int) -> float:
         d = _fact(campaign, f"line_{i}.inner_diameter")
@@ -237,8 +235,23 @@ def model_from_campaign(campaign: Campaign, clearance: float | None = None,
     positions = [r.piston_position for r in campaign.runs if r.piston_position is not None]
     x_op = positions[0] if positions else 0.5 * stroke
 
+    lines = [*_model_header(campaign, where, c_rm), *_fluid_and_supply(campaign),
+             *_valve_table(valve, c_rm, g_m, c_src, g_src, null_leakage, pilot_gain),
+             *_actuator_table(campaign, stroke, v10, v20, leak, internal_leakage, cavitation),
+             *_signals_and_trim(x_op)]
+    if act_kind not in ("double-concentric", "double-rod", "single-rod"):
+        raise InputError(f"{where}: rig.actuator.kind: {act_kind!r} is not known")
+    return "\n".join(lines) + "\n"
+
+
+#: the source of a value read from the campaign's facts (followed by the key)
+_SRC = "campaign [rig] "
+
+
+def _model_header(campaign: Campaign, where: str, c_rm: float) -> list[str]:
+    """The model file's opening comment, connections and ``[model]`` table."""
     model_name = "rig_" + "".join(ch if ch.isalnum() else "_" for ch in campaign.name)
-    lines = [
+    return [
         f"# Nominal model of the rig of campaign {campaign.name!r} ({where}), written by",
         "# hydrodesign.identification.rig_model.model_from_campaign from its [rig] facts:",
         f"# reduced three-stage valve (datasheet sizing, critical centre, clearance "
@@ -257,6 +270,14 @@ def model_from_campaign(campaign: Campaign, clearance: float | None = None,
         f"name = {_s(model_name)}",
         f"description = {_s(f'nominal model of the rig of campaign {campaign.name}')}",
         "",
+    ]
+
+
+def _fluid_and_supply(campaign: Campaign) -> list[str]:
+    """The ``[fluid]`` table and the constant supply and return pressure (taken as
+    absolute)."""
+    src = _SRC
+    return [
         "[fluid]",
         _entry("density", _fact(campaign, "fluid.density"), "kg/m^3", src + "fluid.density"),
         _entry("bulk_modulus", _fact(campaign, "fluid.bulk_modulus"), "Pa",
@@ -276,6 +297,16 @@ def model_from_campaign(campaign: Campaign, clearance: float | None = None,
         _entry("p_t", _fact(campaign, "supply.return_pressure"), "Pa",
                src + "supply.return_pressure (taken as absolute)"),
         "",
+    ]
+
+
+def _valve_table(valve: ReducedThreeStageValve, c_rm: float, g_m: float, c_src: str,
+                 g_src: str, null_leakage: bool, pilot_gain: bool) -> list[str]:
+    """The reduced three-stage valve: datasheet sizing, critical-centre lands, the null
+    leakage (c_rm, G_m) and the pilot flow gain's start (module docstring)."""
+    src = _SRC
+    sized = src + ", ".join(_VALVE_KEYS) + " (sized as ReducedThreeStageValve.from_datasheet)"
+    return [
         "[components.valve]",
         'type = "reduced-three-stage-valve"',
         f"effects = {{ port_leakage = {'true' if c_rm > 0 else 'false'}, "
@@ -292,6 +323,15 @@ def model_from_campaign(campaign: Campaign, clearance: float | None = None,
            _entry("y_pg", _PILOT["y_pg"].default, "1", _PILOT["y_pg"].source + "; "
                   "identified by the fit")) if pilot_gain else ()),
         "",
+    ]
+
+
+def _actuator_table(campaign: Campaign, stroke: float, v10: float, v20: float, leak: float,
+                    internal_leakage: bool, cavitation: bool) -> list[str]:
+    """The actuator: the listed areas, stroke, friction and bearing leakage, the dead volumes
+    with the lines' volumes, the load mass and force (module docstring)."""
+    src = _SRC
+    return [
         "[components.actuator]",
         'type = "actuator"',
         f"effects = {{ bearing_leakage = {'true' if leak > 0 else 'false'}, "
@@ -317,6 +357,13 @@ def model_from_campaign(campaign: Campaign, clearance: float | None = None,
                src + "load.gravity_force (sign flipped: the campaign's force pushes towards "
                "+x, the parameter acts towards x = 0)"),
         "",
+    ]
+
+
+def _signals_and_trim(x_op: float) -> list[str]:
+    """The campaign's signal names mapped to the model's quantities, the trim's free input
+    and the operating point at the piston position ``x_op``."""
+    return [
         "[signals]",
         'u = "valve.u"',
         'x_m = "valve.spool"',
@@ -335,6 +382,3 @@ def model_from_campaign(campaign: Campaign, clearance: float | None = None,
         f"x = {_s(format_quantity(x_op, 'm'))}",
         'F = "0 N"',
     ]
-    if act_kind not in ("double-concentric", "double-rod", "single-rod"):
-        raise InputError(f"{where}: rig.actuator.kind: {act_kind!r} is not known")
-    return "\n".join(lines) + "\n"

@@ -98,7 +98,9 @@ class GreyBoxFit:
     instead of start·θ. ``tied``: parameter → fitted parameter whose value it takes (e.g. the
     four lands of a symmetric spool). ``df_pilot``: describing function of the pilot-flow limit
     (the main-spool velocity saturation) at the measured spool amplitude of every point, as
-    ``df_spool`` does for the port flows (module docstring). ``df_centre``: where the spool's
+    ``df_spool`` does for the port flows, and ``df_velocity`` for a non-linear friction
+    (:mod:`.lifted_frf`; together with ``valve``, the valve's component name, they are the
+    fit's :class:`~.lifted_frf.Linearisation`, ``linearisation``). ``df_centre``: where the spool's
     describing function is centred for actuator points: ``"trim"`` (the rest state at the
     point's position) or ``"measured"`` (the measured window means of x_m, p_1 and p_2, the
     other states at the trim): an asymmetric characteristic, such as a spool that rests at the

@@ -27,16 +27,8 @@ EQUATION_BLOCKS = {
 
 #: Modules and functions over the limits that still mix several concerns (the next splits).
 TO_SPLIT = {
-    "hydrodesign/identification/fit.py": "GreyBoxFit: the NLP's construction, its solves and "
-                                         "the result with its uncertainty in one class",
-    "hydrodesign/identification/fit.py:GreyBoxFit._build": "the NLP: groups, lifted FRFs, "
-                                                           "statics and the solver in one body",
-    "hydrodesign/identification/campaign.py": "reading, checking and writing campaigns",
-    "hydrodesign/identification/campaign.py:read_campaign": "reads and checks every table",
     "hydrodesign/identification/sidf.py": "the estimator, free-response removal and the table",
     "hydrodesign/modelfile.py": "parsing, components, connections, lines and the platform",
-    "hydrodesign/identification/rig_model.py:model_from_campaign": "the nominal model written "
-                                                                   "as TOML text",
     "hydrodesign/core/simulate.py:simulate": "input checks, grid, the integration methods",
     "hydrodesign/core/system.py:System.flatten": "composition, elimination and checks",
     "hydrodesign/core/trim.py:trim": "problem set-up, the Newton and Ipopt solves, checks",

@@ -146,7 +146,7 @@ def test_a_chapter_is_a_function_of_the_context(tmp_path):
 # ---- the report of the embedded default, built once ------------------------------------------
 #: the README's first command (tests/test_readme.py checks that it is this one)
 DEFAULT_ARGV = ("report", "--out", "report.pdf")
-CHAPTER_TITLES = SECTION_TITLES + ("Valve non-linearities", "Transmission lines",
+CHAPTER_TITLES = SECTION_TITLES + ("Summary", "Valve non-linearities", "Transmission lines",
                                    "Control design", "ΔP loop: lines and the H∞ bound",
                                    "Cushioning")
 #: what a chapter prints when it could not do its job (hydrodesign/report/chapters/*.py)
@@ -234,7 +234,7 @@ def test_report_of_the_embedded_default():
     for title in CHAPTER_TITLES:
         assert title in text, title
     # numbered top-level sections, in the order of DEFAULT_CHAPTERS (after the contents)
-    numbered = ("System description", "Parameters", "Linear analysis",
+    numbered = ("Summary", "System description", "Parameters", "Linear analysis",
                 "Valve non-linearities", "Transmission lines", "Control design",
                 "ΔP loop: lines and the H∞ bound", "Cushioning")
     last = 0
@@ -331,7 +331,8 @@ def test_report_with_a_campaign_has_identification_then_diagnosis(tmp_path, monk
 def test_diagnosis_chapter_shows_a_selected_effect(tmp_path):
     """The chapter of a hand-made Diagnosis with one selected effect: the regions and candidate
     tables carry the given numbers (the remaining region twice: before and after), the selected
-    effect's fitted parameter is listed and the verdict says it explains the gap."""
+    effect's fitted parameter is listed and the verdict says it explains the gap; the summary
+    before it repeats the remaining gap and the verdict with a pointer to the chapter."""
     from hydrodesign.diagnosis.core import CandidateScore, Diagnosis, Region
     from hydrodesign.report.diagnosis_chapter import diagnosis_content
 
@@ -347,10 +348,16 @@ def test_diagnosis_chapter_shows_a_selected_effect(tmp_path):
         train_runs=["runs/a.csv"], held_runs=["runs/b.csv"], calibration={"actuator.E": 1.3e9},
         final_params={"actuator.C_li": 3.9e-12}, remaining_regions=[regions[1]],
         nominal_train_gap=1.1, final_train_gap=1.05)
+    from hydrodesign.report.chapters import summary
+
     out = render_report(toy_system(), ToyInfo(), tmp_path / "d.pdf", progress=lambda *a: None,
-                        chapters=[lambda ctx: diagnosis_content(ctx, d)])
+                        chapters=[summary, lambda ctx: diagnosis_content(ctx, d)])
     text = _flat(_text(out))
     assert "Sim-to-real gap diagnosis" in text
+    # the summary, placed first and written last, carries the verdict and points to the chapter
+    head = text[text.index("1 Summary"):text.index("2 Sim-to-real gap diagnosis")]
+    assert re.search(r"after the diagnosis .*? 2\.5 – verdict: the effect leakage explains the "
+                     r"gap; from 12\.5 .*? Section 2", head), head
     assert re.search(r"dp sidf 16[–-]+32 0\.05 0\.575 [-−]3\.21 \+12\.3 62\.5", text), text
     assert len(re.findall(r"x_m sidf 4[–-]+8 0\.02 [–-] \+0\.50 [-−]1\.2 12\.5", text)) == 2
     assert "actuator.C_li = 3.9e-12" in text

@@ -90,7 +90,7 @@ def test_without_studies_folder(monkeypatch, tmp_path):
     import hydrodesign.study as study
     from hydrodesign.errors import InputError
     from hydrodesign.report.chapters.valve import STUDIES
-    from hydrodesign.report.markup import esc
+    from hydrodesign.report.markup import prose
 
     def absent():
         raise InputError("no studies/ folder")
@@ -119,5 +119,5 @@ def test_without_studies_folder(monkeypatch, tmp_path):
     content = valve_nonlinearities(Ctx())
     assert ran == [(s.name, True) for s in STUDIES]
     for s in STUDIES:
-        assert esc(f"{s.name} concludes") in content.markup
+        assert prose(f"{s.name} concludes") in content.markup  # symbols typeset
     assert "failed" not in content.markup

@@ -14,7 +14,18 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from .content import ChapterContent, Figure, ReportContext
-from .markup import Column, Markup, bullet_list, code, esc, figure, heading, paragraph, table
+from .markup import (
+    Column,
+    Markup,
+    bullet_list,
+    code,
+    esc,
+    figure,
+    heading,
+    paragraph,
+    section_label,
+    table,
+)
 
 TITLE = "Sim-to-real gap diagnosis"
 
@@ -67,6 +78,11 @@ def diagnosis_content(ctx: ReportContext, d) -> ChapterContent:
         f"{d.remaining_gap:.3g} (SIDF {_g(d.remaining_gap_sidf)}, time "
         f"{_g(d.remaining_gap_time)}), and the remaining gap is "
         f"{'explained' if d.explained else '*not explained*'}.")))
+    ctx.key_finding(
+        "sim-to-real gap after the diagnosis (noise units, ≈ 1 for a perfect model)",
+        Markup(f"{d.remaining_gap:.3g}"), "", section_label(TITLE), Markup(
+            f"verdict: {verdict}; from {d.nominal_gap:.3g} for the calibrated nominal model; "
+            f"the remaining gap is {'explained' if d.explained else 'not explained'}"))
     body.append(heading("Where the gap lies", 2))
     body.append(table(_REGION_COLUMNS, _region_rows(d.regions),
                       "Held-out regions of the calibrated nominal model, ranked by their share "

@@ -4,9 +4,11 @@ A *chapter* is any callable ``(ReportContext) -> ChapterContent``: it reads the 
 context, writes its figures into the context's work directory (:meth:`ReportContext.figure_path`)
 and returns its title, its Typst body (built with :mod:`hydrodesign.report.markup`, so user text
 is escaped) and the figures it made. :func:`render_report` runs the chapters in order, numbers
-them as top-level sections, prepends the page layout (``template.typ``) and typesets the whole
-with Typst (PyPI package ``typst``); the PDF is written atomically. The figures and the ``.typ``
-source live in a temporary directory that is removed afterwards unless ``workdir`` is given.
+them as top-level sections (a chapter marked :func:`~hydrodesign.report.content.written_last`,
+the summary, is written after the others and keeps its place), prepends the page layout
+(``template.typ``) and typesets the whole with Typst (PyPI package ``typst``); the PDF is
+written atomically. The figures and the ``.typ`` source live in a temporary directory that is
+removed afterwards unless ``workdir`` is given.
 
 To add a chapter, write such a function (see :mod:`hydrodesign.report.chapters`) and append it
 to :data:`hydrodesign.report.chapters.DEFAULT_CHAPTERS` or pass your own list as ``chapters``.
@@ -36,8 +38,9 @@ from .content import (  # noqa: F401 - the chapters' types, also importable from
     ProgressCallback,
     ReportContext,
     ReportError,
+    is_written_last,
 )
-from .markup import esc, label
+from .markup import esc, section_label
 
 
 def package_versions() -> dict[str, str]:
@@ -120,8 +123,7 @@ def assemble(contents: Sequence[ChapterContent], title: str, short_title: str) -
              f"#let report-short-title = {_typst_string(short_title)}\n", template, "\n"]
     for content in contents:
         if content.numbered:
-            name = label(f"sec:{content.title.lower().replace(' ', '-')}")
-            parts.append(f"= {esc(content.title)} <{name}>\n\n")
+            parts.append(f"= {esc(content.title)} <{section_label(content.title)}>\n\n")
         parts.append(content.markup)
         parts.append("\n")
     return "".join(parts)
@@ -164,8 +166,11 @@ def render_report(system: System, info: ModelInfoLike, out_pdf: str | Path,
             root.mkdir(parents=True, exist_ok=True)
         ctx = ReportContext(system=system, dae=dae, info=info, workdir=root, date=date,
                             versions=package_versions(), notify=bar.note, cache=cache)
-        contents: list[ChapterContent] = []
-        for chapter in chapters:
+        written: dict[int, ChapterContent] = {}
+        order = ([i for i, c in enumerate(chapters) if not is_written_last(c)]
+                 + [i for i, c in enumerate(chapters) if is_written_last(c)])
+        for i in order:
+            chapter = chapters[i]
             name = getattr(chapter, "__name__", repr(chapter))
             bar.step(f"chapter {name.replace('_', ' ')}")
             try:
@@ -179,8 +184,9 @@ def render_report(system: System, info: ModelInfoLike, out_pdf: str | Path,
                 if not Path(fig.path).is_file() or Path(fig.path).stat().st_size == 0:
                     raise ReportError(f"chapter '{name}': figure file {fig.path} is missing "
                                       f"or empty")
-            contents.append(content)
+            written[i] = content
             bar.advance()
+        contents = [written[i] for i in range(len(chapters))]
         bar.step("typesetting with Typst")
         source = assemble(contents, title=f"Design report: {info.name}",
                           short_title=str(info.name))

@@ -35,6 +35,49 @@ def esc(text: object) -> Markup:
     return Markup(_SPECIAL.sub(r"\\\1", flat))
 
 
+#: an identifier with underscores in plain text: ``x_f0``, ``P_s``, ``T_max``, ``x_s_max``,
+#: ``Φ_m,nom``, ``alpha_air``, ``bulk_modulus``
+_IDENTIFIER = re.compile(r"(?<![\w.])((?:[A-Za-z]\w*\.)*)([A-Za-zΑ-Ωα-ω\u0300-\u036f]+)"
+                         r"((?:_[A-Za-z0-9]+)+(?:,[A-Za-z]+)?)(?![A-Za-z0-9_]|\.[A-Za-z0-9_])")
+#: combining marks (the bar of x̄): not counted in the length of a symbol's stem
+_COMBINING = re.compile("[\u0300-\u036f]")
+_GREEK = {"alpha": "α", "beta": "β", "gamma": "γ", "delta": "δ", "zeta": "ζ", "eta": "η",
+          "theta": "θ", "kappa": "κ", "lambda": "λ", "mu": "μ", "nu": "ν", "rho": "ρ",
+          "sigma": "σ", "tau": "τ", "phi": "φ", "psi": "ψ", "omega": "ω", "Phi": "Φ",
+          "Delta": "Δ", "Omega": "Ω"}
+
+
+def _literal(text: str) -> str:
+    """``text`` with the markup characters escaped, spaces kept (a piece of :func:`prose`)."""
+    return _SPECIAL.sub(r"\\\1", text)
+
+
+def _symbol(match: re.Match) -> str:
+    owner, base, subscript = match.group(1), match.group(2), match.group(3)[1:]
+    stem = _COMBINING.sub("", base)
+    stem = stem[1:] if len(stem) > 1 and stem[0] == "d" else stem  # a differential: dx̄_f
+    if not owner and (len(stem) <= 2 or base in _GREEK):  # a symbol: x_f0 → x, subscript f0
+        sub = _literal(subscript.replace("_", ","))
+        return f"{_literal(_GREEK.get(base, base))}#sub[{sub}];"  # ";" ends the call
+    return code(owner + base + "_" + subscript) + ";"  # a (qualified) name: monospace
+
+
+def prose(text: object) -> Markup:
+    """Plain text (a meaning, a source, a conclusion) as escaped markup with its symbols
+    typeset: an identifier whose stem is one or two letters or a Greek letter's name is a
+    symbol with a subscript (``x_f0`` → x#sub[f0], ``x_s_max`` → x#sub[s,max], ``alpha_air``
+    → α#sub[air]); a longer one is a name and is set in monospace (``bulk_modulus``)."""
+    if isinstance(text, Markup):
+        return text
+    flat = " ".join(str(text).split())
+    parts, last = [], 0
+    for m in _IDENTIFIER.finditer(flat):
+        parts += [_literal(flat[last:m.start()]), _symbol(m)]
+        last = m.end()
+    parts.append(_literal(flat[last:]))
+    return Markup("".join(parts))
+
+
 def cell(content: object) -> Markup:
     """Table-cell content: :class:`Markup` is kept, anything else is escaped."""
     return content if isinstance(content, Markup) else esc(content)
@@ -49,6 +92,11 @@ def code(text: object) -> Markup:
 def label(name: str) -> str:
     """A valid Typst label name made from ``name`` (for ``<label>`` and ``@label``)."""
     return _LABEL_OK.sub("-", name)
+
+
+def section_label(title: str) -> str:
+    """The label of the chapter titled ``title`` (given by the assembler, for :func:`ref`)."""
+    return label(f"sec:{title.lower().replace(' ', '-')}")
 
 
 def ref(name: str) -> Markup:
@@ -168,9 +216,11 @@ def paragraph(*parts: object) -> Markup:
     return Markup(" ".join(cell(p) for p in parts) + "\n\n")
 
 
-def heading(text: object, level: int = 2) -> Markup:
-    """A (numbered) sub-heading inside a chapter; level 1 is reserved for chapters."""
-    return Markup("=" * level + " " + cell(text) + "\n")
+def heading(text: object, level: int = 2, name: str | None = None) -> Markup:
+    """A (numbered) sub-heading inside a chapter, labelled ``name`` for :func:`ref` if given;
+    level 1 is reserved for chapters."""
+    tail = f" <{label(name)}>" if name else ""
+    return Markup("=" * level + " " + cell(text) + tail + "\n")
 
 
 def bullet_list(items: Iterable[object]) -> Markup:

@@ -27,12 +27,14 @@
 #show outline: it => { in-outline.update(true); it; in-outline.update(false) }
 #let flex-caption(long, short) = context if in-outline.get() { short } else { long }
 #set heading(numbering: "1.1")
+// chapters follow each other on the page (no forced page break, which would leave the end of a
+// short chapter half empty); image figures float to the top or bottom of a page, so that a
+// figure too tall for the rest of a page does not leave a gap behind the text before it
 #show heading.where(level: 1): it => {
-  if it.numbering != none { pagebreak(weak: true) }
-  v(0.4em)
   set text(15pt)
-  block(below: 1.0em, it)
+  block(above: 2.2em, below: 1.0em, it)
 }
+#show figure.where(kind: image): set figure(placement: auto)
 #show heading.where(level: 2): set block(above: 1.4em, below: 0.8em)
 #set math.equation(numbering: "(1)", supplement: [Eq.])
 #show figure.where(kind: table): set figure.caption(position: top)

@@ -17,11 +17,13 @@ from .line_loop import line_loop_chapter
 from .linear import linear_analysis
 from .lines import transmission_lines
 from .parameters import parameter_table
+from .summary import summary
 from .title import contents, title_page
 from .valve import valve_nonlinearities
 
-#: The standard report, in order. Later chapters (simulation, valve sizing, ...) are appended.
-DEFAULT_CHAPTERS = [title_page, contents, system_description, parameter_table, linear_analysis,
+#: The standard report, in order (the summary is written last, from the others' findings).
+DEFAULT_CHAPTERS = [title_page, contents, summary, system_description, parameter_table,
+                    linear_analysis,
                     valve_nonlinearities, transmission_lines, control_design, line_loop_chapter,
                     cushioning]
 
@@ -30,5 +32,5 @@ CAMPAIGN_CHAPTERS = [identification, sim_to_real_diagnosis]
 
 __all__ = ["CAMPAIGN_CHAPTERS", "DEFAULT_CHAPTERS", "contents", "control_design", "cushioning",
            "identification", "line_loop_chapter", "linear_analysis", "parameter_table",
-           "sim_to_real_diagnosis", "system_description",
+           "sim_to_real_diagnosis", "summary", "system_description",
            "title_page", "transmission_lines", "valve_nonlinearities"]

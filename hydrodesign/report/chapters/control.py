@@ -79,6 +79,64 @@ def _strategy_table(data: dict) -> tuple[Markup, bool]:
                  short="Control strategies: margins and bandwidths"), same
 
 
+def _mid(data: dict, name: str) -> dict:
+    """The strategy ``name``'s analysis at the middle position of the comparison."""
+    st = next(s for s in data["strategies"] if s["name"] == name)
+    return st["positions"][len(st["positions"]) // 2]
+
+
+def cascade_dip(dae, strats, names) -> dict:
+    """The plain cascade's low-frequency model (PHYSICS.md §6; tests/test_control_strategies):
+    with the valve a flow source Q = A·g_v·u and the ΔP loop u = K(ΔP_ref − ΔP) fast, the
+    flow A·v the moving piston draws is a ΔP error, a damper β = (A/(g_v K) + b)/M between
+    the outer loop (K_p = ω₀², K_v = 1.4 ω₀) and the load, and
+    x/x_ref = (s² + K_v s + K_p)/(s² + (K_v + β)s + K_p): a dip of depth K_v/(K_v + β) at
+    √K_p. Returns β [1/s], K_p, K_v, the dip [dB] and the −3 dB frequency of the model [Hz]."""
+    from ...control.compare import OUTER_HZ
+    from ...control.loops import bandwidth_3db, freq_grid
+    from ...control.plant import plant_cases, stroke_positions
+    from ...control.strategies import velocity_gain
+
+    st = next(s for s in strats if s.name == "cascade")
+    M, A, b = (dae.parameter_value(f"{names.actuator}.{n}") for n in ("M", "area_1", "b"))
+    mid = plant_cases(dae, stroke_positions(dae, 5, names=names)[2:3], names=names)[0]
+    g_v = velocity_gain(mid, names)
+    K = float(np.asarray(st.dp_loop.D).ravel()[0])
+    w0 = 2 * np.pi * OUTER_HZ
+    Kp, Kv = w0 ** 2, 1.4 * w0
+    beta = (A / (g_v * K) + b) / M
+    w = freq_grid(0.05, 3000.0, 1500)
+    s = 1j * w
+    T = (s ** 2 + Kv * s + Kp) / (s ** 2 + (Kv + beta) * s + Kp)
+    return {"beta": beta, "Kp": Kp, "Kv": Kv, "corner_hz": OUTER_HZ, "g_v": g_v, "K": K,
+            "dip_db": 20 * np.log10(Kv / (Kv + beta)),
+            "bw_3db_hz": bandwidth_3db(w, T, 1.0) / (2 * np.pi)}
+
+
+def _cascade_paragraph(dip: dict, data: dict) -> Markup:
+    """Why the plain cascade's −3 dB bandwidth lies far below its outer-loop corner."""
+    plain, ff = _mid(data, "cascade"), _mid(data, "cascade-ff")
+    return paragraph(Markup(
+        f"The plain cascade's position bandwidth of {_num(plain['position_bw_3db_hz'], 3)} Hz "
+        f"(−3 dB, {ref('tab:control-strategies')}) follows from the strategy, not from the "
+        f"analysis: without velocity feedforward the flow A·v that the moving piston draws "
+        f"through the valve (flow gain g#sub[v] = {number(dip['g_v'], 3)} m/s per unit "
+        f"command) can only come from a ΔP error of the ΔP loop (the compared cascades' "
+        f"proportional ΔP gain K = {number(dip['K'] * 1e5, 3)} bar#super[−1]), "
+        f"ΔP = ΔP#sub[ref] − v/(g#sub[v] K). "
+        f"That is a damper β = (A/(g#sub[v] K) + b)/M = {number(dip['beta'], 3)} s#super[−1] "
+        f"between the outer loop (K#sub[p] = ω#sub[0]#super[2], K#sub[v] = 1.4 ω#sub[0], "
+        f"ω#sub[0] = 2π·{number(dip['corner_hz'])} Hz) and the load, so that "
+        f"x/x#sub[ref] = (s#super[2] + K#sub[v] s + K#sub[p])/(s#super[2] + (K#sub[v] + β) s "
+        f"+ K#sub[p]): a dip of depth K#sub[v]/(K#sub[v] + β) = {number(dip['dip_db'], 3)} dB "
+        f"at √K#sub[p] whose −3 dB edge is at {number(dip['bw_3db_hz'], 3)} Hz. The response "
+        f"recovers above the dip, where the acceleration feedforward M·a#sub[ref]/A acts, so "
+        f"its phase lag reaches 90° only at {_num(plain['position_bw_90deg_hz'], 3)} Hz. "
+        f"Velocity feedforward u#sub[ff] = v#sub[ref]/g#sub[v] supplies that flow and removes "
+        f"the dip: the cascade with it reaches {_num(ff['position_bw_3db_hz'], 3)} Hz "
+        f"(−3 dB) and {_num(ff['position_bw_90deg_hz'], 3)} Hz (−90°) at mid-stroke."))
+
+
 def _dp_figure(ctx: ReportContext, design, cases, names) -> Figure:
     """|L|, ∠L and |S| of the robust and the best proportional ΔP loop for every plant."""
     import casadi as ca
@@ -258,9 +316,12 @@ def _control_design(ctx: ReportContext) -> ChapterContent:
         ("Unstable at one or more positions (the margins of an unstable loop do not measure "
          "robustness): " + ", ".join(code(n) for n in unstable) + ".") if unstable else
         "Every strategy is stable at every position analysed.")))
+    strats, _ = strategies(ctx.system, names)
+    dip = cascade_dip(dae, strats, names)
+    body.append(_cascade_paragraph(dip, data))
 
     # ---- ΔP loop -------------------------------------------------------------------------------
-    body.append(heading("The ΔP loop"))
+    body.append(heading("The ΔP loop", name="sec:dp-loop"))
     ctx.note("control: critical gain and robust ΔP loop (Ipopt)")
     tol = VALVE_TOLERANCE
     cases = plant_cases(dae, stroke_positions(dae, N_POSITIONS, names=names),
@@ -291,11 +352,11 @@ def _control_design(ctx: ReportContext) -> ChapterContent:
         f"bar#super[−1], a worst-case ΔP bandwidth (highest gain crossover) of "
         f"{number(design.bandwidth_proportional_hz)} Hz. The robust fixed-structure controller "
         f"(gain, lead/lag, low-pass, notch; bandwidth maximised by Ipopt subject to |S| ≤ "
-        f"{MAX_S:g} and |T| ≤ 2 on every plant, dp_loop.py) reaches "
+        f"{MAX_S:g} and |T| ≤ 2 on every plant, {code('control.dp_loop')}) reaches "
         f"{number(design.bandwidth_hz)} Hz, "
         f"{number(design.bandwidth_hz / design.bandwidth_proportional_hz, 3)} times the "
         f"proportional one; closed loop stable on every plant: "
-        f"{'yes' if design.stable else 'NO'}; Ipopt: {esc(design.status)} "
+        f"{'yes' if design.stable else 'NO'}; Ipopt: {code(design.status)} "
         f"({ref('tab:control-dp')}, {ref('fig:control-dp')}). This is the thesis's point "
         f"(PHYSICS.md §6): a model-based dynamic ΔP controller passes the valve and line "
         f"dynamics that limit a proportional gain.")))
@@ -310,6 +371,40 @@ def _control_design(ctx: ReportContext) -> ChapterContent:
         caption=Markup(f"ΔP loop per plant: critical proportional gain, best proportional "
                        f"gain K = {number(K0 * 1e5)} bar#super[−1] and robust controller C(s)"),
         name="tab:control-dp", short="ΔP loop: critical gain, proportional and robust"))
+    f90 = _valve_f90(dae, names)
+    if f90 is not None:
+        body.append(paragraph(Markup(
+            f"The valve's bandwidth, the frequency at which its spool position lags the command "
+            f"by 90° (linearised at mid-stroke, {code('control.plant.valve_f90_hz')}), is "
+            f"{number(f90)} Hz; the plant set scales the valve dynamics by {1 - tol:g} and "
+            f"{1 + tol:g} about it.")))
+        ctx.key_finding("valve bandwidth (−90° of the spool position per command)",
+                        number(f90), "Hz", "sec:dp-loop",
+                        Markup(f"the ΔP loop's plant set covers {number((1 - tol) * f90)} … "
+                               f"{number((1 + tol) * f90)} Hz"))
+    margins = [1.0 / m["peak_S"] for m in design.metrics]
+    gms = [m["gain_margin"] for m in design.metrics if m["gain_margin"] is not None]
+    pms = [m["phase_margin"] for m in design.metrics if m["phase_margin"] is not None]
+    ctx.key_finding(
+        "ΔP-loop bandwidth (robust fixed-structure controller, worst plant)",
+        number(design.bandwidth_hz, 3), "Hz", "sec:dp-loop", Markup(
+            f"{number(design.bandwidth_hz / design.bandwidth_proportional_hz, 3)} × the best "
+            f"proportional gain's {number(design.bandwidth_proportional_hz, 3)} Hz; worst "
+            f"modulus margin {number(min(margins), 3)}"
+            + (f", gain margin {number(min(gms), 3)}" if gms else "")
+            + (f", phase margin {number(min(pms), 3)}°" if pms else "")
+            + f"; stable on every plant: {'yes' if design.stable else 'NO'}"))
+    ff = _mid(data, "cascade-ff")
+    ctx.key_finding(
+        Markup("position bandwidth of the cascade ΔP control with velocity feedforward "
+               "(−3 dB; −90°), mid-stroke"),
+        Markup(f"{_num(ff['position_bw_3db_hz'], 3)}; {_num(ff['position_bw_90deg_hz'], 3)}"),
+        "Hz", "tab:control-strategies", Markup(
+            f"modulus margin {_num(ff['loop_u']['modulus_margin'], 3)}, phase margin "
+            f"{_num(ff['loop_u']['phase_margin'], 3)}° at the valve command; the cascade "
+            f"without feedforward has {_num(_mid(data, 'cascade')['position_bw_3db_hz'], 3)} "
+            f"Hz (−3 dB): the flow the piston draws is a ΔP error, a damper β = "
+            f"{number(dip['beta'], 3)} s#super[−1]"))
     prow = []
     for n, v in design.params.items():
         if n.startswith("w_"):
@@ -328,7 +423,6 @@ def _control_design(ctx: ReportContext) -> ChapterContent:
     # ---- tracking ------------------------------------------------------------------------------
     body.append(heading("Tracking"))
     ctx.note("control: non-linear tracking of one step")
-    strats, _ = strategies(ctx.system, names)
     x_mid = stroke_positions(dae, N_POSITIONS, names=names)[N_POSITIONS // 2]
     mid = plant_cases(dae, [x_mid], names=names)[0]
     trk, tfig = _tracking(ctx, ctx.system, strats, mid, names)
@@ -349,8 +443,18 @@ def _control_design(ctx: ReportContext) -> ChapterContent:
         caption="Position error while tracking the minimum-jerk step (non-linear simulation)",
         name="tab:control-tracking", short="Tracking errors"))
     ctx.cache["control"] = {"compare": data, "dp_design": design, "critical_gains": k_crit,
-                            "tracking": trk}
+                            "tracking": trk, "valve_f90_hz": f90, "cascade_dip": dip}
     return ChapterContent(TITLE, "".join(body), figures)
+
+
+def _valve_f90(dae, names) -> float | None:
+    """The valve's −90° frequency [Hz] (:func:`~hydrodesign.control.plant.valve_f90_hz`), or
+    None for a valve without a spool-position output."""
+    from ...control.plant import valve_f90_hz
+
+    if not _has(dae, f"{names.valve}.spool"):
+        return None
+    return valve_f90_hz(dae, names.valve)
 
 
 def _has(dae, name: str) -> bool:

@@ -238,7 +238,8 @@ def cushioning(ctx: ReportContext) -> ChapterContent:
     body.append(figure(ctx.relative(geo.path), geo.caption, geo.name, short=geo.short))
     for kind, label_text in KINDS:
         run = runs[kind]
-        body.append(heading(label_text[0].upper() + label_text[1:]))
+        body.append(heading(label_text[0].upper() + label_text[1:],
+                            name=f"sec:cushion-{kind}"))
         if isinstance(run, str):
             body.append(paragraph(Markup(f"The design failed: {esc(run)}.")))
             continue
@@ -251,7 +252,7 @@ def cushioning(ctx: ReportContext) -> ChapterContent:
         gains = [1.0 - v.peak_deceleration / b.peak_deceleration
                  for v, b in zip(run.validations, run.baseline_validations, strict=True)]
         body.append(paragraph(Markup(
-            f"NLP {esc(run.design.status)} in {number(run.design.seconds, 3)} s. Entry speed "
+            f"NLP {code(run.design.status)} in {number(run.design.seconds, 3)} s. Entry speed "
             f"{number(v0)} m/s, a#super[\\*] = {number(a_star)} m/s#super[2]. Against the naive "
             f"design the peak deceleration is lower by {number(min(gains) * 100, 3)} … "
             f"{number(max(gains) * 100, 3)} % over the design scenarios "
@@ -259,6 +260,14 @@ def cushioning(ctx: ReportContext) -> ChapterContent:
             f"design and its design file come from "
             f"{code(cli_command(kind, str(ctx.info.path)))}.")))
         body.append(paragraph(_tuned_sentence(run)))
+        worst = max(v.peak_deceleration for v in run.validations)
+        ctx.key_finding(
+            f"{label_text} cushion: worst-case peak deceleration", number(worst), "m/s^2",
+            f"sec:cushion-{kind}", Markup(
+                f"{number(worst / a_star, 3)} × the bound a#super[\\*] = {number(a_star)} "
+                f"m/s#super[2] ({ref('eq:cushion-ideal')}) over the design scenarios; limits "
+                f"{'kept' if run.limits_met() else 'broken'} on the design and unseen "
+                f"scenarios"))
         resp = _response_figure(ctx, run, kind, label_text)
         figures.append(resp)
         body.append(figure(ctx.relative(resp.path), resp.caption, resp.name, short=resp.short))

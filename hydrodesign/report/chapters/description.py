@@ -4,7 +4,19 @@ from __future__ import annotations
 
 from ...core import Signal
 from ..content import ChapterContent, ReportContext
-from ..markup import Column, Markup, code, esc, heading, number, paragraph, ref, table, unit
+from ..markup import (
+    Column,
+    Markup,
+    code,
+    esc,
+    heading,
+    number,
+    paragraph,
+    prose,
+    ref,
+    table,
+    unit,
+)
 
 
 def _effects(effects: dict[str, bool]) -> Markup:
@@ -39,7 +51,7 @@ def _nodes(hydraulic: list[tuple[str, str]]) -> list[list[str]]:
 
 
 def _signal_rows(signals: list[Signal], extra: dict[str, object] | None = None) -> list[list]:
-    return [[code(s.name), unit(s.unit), s.meaning] + ([extra[s.name]] if extra else [])
+    return [[code(s.name), unit(s.unit), prose(s.meaning)] + ([extra[s.name]] if extra else [])
             for s in signals]
 
 
@@ -67,7 +79,8 @@ def system_description(ctx: ReportContext) -> ChapterContent:
     rows = []
     for c in comps:
         d = c.describe()
-        rows.append([code(c.name), code(d["kind"]), d["doc"] or "–", _effects(d["effects"])])
+        rows.append([code(c.name), code(d["kind"]), prose(d["doc"] or "–"),
+                     _effects(d["effects"])])
     body.append(table([Column("Name"), Column("Kind"), Column("Summary", width="1fr"),
                        Column("Effects", width="1fr")], rows,
                       caption="Components of the model", name="tab:components"))
@@ -90,7 +103,7 @@ def system_description(ctx: ReportContext) -> ChapterContent:
         alias_rows = []
         for short, target in dae.aliases.items():
             s = dae.signal(target)
-            alias_rows.append([code(short), code(target), unit(s.unit), s.meaning])
+            alias_rows.append([code(short), code(target), unit(s.unit), prose(s.meaning)])
         body.append(heading("Short names"))
         body.append(table([Column("Alias"), Column("Qualified name"), Column("Unit"),
                            Column("Meaning", width="1fr")], alias_rows,

@@ -41,7 +41,7 @@ def identification(ctx: ReportContext) -> ChapterContent:
     figures: list[Figure] = []
     stages = result["fit"]["stages"]
     status = "; ".join(f"{k}: {'converged' if v['converged'] else 'NOT converged'} "
-                       f"({esc(v['status'])}, {v['iterations']} iterations)"
+                       f"({code(v['status'])}, {v['iterations']} iterations)"
                        for k, v in stages.items())
     orbit = stages.get("actuator", {}).get("orbit")
     orbit_text = "" if orbit is None else (

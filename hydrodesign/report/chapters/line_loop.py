@@ -61,7 +61,7 @@ def line_loop_chapter(ctx: ReportContext) -> ChapterContent:
         f"c/(4L) is {number(r['f_line_hz'], 3)} Hz ({ref('tab:line-loop')}).")),
         table([Column("Design", align="left"), Column("Bandwidth", "Hz", align="right"),
                Column("Stable on the lines", align="left"),
-               Column("Modulus margin", align="right")],
+               Column("Modulus margin", "1", align="right")],
               [["on the volume plants", number(r["volume_bw_hz"], 3),
                 "yes" if r["volume_stable"] else "no", number(r["volume_margin"], 2)],
                ["with the lines", number(r["lines_bw_hz"], 3),
@@ -78,6 +78,18 @@ def line_loop_chapter(ctx: ReportContext) -> ChapterContent:
             f"the study {code('hydrodesign study dp_loop_lines')}, and "
             f"{code('hydrodesign control dp-loop --lines modal:3')} designs against the plants "
             f"with lines."))]
+    f90 = ctx.cache.get("control", {}).get("valve_f90_hz")
+    side = ""
+    if f90 is not None:
+        side = (f"{'above' if r['f_line_hz'] > f90 else 'below'} the valve's −90° frequency "
+                f"{number(f90)} Hz; ")
+    ctx.key_finding(
+        "first line resonance c/(4L) of line 1", number(r["f_line_hz"], 3), "Hz",
+        "tab:line-loop", Markup(
+            f"{side}the ΔP loop designed on the plants without line waves is "
+            f"{'stable' if r['volume_stable'] else 'unstable'} on the plants with them "
+            f"(modulus margin {number(r['volume_margin'], 2)}); designed with the lines it "
+            f"keeps {number(r['lines_margin'], 2)} at {number(r['lines_bw_hz'], 3)} Hz"))
     from ...control.hinf import hinf_comparison
     from ...control.plant import NAMES
 

@@ -281,7 +281,7 @@ def linear_analysis(ctx: ReportContext) -> ChapterContent:
                       name="tab:operating-points"))
 
     # ---- hydraulic natural frequency ----------------------------------------------------
-    body.append(heading("Hydraulic natural frequency"))
+    body.append(heading("Hydraulic natural frequency", name="sec:omega-h"))
     analytic = {p.fraction: _omega_h_analytic(ctx, names, p) for p in points}
     markers = {f: v[0] / (2 * math.pi) for f, v in analytic.items() if v is not None}
     if all(v is None for v in analytic.values()):
@@ -308,6 +308,7 @@ def linear_analysis(ctx: ReportContext) -> ChapterContent:
             f"most) also includes the valve's pressure–flow slope, leakage and friction. "
             f"{ref('tab:omega-h')} compares the two.")))
         rows = []
+        lowest: tuple[float, float, float, float] | None = None  # (formula, linearised, ζ, x)
         vol = preferred_unit("m^3")
         for p in points:
             a = analytic[p.fraction]
@@ -316,6 +317,8 @@ def linear_analysis(ctx: ReportContext) -> ChapterContent:
             f_lin = mode.freq_hz if mode else float("nan")
             zeta = mode.damping if mode else float("nan")
             diff = 100.0 * (f_lin - f_an) / f_an if a and mode else float("nan")
+            if a and (lowest is None or f_an < lowest[0]):
+                lowest = (f_an, f_lin, zeta, p.x)
             rows.append([number(p.x * stroke_unit[0]),
                          number(a[1] * vol[0]) if a else "–", number(a[2] * vol[0]) if a else "–",
                          number(f_an), number(f_lin), number(zeta, 3), number(diff, 3)])
@@ -329,6 +332,14 @@ def linear_analysis(ctx: ReportContext) -> ChapterContent:
             caption=Markup(f"Hydraulic natural frequency: {ref('eq:omega-h')} against the "
                            f"linearisation at each position"), name="tab:omega-h",
             short="Hydraulic natural frequency, formula and linearisation"))
+        if lowest is not None:
+            f_an, f_lin, zeta, x = lowest
+            ctx.key_finding(
+                Markup("hydraulic natural frequency ω#sub[h]/2π, lowest along the stroke"),
+                number(f_an), "Hz", "sec:omega-h", Markup(
+                    f"{ref('eq:omega-h')} at x = {number(x * stroke_unit[0])} "
+                    f"{esc(stroke_unit[1])}; the linearised mode: {number(f_lin)} Hz, "
+                    f"ζ#sub[h] = {number(zeta, 3)}"))
 
     # ---- Bode plots -----------------------------------------------------------------------
     figures: list[Figure] = []

@@ -56,6 +56,26 @@ def _first_line_mode(modes, line_name: str):
     return best
 
 
+def _is_friction_memory(state: str) -> bool:
+    """Whether ``state`` is a friction-memory state ``psi_k_j`` of a modal line."""
+    return state.rsplit(".", 1)[-1].startswith("psi_")
+
+
+def _memory_sentence(memory) -> Markup:
+    """One sentence for the friction-memory poles of the modal lines (not tabulated): their
+    count, frequency range and damping."""
+    if not memory:
+        return Markup("")
+    f = [m.freq_hz for m in memory]
+    zeta = [m.damping for m in memory]
+    damping = ("all real (ζ = 1)" if min(zeta) >= 1.0 - 1e-9 else
+               f"damping {number(min(zeta), 3)} … {number(max(zeta), 3)}")
+    return Markup(
+        f"Not listed: the {len(memory)} poles in which only the friction-memory states "
+        f"{code('psi_k_j')} take part (the frequency-dependent wall friction of mode k, "
+        f"PHYSICS.md §4), at {number(min(f), 3)} … {number(max(f), 3)} Hz, {damping}.")
+
+
 def transmission_lines(ctx: ReportContext) -> ChapterContent:
     """Bode u → Δp with and without lines, first line modes against position, modal table."""
     from ...core.frequency import bode, modal_table
@@ -217,17 +237,22 @@ def transmission_lines(ctx: ReportContext) -> ChapterContent:
         body.append(heading("Modes of the model with modal lines"))
         _, ss_mid = models[MODAL]
         rows = []
+        memory = []
         for m in modal_table(ss_mid).modes:
+            if all(_is_friction_memory(n) for n, _ in m.states):
+                memory.append(m)
+                continue
             states = ", ".join(f"{code(n)} ({w:.2f})" for n, w in m.states)
             rows.append([number(m.freq_hz), number(m.damping, 3), Markup(states)])
         body.append(paragraph(Markup(
             f"{ref('tab:lines-modal')} lists the poles of the linearised model with "
             f"{code(MODAL)} lines at mid-stroke (states with participation ≥ 10 % of the "
             f"largest; line states: {code('p_0')} mean pressure, {code('pi_k')}/"
-            f"{code('phi_k')} mode k (k = N + 1: the exact residual mode), {code('psi_k_j')} "
-            f"friction memory of mode k, {code('pi_rem1')}/{code('phi_rem1')} and "
+            f"{code('phi_k')} mode k (k = N + 1: the exact residual mode), "
+            f"{code('pi_rem1')}/{code('phi_rem1')} and "
             f"{code('pi_rem2')}/{code('phi_rem2')} the Gauss-quadrature residual modes of the "
-            f"truncated tail, {code('qf_b')} static correction).")))
+            f"truncated tail, {code('qf_b')} static correction). "
+            + _memory_sentence(memory))))
         body.append(table([Column("f", "Hz", align="right"), Column("ζ", "1", align="right"),
                            Column("States (participation)", width="1fr")], rows,
                           caption=f"Poles and modes with {MODAL} lines at mid-stroke",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..content import ChapterContent, ReportContext
 from ..display import display
-from ..markup import Column, Markup, code, esc, number, paragraph, ref, table, unit
+from ..markup import Column, Markup, code, esc, number, paragraph, prose, ref, table, unit
 
 
 def parameter_table(ctx: ReportContext) -> ChapterContent:
@@ -23,7 +23,7 @@ def parameter_table(ctx: ReportContext) -> ChapterContent:
         shown, shown_unit = display(float(value), sig.unit)
         source = comp.sources.get(local, "") if comp is not None else ""
         rows.append([code(local), number(shown), unit(shown_unit),
-                     sig.meaning, source or "–"])
+                     prose(sig.meaning), prose(source or "–")])
     body = paragraph(Markup(
         f"{ref('tab:parameters')} lists the {len(rows)} parameters of the model. The model "
         f"computes in SI units; the values are shown converted to engineering units (bar, "

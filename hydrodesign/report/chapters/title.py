@@ -69,5 +69,6 @@ def contents(ctx: ReportContext) -> ChapterContent:
         "#outline(title: [Figures], target: figure.where(kind: image))\n"
         "#v(1.5em)\n"
         "#outline(title: [Tables], target: figure.where(kind: table))\n"
+        "#pagebreak(weak: true)\n"
     )
     return ChapterContent(title="Contents", markup=markup, numbered=False)

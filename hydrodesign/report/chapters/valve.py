@@ -33,6 +33,7 @@ from ..markup import (
     heading,
     number,
     paragraph,
+    prose,
     ref,
     table,
 )
@@ -104,7 +105,7 @@ def _key_figure(ctx: ReportContext, study: _Study, result: Mapping[str, Any]) ->
         return None
     path = next((f for f in figs if f.stem.endswith(study.figure_suffix)), figs[0])
     caption = study.caption if path.stem.endswith(study.figure_suffix) else path.stem
-    return Figure(path, esc(caption), f"fig:valve-{study.name}",
+    return Figure(path, prose(caption), f"fig:valve-{study.name}",
                   short=f"{study.heading}, pilot valve")
 
 
@@ -113,21 +114,22 @@ def _percent(numbers: Mapping[str, Any], key: str) -> Markup:
 
 
 def _key_table(results: Mapping[str, tuple[Any, dict]]) -> Markup | None:
-    """One row per key number: the step-response spread per strip, the underlap gain ratio and
-    the torque-motor residue, each with the seed's statement; None if none of those studies
-    ran."""
+    """One row per key number, each in % and with the seed's statement: the step-response
+    spread per strip, the flow-gain increase of a 1 % underlap (the gain ratio − 1) and the
+    torque-motor residue; None if none of those studies ran."""
     rows: list[list[object]] = []
     if "step_responses" in results:
         module, res = results["step_responses"]
         labels = [s[0] for s in getattr(module, "STRIPS", ())] or list(_STRIP_LABELS)
         for s, (lab, seed) in enumerate(zip(labels, _STRIP_SEED, strict=False), start=1):
-            rows.append([f"step-response spread, strip {s} ({lab})", "%",
+            rows.append([f"step-response spread, strip {s} ({lab})",
                          _percent(res["numbers"], f"strip{s}_spread"), seed])
     if "spool_flow" in results:
         n = results["spool_flow"][1]["numbers"]
         if "underlap_gain_ratio" in n:
-            rows.append(["flow gain at neutral, 1 % underlap / critical centre", "1",
-                         number(float(n["underlap_gain_ratio"]), 3), "doubled (Fig. 2.14)"])
+            rows.append(["flow-gain increase at neutral, 1 % underlap against critical "
+                         "centre", number(100.0 * (float(n["underlap_gain_ratio"]) - 1.0), 3),
+                         "doubled, +100 % (Fig. 2.14)"])
     if "torque_motor" in results:
         n = results["torque_motor"][1]["numbers"]
         for key, what in (("residue_rms_over_torque_rms",
@@ -137,12 +139,12 @@ def _key_table(results: Mapping[str, tuple[Any, dict]]) -> Markup | None:
                           ("residue_max", "torque-motor residue over the used range, "
                                           "max / T_max")):
             if key in n:
-                rows.append([what, "%", _percent(n, key),
+                rows.append([prose(what), _percent(n, key),
                              "nearly linear in the used range (p. 40)"])
     if not rows:
         return None
-    return table([Column("Quantity", width="1fr"), Column("Unit"),
-                  Column("Value", align="right"), Column("Seed", width="1fr")], rows,
+    return table([Column("Quantity", width="1fr"), Column("Value", "%", align="right"),
+                  Column("Seed", width="1fr")], rows,
                  caption="Key numbers of the valve non-linearity studies (pilot valve, quick "
                          "mode) against the seed's findings (Section 2.2.5)",
                  name="tab:valve-key-numbers", short="Valve non-linearities: key numbers")
@@ -186,11 +188,11 @@ def valve_nonlinearities(ctx: ReportContext) -> ChapterContent:
         module, result = results[study.name]
         title = doc_paragraph(module.__doc__)[0].rstrip(".")
         fig = _key_figure(ctx, study, result)
-        lead = f"Study {code(study.name)}" + (f" ({esc(title)})" if title else "")
+        lead = f"Study {code(study.name)}" + (f" ({prose(title)})" if title else "")
         if fig is not None:
             lead += f", key figure {ref(fig.name)}"
         body.append(paragraph(Markup(lead + ". Its conclusions:")))
-        body.append(bullet_list(str(c) for c in result["conclusions"]))
+        body.append(bullet_list(prose(str(c)) for c in result["conclusions"]))
         if fig is not None:
             figures.append(fig)
             body.append(figure(ctx.relative(fig.path), fig.caption, fig.name, short=fig.short))

@@ -3,9 +3,10 @@
 - ``sidf CAMPAIGN --csv FILE [--png FILE] [--harmonics K] [--transients free-mode|none]`` —
   the SIDF of every stepped-sine run (:func:`hydrodesign.identification.sidf.estimate_sidf`;
   by default a lightly damped free oscillation found in a run is removed, ``none`` gives the
-  plain Fourier estimate); CSV columns
+  plain Fourier estimate), with progress on stderr (:mod:`hydrodesign.progress`); CSV columns
   ``run,output,frequency_hz,amplitude,gain,phase_deg,distortion``; the runs with a free
-  oscillation removed are listed with its frequency;
+  oscillation removed are listed with its frequency; ``--png`` the gain and phase maps
+  (:meth:`~hydrodesign.identification.sidf.SidfTable.plot`);
 - ``model from-campaign CAMPAIGN --out MODEL.toml`` — the nominal model of the rig from its
   ``[rig]`` facts (:func:`hydrodesign.identification.rig_model.model_from_campaign`).
 
@@ -51,9 +52,15 @@ def cmd_sidf(args: argparse.Namespace) -> int:
     """``hydrodesign sidf``."""
     from ..identification.campaign import read_campaign
     from ..identification.sidf import estimate_sidf
+    from ..progress import Progress
 
-    table = estimate_sidf(read_campaign(args.campaign), harmonics=args.harmonics,
-                          transients=args.transients)
+    bar = Progress(1, "sidf")
+    try:
+        table = estimate_sidf(read_campaign(args.campaign), harmonics=args.harmonics,
+                              transients=args.transients,
+                              progress=lambda what, done, total: bar.update(done, what, total))
+    finally:
+        bar.close()
     table.to_csv(args.csv)
     print(f"wrote {args.csv} ({len(table)} points, {len(table.runs)} runs)")
     for run in table.runs:

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -190,9 +190,12 @@ class SidfTable:
                 w.writerow([r.run, r.output, f"{r.frequency_hz:.9g}", f"{r.amplitude:.9g}",
                             f"{abs(r.gain):.9g}", f"{r.phase_deg:.9g}", f"{r.distortion:.6g}"])
 
-    def plot(self, path: str | None = None, outputs: Sequence[str] | None = None):
-        """Amplitude × frequency maps: per output, |N| [dB] and phase against frequency, one
-        line per run (each run one amplitude level), with ±1σ noise bars."""
+    def plot(self, path: str | None = None, outputs: Sequence[str] | None = None,
+             columns: int = 3):
+        """Amplitude × frequency maps as a grid: per output a panel of |N| [dB] over one of the
+        phase, against frequency, at most ``columns`` outputs side by side; one line per run
+        (each run one amplitude level, in the same colour and marker in every panel) with ±1σ
+        noise bars; the runs' legend below the grid, off the data."""
         import matplotlib
 
         if path:
@@ -202,37 +205,54 @@ class SidfTable:
         outs = list(outputs or self.outputs)
         if not outs:
             raise ValueError("no SIDF rows to plot")
-        fig, axes = plt.subplots(2, len(outs), sharex="col", squeeze=False,
-                                 figsize=(4.2 * len(outs) + 1.0, 5.5))
+        runs = [run for run in self.runs if any(self.select(run, o) for o in outs)]
+        cycle = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["C0"])
+        markers = "osD^vP*Xh<>"
+        style = {run: {"color": cycle[k % len(cycle)], "marker": markers[k % len(markers)]}
+                 for k, run in enumerate(runs)}
+        ncols = min(columns, len(outs))
+        nrows = -(-len(outs) // ncols)
+        fig = plt.figure(figsize=(4.3 * ncols, 4.6 * nrows + 0.35 * (len(runs) // 3 + 1)),
+                         layout="constrained")
+        grid = fig.add_gridspec(2 * nrows, ncols, height_ratios=[3, 2] * nrows)
+        labels: dict[str, object] = {}
         for j, out in enumerate(outs):
-            for run in self.runs:
+            r, c = divmod(j, ncols)
+            ax_g = fig.add_subplot(grid[2 * r, c])
+            ax_p = fig.add_subplot(grid[2 * r + 1, c], sharex=ax_g)
+            for run in runs:
                 rows = self.select(run, out)
                 if not rows:
                     continue
                 f = np.array([r.frequency_hz for r in rows])
-                amps = sorted({round(r.amplitude, 12) for r in rows})
-                stem = run.rsplit("/", 1)[-1].split(".")[0]
-                label = (f"{stem} (a = {amps[0]:.3g})" if len(amps) == 1 else
-                         f"{stem} (a = {amps[0]:.2g}…{amps[-1]:.2g})")
-                axes[0, j].errorbar(f, [r.gain_db for r in rows],
-                                    yerr=[r.gain_db_std for r in rows], marker="o", ms=3,
-                                    capsize=2, label=label)
-                axes[1, j].errorbar(f, [r.phase_deg for r in rows],
-                                    yerr=[r.phase_deg_std for r in rows], marker="o", ms=3,
-                                    capsize=2)
-            axes[0, j].set_title(f"{out} / {self.input}")
-            axes[0, j].set_ylabel("|N| [dB]")
-            axes[1, j].set_ylabel("phase [deg]")
-            axes[1, j].set_xlabel("frequency [Hz]")
-            for ax in axes[:, j]:
+                kw = {**style[run], "ms": 3.5, "capsize": 2, "linewidth": 1.0}
+                line = ax_g.errorbar(f, [r.gain_db for r in rows],
+                                     yerr=[r.gain_db_std for r in rows], **kw)
+                ax_p.errorbar(f, [r.phase_deg for r in rows],
+                              yerr=[r.phase_deg_std for r in rows], **kw)
+                labels.setdefault(run, line)
+            ax_g.set_title(f"{out} / {self.input}")
+            ax_g.set_ylabel("|N| [dB]")
+            ax_p.set_ylabel("phase [deg]")
+            ax_p.set_xlabel("frequency [Hz]")
+            ax_g.tick_params(labelbottom=False)
+            for ax in (ax_g, ax_p):
                 ax.set_xscale("log")
                 ax.grid(True, which="both", alpha=0.3)
-            axes[0, j].legend(fontsize=6)
-        fig.tight_layout()
+        fig.legend(list(labels.values()), [self._run_label(run) for run in labels],
+                   loc="outside lower center", ncols=min(3, len(labels)), fontsize=8,
+                   frameon=False)
         if path:
             with atomic_path(path) as tmp:
-                fig.savefig(tmp, dpi=150, bbox_inches="tight")
+                fig.savefig(tmp, dpi=150)
         return fig
+
+    def _run_label(self, run: str) -> str:
+        """A run's legend entry: its file stem and its commanded amplitude (range)."""
+        amps = sorted({round(r.amplitude, 12) for r in self.select(run)})
+        stem = run.rsplit("/", 1)[-1].split(".")[0]
+        return (f"{stem} (a = {amps[0]:.3g})" if len(amps) == 1 else
+                f"{stem} (a = {amps[0]:.2g}…{amps[-1]:.2g})")
 
 
 @dataclass(frozen=True)
@@ -608,10 +628,12 @@ def _with_phase(p: SidfPoint, phase: float) -> SidfPoint:
 
 def estimate_sidf(campaign: Campaign, runs: Iterable[str] | None = None,
                   outputs: Iterable[str] | None = None, harmonics: int = 5,
-                  transients: str = "free-mode") -> SidfTable:
+                  transients: str = "free-mode",
+                  progress: Callable[[str, int, int], None] | None = None) -> SidfTable:
     """SIDF of every stepped-sine run of ``campaign`` (or of the run files ``runs``), for each
     run's outputs (or the ``outputs`` given, where a run has them); ``transients`` as for
-    :func:`sidf_of_run`."""
+    :func:`sidf_of_run`. ``progress(what, done, total)`` is told each step: the search for the
+    free oscillations (``free-mode``) and each run."""
     chosen = campaign.runs_of(excitation="stepped-sine")
     if runs is not None:
         names = list(runs)
@@ -628,22 +650,34 @@ def estimate_sidf(campaign: Campaign, runs: Iterable[str] | None = None,
     outs_of = {r.file: (r.outputs if wanted is None else [o for o in wanted if o in r.outputs])
                for r in chosen}
     refs: dict[str, tuple[float, dict[float, tuple[float, float]] | None]] = {}
+    total = len(chosen) + (transients == "free-mode")
+    done = 0
+
+    def tick(what: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(what, done, total)
+
     if transients == "free-mode":
         try:
             refs = _references([r for r in chosen if outs_of[r.file]], campaign.sample_rate,
                                harmonics, outs_of)
         except (np.linalg.LinAlgError, ValueError):
             refs = {}  # each run then searches about its own peak
+        tick("free oscillations found")
     rows: list[SidfPoint] = []
     for run in chosen:
         outs = outs_of[run.file]
         if not outs:
+            tick(f"{run.file}: none of the outputs")
             continue
         f_ref, modes = refs.get(run.file, (None, None))
         if modes is None:
             rows += sidf_of_run(run, campaign.sample_rate, outs, harmonics, transients, f_ref)
         else:  # searched already about its own peak (_references)
             rows += _points(run, _windows(run, campaign.sample_rate, harmonics), outs, modes)
+        tick(run.file)
     if not rows:
         raise InputError(f"none of the chosen runs has the outputs {wanted}")
     return SidfTable(rows=rows, input=inputs.pop() if len(inputs) == 1 else "input")

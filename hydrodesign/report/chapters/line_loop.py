@@ -18,6 +18,23 @@ from ..markup import Column, Markup, code, esc, number, paragraph, ref, table
 TITLE = "ΔP loop: lines and the H∞ bound"
 
 
+def _line_finding(ctx: ReportContext, r: dict) -> None:
+    """The summary's line-resonance finding: the first line resonance against the valve's
+    −90° frequency (the control chapter's, if it ran) and both designs on the line plants."""
+    f90 = ctx.cache.get("control", {}).get("valve_f90_hz")
+    side = ""
+    if f90 is not None:
+        side = (f"{'above' if r['f_line_hz'] > f90 else 'below'} the valve's −90° frequency "
+                f"{number(f90)} Hz; ")
+    ctx.key_finding(
+        "first line resonance c/(4L) of line 1", number(r["f_line_hz"], 3), "Hz",
+        "tab:line-loop", Markup(
+            f"{side}the ΔP loop designed on the plants without line waves is "
+            f"{'stable' if r['volume_stable'] else 'unstable'} on the plants with them "
+            f"(modulus margin {number(r['volume_margin'], 2)}); designed with the lines it "
+            f"keeps {number(r['lines_margin'], 2)} at {number(r['lines_bw_hz'], 3)} Hz"))
+
+
 def line_loop_chapter(ctx: ReportContext) -> ChapterContent:
     """Volume-designed against line-aware ΔP loop on the plants with lines; the H∞ bound."""
     from ...control.line_loop import (
@@ -78,18 +95,7 @@ def line_loop_chapter(ctx: ReportContext) -> ChapterContent:
             f"the study {code('hydrodesign study dp_loop_lines')}, and "
             f"{code('hydrodesign control dp-loop --lines modal:3')} designs against the plants "
             f"with lines."))]
-    f90 = ctx.cache.get("control", {}).get("valve_f90_hz")
-    side = ""
-    if f90 is not None:
-        side = (f"{'above' if r['f_line_hz'] > f90 else 'below'} the valve's −90° frequency "
-                f"{number(f90)} Hz; ")
-    ctx.key_finding(
-        "first line resonance c/(4L) of line 1", number(r["f_line_hz"], 3), "Hz",
-        "tab:line-loop", Markup(
-            f"{side}the ΔP loop designed on the plants without line waves is "
-            f"{'stable' if r['volume_stable'] else 'unstable'} on the plants with them "
-            f"(modulus margin {number(r['volume_margin'], 2)}); designed with the lines it "
-            f"keeps {number(r['lines_margin'], 2)} at {number(r['lines_bw_hz'], 3)} Hz"))
+    _line_finding(ctx, r)
     from ...control.hinf import hinf_comparison
     from ...control.plant import NAMES
 

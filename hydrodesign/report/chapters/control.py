@@ -6,16 +6,20 @@ tracking run (:mod:`hydrodesign.control`).
   positions, linear analysis only (``simulate=False``; its tracking simulations of four
   references per strategy would take most of a minute, see ``hydrodesign control compare``).
   Margins are those of the loop broken at the valve command (Skogestad & Postlethwaite §2.4,
-  :mod:`hydrodesign.control.loops`); bandwidths are those of x/x_ref.
+  :mod:`hydrodesign.control.loops`); bandwidths are those of x/x_ref. The plain cascade's
+  −3 dB bandwidth far below its outer-loop corner is explained by its low-frequency model
+  (:func:`cascade_dip`).
 - ΔP loop: the critical proportional gain (:func:`~hydrodesign.control.dp_loop.critical_gain`,
   bisection on the exact closed-loop spectral abscissa) and the robust design
   (:func:`~hydrodesign.control.dp_loop.robust_dp_loop`, Ipopt) over the plant set positions ×
-  valve bandwidth ±:data:`VALVE_TOLERANCE`, as ``hydrodesign control dp-loop`` does.
+  valve bandwidth ±:data:`VALVE_TOLERANCE`, as ``hydrodesign control dp-loop`` does, and the
+  valve's −90° frequency (:func:`~hydrodesign.control.plant.valve_f90_hz`).
 - Tracking: one reference (:data:`REFERENCE`, a minimum-jerk step, Flash & Hogan 1985) for
   every strategy from mid-stroke, by non-linear simulation of the closed loop
   (:func:`~hydrodesign.control.strategies.track`, valve saturation on).
 
-The results are kept in ``ctx.cache["control"]`` for later chapters.
+The results are kept in ``ctx.cache["control"]`` for later chapters; the valve bandwidth, the
+ΔP loop's and the cascade's bandwidths and margins go to the summary (``ctx.key_finding``).
 """
 
 from __future__ import annotations

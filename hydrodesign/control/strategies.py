@@ -296,10 +296,10 @@ def analyse(strategy: Strategy, case: PlantCase, w: np.ndarray | None = None,
     flow A·v the piston draws is a ΔP error of the ΔP loop, a damper β = (A/(g_v K) + b)/M
     between outer loop and load, so at low frequency x/x_ref = (s² + K_v s + K_p)/(s² +
     (K_v + β)s + K_p): a dip of depth K_v/(K_v + β) at √K_p that recovers above it, where the
-    acceleration feedforward M·a_ref/A dominates, with little phase lag. On the default model
-    that is −9.6 dB at the 2 Hz outer corner, a −3 dB bandwidth of 0.5 Hz and a −90° bandwidth
-    of ≈ 45 Hz (checked against the formula in tests/test_control_strategies.py); velocity
-    feedforward makes the formula's x/x_ref = 1. ``position_gain_min_db``
+    acceleration feedforward M·a_ref/A dominates, with little phase lag, so the −3 dB bandwidth
+    lies below the outer corner and the −90° one far above it (tests/test_control_strategies.py
+    checks the formula; the report's control chapter gives the default model's figures);
+    velocity feedforward makes the formula's x/x_ref = 1. ``position_gain_min_db``
     (lowest |x/x_ref| up to :data:`~hydrodesign.control.task.BANDWIDTH_TARGET_HZ`) and
     ``position_gain_peak_db`` (highest over the grid) show such a dip or a resonant peak.
 

@@ -76,7 +76,7 @@ def _dominant(t: np.ndarray, y: np.ndarray, f_lo: float, f_hi: float) -> tuple[f
     y = y - basis0 @ np.linalg.lstsq(basis0, y, rcond=None)[0]
     span = float(tau[-1]) if tau.size > 1 else 0.0
     grid = np.arange(f_lo, f_hi, 1.0 / (20.0 * span))
-    power = np.abs(np.exp(-2j * np.pi * np.outer(grid, tau)) @ y)
+    power = _amplitude_spectrum(tau, y, grid)
     k = int(np.argmax(power))
     f = float(grid[k])
     if 0 < k < grid.size - 1:
@@ -86,6 +86,22 @@ def _dominant(t: np.ndarray, y: np.ndarray, f_lo: float, f_hi: float) -> tuple[f
             f += 0.5 * (a - c) / den * float(grid[1] - grid[0])
     amp, resid = _line(tau, y, f)
     return f, amp, float(np.sqrt(np.mean(resid ** 2)))
+
+
+def _amplitude_spectrum(tau: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """|Σ_n y_n e^(−2πj f τ_n)| at the frequencies ``grid`` = f₀ + k/(20 T), T = τ_N−1.
+
+    For uniform samples (τ_n = n·Δt to 1e-9 Δt, a recorded run) it is one FFT: with y
+    modulated by e^(−2πj f₀ τ) and zero-padded to M = 20 (N − 1) samples, bin k lies at
+    f₀ + k/(M Δt) = f₀ + k/(20 T), the grid itself, in O(M log M) instead of the direct
+    sum's O(N·len(grid)). Non-uniform samples take the direct sum."""
+    n = tau.size
+    dt = float(tau[-1]) / (n - 1)
+    if np.max(np.abs(tau - dt * np.arange(n))) > 1e-9 * dt:
+        return np.abs(np.exp(-2j * np.pi * np.outer(grid, tau)) @ y)
+    m = 20 * (n - 1)
+    spectrum = np.fft.fft(y * np.exp(-2j * np.pi * grid[0] * tau), m)
+    return np.abs(spectrum[: grid.size])
 
 
 def _line(tau: np.ndarray, y: np.ndarray, f: float) -> tuple[float, np.ndarray]:

@@ -316,15 +316,27 @@ class _Segment:
     q: np.ndarray  # orthonormal basis of [1, cos kωτ, sin kωτ]
     r: np.ndarray  # noise-normalised residuals of the signals after projection, N × n_sig
 
+    def __post_init__(self) -> None:
+        # the ramp column τ of the oscillation's regressors does not depend on (σ, ω): its
+        # part orthogonal to the harmonic basis and its products are formed once
+        self._ramp = self.tau - self.q @ (self.q.T @ self.tau)
+        self._ramp_ramp = float(self._ramp @ self._ramp)
+        self._ramp_r = self._ramp @ self.r
+
     def explained(self, sigma: float, omega: float) -> float:
         """Normalised sum of squares removed by the damped oscillation (σ, ω) (variable
-        projection: its two columns orthogonalised against the harmonic basis)."""
-        e = np.exp(-sigma * self.tau)
-        m = np.column_stack([e * np.cos(omega * self.tau), e * np.sin(omega * self.tau),
-                             self.tau])
+        projection: its columns e^(−στ)cos ωτ, e^(−στ)sin ωτ and the ramp τ orthogonalised
+        against the harmonic basis; the two oscillating ones as the real and imaginary parts
+        of e^((−σ + jω)τ))."""
+        z = np.exp(complex(-sigma, omega) * self.tau)
+        m = np.column_stack([z.real, z.imag])
         m = m - self.q @ (self.q.T @ m)
-        g = m.T @ m
-        b = m.T @ self.r
+        mr = m.T @ self._ramp
+        g = np.empty((3, 3))
+        g[:2, :2] = m.T @ m
+        g[:2, 2] = g[2, :2] = mr
+        g[2, 2] = self._ramp_ramp
+        b = np.vstack([m.T @ self.r, self._ramp_r])
         try:
             return float(np.sum(b * np.linalg.solve(g, b)))
         except np.linalg.LinAlgError:

@@ -253,7 +253,7 @@ class CushionProblem:
                 return 1e3
             p = self.params(sc, theta)
             keep = t <= T
-            acc = np.array([float(self.acc(X[k], p)) for k in np.nonzero(keep)[0]])
+            acc = np.array(self.acc(X[keep].T, p)).ravel()  # one call, mapped over samples
             v0 = abs(X[0, self.iv])
             ratios.append(max(float(np.max(-self.sign * acc)), 0.0)
                           / ideal_deceleration(v0, self.spec))

@@ -219,8 +219,7 @@ def test_report_of_the_embedded_default():
     """`hydrodesign report --out report.pdf`: every chapter present and numbered in order, the
     title page carries the model's name, SHA-256 and the package versions, no chapter is a
     placeholder, every figure the Typst source shows is a non-empty image; < 120 s of CPU
-    (issue 8: "a few minutes"; measured 49 s in an earlier environment, 69 s in session 14's:
-    casadi 3.8.2, the robust ΔP loop's NLP converging in 479 Ipopt iterations)."""
+    (issue 8: "a few minutes")."""
     from hydrodesign import __version__
     from hydrodesign.modelfile import load_model
 

@@ -22,22 +22,28 @@ import numpy as np
 import pytest
 
 from hydrodesign.cli import main
-from hydrodesign.diagnosis import LIBRARY, build_extended, core, diagnose
-from hydrodesign.diagnosis import timedomain as td
-from hydrodesign.diagnosis.core import (
-    GAP_NOISE,
-    Score,
-    combine,
+from hydrodesign.diagnosis import (
+    DEFAULTS,
+    LIBRARY,
+    RefitResult,
+    RefitTask,
+    build_extended,
+    diagnose,
     explained_by,
     forward_selection,
     nominal_model_text,
+    refit,
+    refits,
     significant,
-    spread,
 )
+from hydrodesign.diagnosis import timedomain as td
+from hydrodesign.diagnosis.gap import Score, combine, spread
 from hydrodesign.identification import rig
 from hydrodesign.identification.campaign import read_campaign, write_campaign
+from hydrodesign.identification.points import FitPoint
 from hydrodesign.modelfile import loads_model
 
+GAP_NOISE = DEFAULTS.gap_noise
 DATA = "../shared/data"
 #: a stable position loop (see tests/test_diagnosis_withheld.py: the nominal limit-cycles at 2)
 KP_STABLE = 0.5
@@ -151,12 +157,16 @@ def test_significance_rule_and_explained_on_hand_made_scores():
     assert explained_by(quiet, attributed=False)
 
 
-def _refit_result(units: dict[str, float], params: dict[str, float]) -> dict:
-    """A hand-made :func:`~hydrodesign.diagnosis.core.refit` result: its held-out score of
+def _refit_result(units: dict[str, float], params: dict[str, float]) -> RefitResult:
+    """A hand-made :func:`~hydrodesign.diagnosis.refits.refit` result: its held-out score of
     ``units``, converged inside its ranges."""
     score = _score(units)
-    return {"params": params, "score": score, "gap_after": score.gap, "gap_train": score.gap,
-            "converged": True, "at_bound": [], "refined_in_time": [], "status": "ok"}
+    return RefitResult([], params, score, score.gap, True, "ok")
+
+
+def _fields(r: RefitResult) -> dict:
+    """A refit's result by field name, as the assertions below read it."""
+    return {**vars(r), "gap_after": r.gap_after}
 
 
 #: per-unit held-out gaps after each hand-made refit, by the candidates already selected.
@@ -200,10 +210,10 @@ def test_forward_selection_looks_ahead_for_two_effects_that_mask_each_other(monk
     # the others keep their own score, alone on the calibrated model
     assert sel.scores["coulomb-friction"].round == 1
     assert not sel.scores["coulomb-friction"].significant
-    monkeypatch.setattr(core, "LOOKAHEAD", False)
     calls.clear()
     plain = forward_selection(["leakage", "sensor-dynamics", "coulomb-friction"], {}, score0,
-                              1.0, _round(MASKED, calls))
+                              1.0, _round(MASKED, calls),
+                              settings=dataclasses.replace(DEFAULTS, lookahead=False))
     assert plain.selected == [] and len(calls) == 1 and plain.score is score0
 
 
@@ -259,7 +269,7 @@ def test_time_domain_scalar_search_handles_a_negative_parameter(monkeypatch):
         def with_parameters(self, **kw):
             return Model(kw["valve.d_m1"])
 
-    def fake(dae, wins, rate):
+    def fake(dae, wins, rate, **_):
         e = math.log(dae.d / truth)
         return [td.SignalResidual("w", "x_p", 0.01 * (1.0 + 50.0 * e * e), 0.01, 0.0, 0.0)]
 
@@ -294,7 +304,7 @@ def test_time_domain_joint_search_finds_a_narrow_valley_and_its_partners(monkeyp
         e = [math.log(m.kw[k] / truth[k]) for k in ("q", "v", "p")]
         return 1.0 + 600.0 * e[0] ** 2 + 8.0 * (e[1] + 0.5 * e[2]) ** 2 + 3.0 * (e[2] - e[0]) ** 2
 
-    def fake(dae, wins, rate):
+    def fake(dae, wins, rate, **_):
         return [td.SignalResidual("w", "x_p", 0.01 * cost(dae), 0.01, 0.0, 0.0)]
 
     monkeypatch.setattr(td, "residuals", fake)
@@ -317,7 +327,7 @@ def test_time_domain_joint_search_finds_a_narrow_valley_and_its_partners(monkeyp
         c = math.log(m.kw["v"] / truth["v"]) + 0.7 * math.log(m.kw["p"] / truth["p"])
         return 1.0 + 600.0 * e * e + 8.0 * c * c
 
-    monkeypatch.setattr(td, "residuals", lambda dae, wins, rate: [
+    monkeypatch.setattr(td, "residuals", lambda dae, wins, rate, **_: [
         td.SignalResidual("w", "x_p", 0.01 * degenerate(dae), 0.01, 0.0, 0.0)])
     found, gap = td.refine_joint(start, ranges, [], 2000.0, anchored=("p",))
     assert found["p"] == pytest.approx(start.kw["p"], rel=0.05)
@@ -333,7 +343,6 @@ def test_a_refit_without_an_equilibrium_is_reported_failed_not_fatal(nominal_tex
     failed (not converged, gap ∞, the reason in ``status``) and is never significant, so the
     diagnosis goes on with the other candidates instead of ending."""
     from hydrodesign.core.trim import TrimError, trim
-    from hydrodesign.diagnosis import core
 
     heavy = {"actuator.gravity_force": 1e6}
     dae, _ = build_extended(nominal_text, "heavy", ["leakage"])
@@ -342,8 +351,8 @@ def test_a_refit_without_an_equilibrium_is_reported_failed_not_fatal(nominal_tex
              free=["valve.u"])
     point = {"model": nominal_text, "where": "heavy", "names": ["leakage"], "fixed": heavy,
              "nominal_params": [], "held": [], "windows": [], "sample_rate": 2000.0,
-             "train": [core.FitPoint("r", "x_p", 2.0, 1.0 + 0j, 0.01, "actuator", 0.575)]}
-    r = core.refit(point)
+             "train": [FitPoint("r", "x_p", 2.0, 1.0 + 0j, 0.01, "actuator", 0.575)]}
+    r = _fields(refit(RefitTask(**point)))
     assert r["converged"] is False and r["gap_after"] == math.inf
     assert "TrimError" in r["status"]
     assert not significant(10.0, r["score"], 1)
@@ -360,7 +369,6 @@ def test_a_defect_corrected_refit_that_does_not_converge_is_discarded(nominal_te
     from hydrodesign.core.frequency import bode
     from hydrodesign.core.linearise import linearise
     from hydrodesign.core.trim import trim
-    from hydrodesign.diagnosis import core
     from hydrodesign.identification.fit import GreyBoxFit
 
     nom, _ = build_extended(nominal_text, "nominal", [])
@@ -370,7 +378,7 @@ def test_a_defect_corrected_refit_that_does_not_converge_is_discarded(nominal_te
     ss = linearise(rig_, trim(rig_, at=at, free=["valve.u"]), inputs=["valve.u"],
                    outputs=["actuator.x", "actuator.dp"])
     f = np.geomspace(2.0, 40.0, 6)
-    train = [core.FitPoint("r", out, float(fk), complex(h), 0.01, "actuator", 0.575)
+    train = [FitPoint("r", out, float(fk), complex(h), 0.01, "actuator", 0.575)
              for out, name in (("x_p", "actuator.x"), ("dp", "actuator.dp"))
              for fk, h in zip(f, bode(ss, "valve.u", name, f).h, strict=True)]
     solve = GreyBoxFit.solve
@@ -382,13 +390,13 @@ def test_a_defect_corrected_refit_that_does_not_converge_is_discarded(nominal_te
 
     scored = []
     monkeypatch.setattr(GreyBoxFit, "solve", stalled)
-    monkeypatch.setattr(core, "defect_corrected", lambda dae, pts, *a, **k: list(pts))
-    monkeypatch.setattr(core, "score_model", lambda dae, *a, **k: scored.append(dae) or
-                        core.Score(None, [], math.nan, math.nan, 1.0, {}))
+    monkeypatch.setattr(refits, "defect_corrected", lambda dae, pts, *a, **k: list(pts))
+    monkeypatch.setattr(refits, "score_model", lambda dae, *a, **k: scored.append(dae) or
+                        Score(None, [], math.nan, math.nan, 1.0, {}))
     point = {"model": nominal_text, "where": "nominal", "names": ["leakage"], "fixed": {},
              "nominal_params": ["actuator.E"], "held": [], "windows": [], "runs": {"r": None},
              "sample_rate": 2000.0, "train": train}
-    r = core.refit(point)
+    r = _fields(refit(RefitTask(**point)))
     assert r["converged"] and "defect-corrected refit discarded" in r["status"], r["status"]
     assert r["params"]["actuator.E"] == pytest.approx(0.9 * E0, rel=5e-3)
     assert scored[-1].parameter_value("actuator.E") == r["params"]["actuator.E"]

@@ -17,6 +17,7 @@ import pytest
 from hydrodesign.core.frequency import bode
 from hydrodesign.core.linearise import linearise
 from hydrodesign.core.trim import trim
+from hydrodesign.diagnosis import nominal_model_text
 from hydrodesign.diagnosis.candidates import (
     LIBRARY,
     library,
@@ -24,7 +25,7 @@ from hydrodesign.diagnosis.candidates import (
     listed_line_specs,
     without_listed_lines,
 )
-from hydrodesign.diagnosis.core import _system_factory, nominal_model_text
+from hydrodesign.diagnosis.refits import system_factory
 from hydrodesign.identification.campaign import read_campaign
 from hydrodesign.lines import exact_frequency_response
 
@@ -50,7 +51,7 @@ def peaks(f: np.ndarray, mag: np.ndarray) -> list[float]:
 def exact_response(text: str, facts: dict, f: np.ndarray, E: float | None = None):
     """u → ΔP of the nominal with the listed lines as exact dissipative four-poles (the oil in
     the lines at ``E``, default the listed)."""
-    base = _system_factory(text, "exact")()
+    base = system_factory(text, "exact")()
     without_listed_lines(base, facts)
     specs = listed_line_specs(facts, "exact")
     if E is not None:
@@ -67,7 +68,7 @@ def test_listed_lines_candidate_has_the_exact_lines_resonances(long_line_rig):
     cand = library(camp.rig)["line-dynamics"]
     assert set(cand.params) == {"line_1.E"}
     assert cand.params["line_1.E"](None) == camp.rig["fluid.bulk_modulus"]
-    dae, _ = cand.build(_system_factory(text, "candidate"))
+    dae, _ = cand.build(system_factory(text, "candidate"))
     assert dae.parameter_value("line_1.length") == 2.2
     assert dae.parameter_value("line_2.inner_diameter") == 0.012
     ss = linearise(dae, trim(dae, at=AT, free=["valve.u"]), inputs=["valve.u"],
@@ -109,7 +110,7 @@ def long_line_campaign(camp, text: str):
     from hydrodesign.identification import rig
     from hydrodesign.lines import insert_lines
 
-    system = _system_factory(text, "rig")()
+    system = system_factory(text, "rig")()
     without_listed_lines(system, camp.rig)
     specs = [s.__class__(**{**s.__dict__, "E": RIG_LINE_E})
              for s in listed_line_specs(camp.rig, f"lumped:{RIG_SEGMENTS}")]

@@ -23,8 +23,8 @@ from hydrodesign.core.linearise import linearise
 from hydrodesign.core.simulate import simulate
 from hydrodesign.core.trim import trim
 from hydrodesign.diagnosis import LIBRARY, Diagnosis, build_extended, diagnose
+from hydrodesign.diagnosis import nominal_model_text as diagnosis_nominal
 from hydrodesign.diagnosis.candidates import _flow_force_gain
-from hydrodesign.diagnosis.core import nominal_model_text as diagnosis_nominal
 from hydrodesign.identification import rig
 from hydrodesign.identification.campaign import read_campaign
 from hydrodesign.modelfile import loads_model

@@ -16,9 +16,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-#: Library folders skipped until their redesign: the diagnosis issue rewrites
-#: hydrodesign/diagnosis/ and removes this entry when it does.
-REDESIGN_PENDING = ("hydrodesign/diagnosis/",)
+#: Library folders skipped until their redesign (none left).
+REDESIGN_PENDING: tuple[str, ...] = ()
 
 #: What may follow "measured" (the physics uses: what was measured, not when or how long).
 MEASURED_OK = (

@@ -820,8 +820,7 @@ def test_coulomb_friction_enters_as_its_describing_function(v_amp):
     with that equivalent damping, within 1 % (the Jacobian at v = 0 would give the smoothing
     slope F_c/v_smooth instead)."""
     from hydrodesign.core.trim import trim
-    from hydrodesign.diagnosis import build_extended
-    from hydrodesign.diagnosis.core import nominal_model_text
+    from hydrodesign.diagnosis import build_extended, nominal_model_text
 
     text = nominal_model_text(read_campaign("../shared/data/example_c"))
     dae, start = build_extended(text, "coulomb", ["coulomb-friction"])
@@ -863,8 +862,7 @@ def test_one_nlp_refits_other_targets_and_holds_parameters():
     second rig; from the second rig's values it needs fewer Ipopt iterations than from the
     start. Fitting a point set other than the fit's own is refused."""
     from hydrodesign.core.trim import trim
-    from hydrodesign.diagnosis import build_extended
-    from hydrodesign.diagnosis.core import nominal_model_text
+    from hydrodesign.diagnosis import build_extended, nominal_model_text
 
     text = nominal_model_text(read_campaign("../shared/data/example_c"))
     nom, _ = build_extended(text, "nominal", [])

@@ -332,7 +332,7 @@ def test_diagnosis_chapter_shows_a_selected_effect(tmp_path):
     """The chapter of a hand-made Diagnosis with one selected effect: the regions and candidate
     tables carry the given numbers (the remaining region twice: before and after), the selected
     effect's fitted parameter is listed and the verdict says it explains the gap."""
-    from hydrodesign.diagnosis.core import CandidateScore, Diagnosis, Region
+    from hydrodesign.diagnosis import CandidateScore, Diagnosis, Region
     from hydrodesign.report.diagnosis_chapter import diagnosis_content
 
     regions = [Region("dp", 16.0, 32.0, 0.05, 0.575, -3.21, 12.3, 0.625, 7),

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from hydrodesign.diagnosis.core import nominal_model_text
+from hydrodesign.diagnosis import nominal_model_text
 from hydrodesign.identification.campaign import read_campaign
 from hydrodesign.identification.reconstruct import valve_internal_leakage
 from hydrodesign.identification.rig_model import model_from_campaign

@@ -90,7 +90,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 def write_report(d, model_text: str | None, where: str, path: str, campaign) -> None:
     """The PDF of the diagnosis ``d``: title page, contents and the diagnosis chapter of
     :mod:`hydrodesign.report.diagnosis_chapter`, typeset by the report machinery (atomic)."""
-    from ..diagnosis.core import nominal_model_text
+    from ..diagnosis import nominal_model_text
     from ..modelfile import loads_model
     from ..report.chapters import contents, title_page
     from ..report.diagnosis_chapter import chapter_of

@@ -20,23 +20,18 @@ plausible range stated per candidate.
   three parameters, the pump flow Q_max, the accumulator's gas volume V_0 at its precharge
   p_0 and the precharge itself. How deep the supply sags is set by Q_max against the mean
   demand; how fast it sags and swings within a cycle by the gas capacitance V_g/(n p), which
-  vanishes below the precharge (an empty bladder). Measured on ``../shared/data/example_b``,
-  whose large run's p₁ + p₂ (which follows p_s + p_t for the symmetric valve and actuator)
-  falls from 200 to about 90 bar within 1 s and then swings between 65 and 115 bar in every
-  cycle: the earlier one-parameter candidate (the pump flow, with a 10 L accumulator
-  precharged to 0.6 p_s) refitted to Q_max 17.8 L/min and cut the held-out gap from 103 to
-  91.6 only, having no gas below 120 bar; with the size and the precharge free as well, the
-  training window's gap falls to 2.5 noise units at Q_max 30.4 L/min, V_0 0.52 L, p_0 47 bar
-  (held-out time-domain gap 5.7 against 144). Their plausible ranges are wider than the
-  refit's [start/4, 4·start] (``Candidate.ranges``); the three are fitted together in the
-  time domain (``timedomain.refine_joint``), the size and the precharge anchored at their
-  starts (``Candidate.anchored``).
+  vanishes below the precharge (an empty bladder): a pump flow alone, with a fixed
+  accumulator, leaves no gas below a high precharge and cannot follow a supply that falls
+  to less than half its setting. The plausible ranges of the size and the precharge are
+  wider than the refit's [start/4, 4·start] (``Candidate.ranges``); the three are fitted
+  together in the time domain (``timedomain.refine_joint``), the size and the precharge
+  anchored at their starts (``Candidate.anchored``).
 
 - ``line-dynamics``: the lines between valve and actuator carry pressure waves. Where the
   campaign's ``[rig]`` lists its lines (:func:`library`): each listed line as a modal line
   (``ModalLine``, seed Appendix D) of its own length and diameter, the listed oil's density
   and viscosity, the effective bulk modulus of the oil in the lines (the wave speed) free;
-  a listed line whose first resonance lies far above the measured band is no candidate.
+  a listed line whose first resonance lies far above the band of the data is no candidate.
   Without listed lines: a ``LumpedLine`` (``components/line.py``, PHYSICS.md §4, 4
   segments) of length L (both lines alike), holding a tenth of the chamber's dead volume per
   metre, that volume taken out of the chamber's dead volume (the total oil volume stays the
@@ -76,6 +71,8 @@ from hydrodesign.components.supply import Accumulator
 from hydrodesign.core.system import Dae, System
 from hydrodesign.lines import Representation
 
+from .settings import DEFAULTS, DiagnosisSettings
+
 #: factor range of every fitted parameter about its start (GreyBoxFit's default bounds)
 BOUNDS = (0.25, 4.0)
 #: the log grid of a multi-start refit (factors of the start, inside BOUNDS): the range's
@@ -101,10 +98,8 @@ class Candidate:
     #: candidate that adds a resonance whose frequency its parameter sets (a line length, a
     #: base stiffness) has a multimodal fit: the resonance can lock onto the wrong feature of
     #: the measured FRF, so it is refitted from a log grid over its range (same bounds).
-    #: So is the ΔP sensor's lag: the calibration absorbs part of it (a lower E and mass;
-    #: measured on the study's sensor-dynamics case, 40 Hz withheld: E 1.0e9 for 1.3e9), and
-    #: from its one start at 100 Hz the refit ended at 380 Hz (shrink −9.4); from the three
-    #: starts at 40.5 Hz (shrink 0.91)
+    #: So is the ΔP sensor's lag: the calibration absorbs part of it (a lower bulk modulus
+    #: and mass), which leaves the lag's fit from one start in a far local optimum
     starts: tuple[float, ...] = ()
     #: explicit ranges (lo, hi) of parameters whose plausible range is wider than the refit's
     #: [start/4, 4·start] (functions of the nominal Dae, SI): used where the time domain fits
@@ -245,13 +240,10 @@ def _tie_lines(dae: Dae) -> Dae:
 
 
 #: listed lines: (line name = the ``[rig]`` facts' prefix, valve port, chamber port, the
-#: chamber's dead-volume parameter); the band [Hz] their modes must cover, and the lowest
-#: frequency, as a multiple of the highest measured one, of a first line resonance that the
-#: data can still see (a line whose first resonance lies above it is only a volume)
+#: chamber's dead-volume parameter) and the band [Hz] their modes must cover
 LISTED_LINES = (("line_1", "valve.A", "actuator.A", "V_10"),
                 ("line_2", "valve.B", "actuator.B", "V_20"))
 LINE_BAND_HZ = 1000.0
-LINE_VISIBLE_FACTOR = 2.0
 
 
 def listed_lines(facts: Mapping[str, float]) -> list[tuple[str, str, str, str, float, float]]:
@@ -336,20 +328,21 @@ def _tie_line_moduli(dae: Dae) -> Dae:
     return substituted(dae, sym["line_2.E"], sym["line_1.E"])
 
 
-def library(facts: Mapping[str, float] | None = None,
-            f_measured: float | None = None) -> dict[str, Candidate]:
+def library(facts: Mapping[str, float] | None = None, f_measured: float | None = None,
+            settings: DiagnosisSettings = DEFAULTS) -> dict[str, Candidate]:
     """The candidates for a campaign with ``[rig]`` ``facts`` (SI): :data:`LIBRARY`, but for
     ``line-dynamics`` where the facts list both lines: then each listed line with its own
     length and diameter and the listed oil, freeing only what the facts cannot know, the
     effective bulk modulus of the oil in the lines (hose compliance, air; the wave speed
-    √(E/ρ)), started at the listed oil's. With ``f_measured`` (the highest measured
-    frequency) a line whose first resonance lies above :data:`LINE_VISIBLE_FACTOR` times it
-    is no candidate (the data see it as a volume only)."""
+    √(E/ρ)), started at the listed oil's. With ``f_measured`` (the highest frequency of the
+    SIDF points) a line whose first resonance lies above ``settings.line_visible_factor``
+    times it is no candidate (the data see it as a volume only)."""
     facts = facts or {}
     out = dict(LIBRARY)
     if listed_lines(facts):
         del out["line-dynamics"]
-        if f_measured is None or listed_line_resonance(facts) < LINE_VISIBLE_FACTOR * f_measured:
+        if f_measured is None or (listed_line_resonance(facts)
+                                  < settings.line_visible_factor * f_measured):
             _, E, _ = _fluid(facts)
             out["line-dynamics"] = Candidate(
                 "line-dynamics", "the listed valve-actuator lines carry pressure waves (modal "

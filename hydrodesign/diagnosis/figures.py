@@ -1,5 +1,5 @@
 """Heat maps of the held-out gap: per output signal, the noise-normalised SIDF residual
-|r| = √((Re r)² + (Im r)²)/√2 (:func:`hydrodesign.diagnosis.core.weighted_residuals`) over
+|r| = √((Re r)² + (Im r)²)/√2 (:func:`hydrodesign.diagnosis.gap.weighted_residuals`) over
 frequency (octave bands, columns) × excitation amplitude and piston position (one row per
 held-out run, labelled by its amplitude level and position), colour on a log scale in noise
 units (1 = the measurement noise).
@@ -16,8 +16,8 @@ import numpy as np
 def heat_grid(score, levels: Mapping[str, float]) -> dict[str, tuple[list[str], list[float],
                                                                       np.ndarray]]:
     """Per signal: (row labels, octave band lower edges [Hz], RMS |r| per cell (nan: no
-    point)) of the SIDF part of ``score`` (a :class:`~hydrodesign.diagnosis.core.Score`)."""
-    from .core import weighted_residuals
+    point)) of the SIDF part of ``score`` (a :class:`~hydrodesign.diagnosis.gap.Score`)."""
+    from .gap import weighted_residuals
 
     res = score.sidf if score is not None else None
     if res is None or not res.points:

@@ -13,17 +13,18 @@ Windows (short horizons, so that a refit stays affordable):
   the SIDF split) is simulated from its start (its steady state at r = 0), so that slow
   states (an accumulator's charge) carry their history; its first segment is the *training*
   window (used only to fit parameters the SIDF cannot see, see :func:`refine_scalar`), the
-  following segments up to :data:`HELD_HORIZON` s after it the *held-out* window, scored
+  following segments up to ``held_horizon`` s after it the *held-out* window, scored
   from the end of the training window on;
 - every step run is a ``report`` window: simulated and compared whole, shown in the regions
-  and the report but not in the score (see :data:`STEP_SIGNALS`).
+  and the report but not in the score (``DiagnosisSettings.step_signals``).
 
 Measure per window and signal: NRMSE = ‖y_sim − y‖ / ‖y − ȳ‖ (``validate.nrmse``) divided by
-its noise floor ε = max(σ̂/std(y), EPS_FLOOR), σ̂ the sensor noise estimated from the record
+its noise floor ε = max(σ̂/std(y), ε_floor), σ̂ the sensor noise estimated from the record
 itself (second differences: for a signal smooth at the sampling rate,
 var(y[k+1] − 2y[k] + y[k−1]) = 6σ²), so that — like the SIDF gap — a perfect model scores
-≈ 1 (noise units); the floor 0.5 % is the same as the SIDF points' (the relative resolution
-either measure is asked for).
+≈ 1 (noise units); the floor ε_floor is the SIDF points' (``DiagnosisSettings.eps_floor``).
+The thresholds of the windows and searches are those of
+:class:`~hydrodesign.diagnosis.settings.DiagnosisSettings`.
 """
 
 from __future__ import annotations
@@ -38,25 +39,7 @@ from hydrodesign.core.system import Dae
 from hydrodesign.identification.data import Campaign, Run
 from hydrodesign.identification.validate import nrmse, validate_run
 
-#: held-out horizon of the large run after its training window [s]
-HELD_HORIZON = 8.0
-#: signals compared in the score: the kinematic ones (spool and piston position). The
-#: pressures and the acceleration of a large motion carry the damping that the small-signal
-#: SIDF calibration sets (measured on example_c, clean: calibrated b = 3.1 x the listed
-#: friction, large-run dp NRMSE 0.75 against x_p 0.026), so they would charge the clean model
-#: for the calibration's small-signal compromise; they are reported, not scored.
-SIGNALS = ("x_m", "x_p")
-#: signals of the step runs in the score: none by default. The steps of a proportional loop
-#: with kp = 5 1/m end in a limit cycle (example_c: ±155 bar at 10.93 Hz, the loop is beyond
-#: its margin; ``validate.sustained_oscillation``) whose phase is not reproducible sample by
-#: sample: the calibrated clean model
-#: scores x_p NRMSE 1.02 on the 5 mm step. They are simulated and reported.
-STEP_SIGNALS: tuple[str, ...] = ()
-EPS_FLOOR = 0.005
-#: sampling rate the large-amplitude run is simulated and compared at [Hz]: its segments are
-#: at 0.5–4 Hz, so 250 Hz keeps ≥ 60 samples per period; the simulation's largest step is
-#: one sample (``rig.simulate_run``), 8 × fewer steps than at the campaign's 2 kHz
-SIM_RATE = 250.0
+from .settings import DEFAULTS, DiagnosisSettings
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,31 +64,34 @@ def _crop(run: Run, t_stop: float, step: int = 1) -> Run:
     return dataclasses.replace(run, data={n: v[k] for n, v in run.data.items()})
 
 
-def decimation(sample_rate: float, rate: float = SIM_RATE) -> int:
+def decimation(sample_rate: float, rate: float) -> int:
     """Every how many samples the large run is kept for its simulation (≥ ``rate``)."""
     return max(1, int(sample_rate // rate))
 
 
-def _level(run: Run) -> float:
+def largest_amplitude(run: Run) -> float:
+    """The largest segment amplitude of ``run`` (its amplitude without segments)."""
     amps = [s.amplitude for s in run.segments]
     return float(np.max(amps)) if amps else float(run.amplitude or 0.0)
 
 
-def large_run(campaign: Campaign) -> Run | None:
-    """The actuator stepped-sine run with the largest excitation that is larger than every
-    other actuator run's (None if there is no such clear 'large-amplitude' run)."""
+def large_run(campaign: Campaign, settings: DiagnosisSettings = DEFAULTS) -> Run | None:
+    """The actuator stepped-sine run whose largest amplitude exceeds every other actuator
+    run's by ``settings.large_run_ratio`` (None if there is no such 'large-amplitude' run)."""
     runs = [r for r in campaign.runs_of("actuator", "stepped-sine") if "t" in r.data]
     if len(runs) < 2:
         return None
-    runs = sorted(runs, key=_level)
-    return runs[-1] if _level(runs[-1]) > 1.2 * _level(runs[-2]) else None
+    runs = sorted(runs, key=largest_amplitude)
+    return runs[-1] if (largest_amplitude(runs[-1])
+                        > settings.large_run_ratio * largest_amplitude(runs[-2])) else None
 
 
-def windows(campaign: Campaign, held_horizon: float = HELD_HORIZON) -> list[Window]:
+def windows(campaign: Campaign, settings: DiagnosisSettings = DEFAULTS) -> list[Window]:
     """The time-domain windows of the module docstring."""
     out: list[Window] = []
-    q = decimation(campaign.sample_rate)
-    big = large_run(campaign)
+    q = decimation(campaign.sample_rate, settings.sim_rate)
+    big = large_run(campaign, settings)
+    held_horizon = settings.held_horizon
     if big is not None and big.segments and big.controller is not None:
         segs = sorted(big.segments, key=lambda s: s.t_start)
         s0 = segs[0]
@@ -157,10 +143,12 @@ def _harmonic(t: np.ndarray, y: np.ndarray, f: float) -> complex:
 
 
 def residuals(dae: Dae, wins: Sequence[Window], sample_rate: float,
-              signals: Sequence[str] = SIGNALS,
+              signals: Sequence[str] | None = None, settings: DiagnosisSettings = DEFAULTS,
               progress: Callable[[str], None] | None = None) -> list[SignalResidual]:
-    """Simulate every window on ``dae`` and compare (module docstring). A window whose
-    simulation fails scores NRMSE = inf (reported, never hidden)."""
+    """Simulate every window on ``dae`` and compare ``signals`` (default: the scored ones,
+    ``settings.time_signals``; module docstring). A window whose simulation fails scores
+    NRMSE = inf (reported, never hidden)."""
+    signals = settings.time_signals if signals is None else signals
     out: list[SignalResidual] = []
     for w in wins:
         if progress:
@@ -175,7 +163,7 @@ def residuals(dae: Dae, wins: Sequence[Window], sample_rate: float,
         k = (t >= w.t_score) & (t <= w.t_stop + 1e-12)
         for s in names:
             y = w.run.data[s][k]
-            floor = max(noise_std(y) / max(float(np.std(y)), 1e-300), EPS_FLOOR)
+            floor = max(noise_std(y) / max(float(np.std(y)), 1e-300), settings.eps_floor)
             if sim is None or not np.all(np.isfinite(sim[s][k])):
                 out.append(SignalResidual(w.name, s, math.inf, floor, math.nan, math.nan))
                 continue
@@ -198,26 +186,22 @@ def td_gap(res: Sequence[SignalResidual]) -> float:
     return float(math.sqrt(np.mean([r.normalised ** 2 for r in res])))
 
 
-#: points of the coarse log grid of :func:`refine_scalar` (a time-domain cost of a parameter
-#: that sets a large-signal limit is a narrow valley: measured for a sagging supply, the gap
-#: of the training window is 1.0 at the true pump flow and 5–7 at ±30 %, so a bracketing
-#: search from the range's ends alone misses it)
-GRID_POINTS = 17
-
-
 def refine_scalar(dae: Dae, name: str, lo: float, hi: float, wins: Sequence[Window],
-                  sample_rate: float, max_evals: int = 10) -> tuple[float, float]:
+                  sample_rate: float, max_evals: int | None = None,
+                  settings: DiagnosisSettings = DEFAULTS) -> tuple[float, float]:
     """Fit one parameter ``name`` in [lo, hi] to minimise the time-domain gap of the training
-    windows ``wins``; returns (value, gap). Used for parameters the SIDF fit cannot see (see
-    core). A coarse log grid of :data:`GRID_POINTS` over the range, then bounded Brent
-    (``max_evals`` evaluations, no derivative needed) between the grid neighbours of its best
-    point.
+    windows ``wins``; returns (value, gap). Used for parameters the SIDF fit cannot see
+    (:mod:`~hydrodesign.diagnosis.refits`). A coarse log grid of ``settings.grid_points``
+    over the range, then bounded Brent (``max_evals`` evaluations, default
+    ``settings.scalar_max_evals``; no derivative needed) between the grid neighbours of its
+    best point.
 
     The search runs on log|v| with the bounds' common sign (a negative parameter, e.g. an
     overlap d < 0, is searched on log(−v)); bounds of opposite signs (or one at 0) are
     refused: the candidates' ranges are factor ranges about a non-zero start."""
     from scipy.optimize import minimize_scalar
 
+    max_evals = settings.scalar_max_evals if max_evals is None else max_evals
     lo, hi = sorted((float(lo), float(hi)))
     if lo * hi <= 0.0:
         raise ValueError(f"refine_scalar {name}: bounds [{lo:g}, {hi:g}] must share one sign")
@@ -228,10 +212,11 @@ def refine_scalar(dae: Dae, name: str, lo: float, hi: float, wins: Sequence[Wind
         return sign * math.exp(s)
 
     def cost(s: float) -> float:
-        g = td_gap(residuals(dae.with_parameters(**{name: value(s)}), wins, sample_rate))
+        g = td_gap(residuals(dae.with_parameters(**{name: value(s)}), wins, sample_rate,
+                             settings=settings))
         return g if np.isfinite(g) else 1e12
 
-    grid = np.linspace(a, b, GRID_POINTS)
+    grid = np.linspace(a, b, settings.grid_points)
     costs = [cost(float(s)) for s in grid]
     i = int(np.argmin(costs))
     left, right = float(grid[max(i - 1, 0)]), float(grid[min(i + 1, grid.size - 1)])
@@ -242,39 +227,30 @@ def refine_scalar(dae: Dae, name: str, lo: float, hi: float, wins: Sequence[Wind
     return value(float(grid[i])), float(costs[i])
 
 
-#: evaluations of the Nelder-Mead stage of :func:`refine_joint` (measured on example_b's
-#: supply, three parameters, unanchored from near the optimum: converged to 0.01 in the log
-#: parameters within 53; the diagnosis adds the viscous friction as a fourth; each costs one
-#: simulation of the training window, ≈ 1 s there)
-JOINT_MAX_EVALS = 80
-
-
-#: weight of the prior of an anchored parameter of :func:`refine_joint` [noise units per
-#: ln² of the factor from its start]: moving it by a factor e must buy one noise unit of the
-#: training gap
-ANCHOR_WEIGHT = 1.0
-
-
 def refine_joint(dae: Dae, ranges: dict[str, tuple[float, float]], wins: Sequence[Window],
-                 sample_rate: float, max_evals: int = JOINT_MAX_EVALS,
-                 anchored: Sequence[str] = ()) -> tuple[dict[str, float], float]:
+                 sample_rate: float, max_evals: int | None = None,
+                 anchored: Sequence[str] = (),
+                 settings: DiagnosisSettings = DEFAULTS) -> tuple[dict[str, float], float]:
     """Fit several parameters ``ranges`` (name → (lo, hi), positive) together to minimise the
     time-domain gap of the training windows ``wins``, starting from their values in ``dae``;
     returns (values, gap). The first parameter is the one that sets the large-signal limit
     (a pump flow): its narrow valley is found first by :func:`refine_scalar`'s log grid at the
     others' start values; then bounded Nelder–Mead on the logarithms of all (no derivative:
     the cost is a simulation), from that point, with a simplex of half a grid step along the
-    first and a sixth of the log range along each other (towards the middle of its range).
-    Every evaluation is kept, so the returned point is the best one simulated.
+    first and a sixth of the log range along each other (towards the middle of its range),
+    ``max_evals`` evaluations (default ``settings.joint_max_evals``). Every evaluation is
+    kept, so the returned point is the best one simulated.
 
     ``anchored``: parameters held near their start by a weak prior, the search minimising
-    gap + :data:`ANCHOR_WEIGHT`·ln²(v/v_start) (the returned gap is the gap alone): for a
+    gap + w·ln²(v/v_start), w = ``settings.anchor_weight`` (the returned gap is the gap
+    alone): for a
     parameter the window can determine only sometimes (an accumulator's precharge, seen only
     when the pressure falls below it; above it only the gas content V_0·p_0^(1/n) counts, a
     valley along which the search would drift to a bound), so that without evidence it stays
     at its stated typical value."""
     from scipy.optimize import minimize
 
+    max_evals = settings.joint_max_evals if max_evals is None else max_evals
     names = list(ranges)
     if len(names) < 2:
         raise ValueError("refine_joint needs two parameters or more (one: refine_scalar)")
@@ -292,22 +268,23 @@ def refine_joint(dae: Dae, ranges: dict[str, tuple[float, float]], wins: Sequenc
     def cost(x: np.ndarray) -> float:
         x = np.clip(x, [a for a, _ in logs], [b for _, b in logs])
         g = td_gap(residuals(dae.with_parameters(**dict(zip(names, np.exp(x), strict=True))),
-                             wins, sample_rate))
+                             wins, sample_rate, settings=settings))
         g = g if np.isfinite(g) else 1e12
-        c = g + ANCHOR_WEIGHT * sum((x[i] - m) ** 2 for i, m in prior)
+        c = g + settings.anchor_weight * sum((x[i] - m) ** 2 for i, m in prior)
         if c < best["cost"]:
             best.update(cost=c, gap=g, x=np.array(x))
         return c
 
     a0, b0 = logs[0]
-    grid = np.linspace(a0, b0, GRID_POINTS)
+    n_grid = settings.grid_points
+    grid = np.linspace(a0, b0, n_grid)
     costs = [cost(np.r_[s, x0[1:]]) for s in grid]
     x0[0] = grid[int(np.argmin(costs))]
     simplex = [x0.copy()]
     for i, (a, b) in enumerate(logs):
         v = x0.copy()
         if i == 0:
-            step = 0.5 * (b0 - a0) / (GRID_POINTS - 1)
+            step = 0.5 * (b0 - a0) / (n_grid - 1)
             v[0] += step if x0[0] + step <= b0 else -step
         else:
             v[i] += (b - a) / 6.0 * (1.0 if x0[i] < 0.5 * (a + b) else -1.0)

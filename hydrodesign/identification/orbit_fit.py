@@ -13,7 +13,7 @@ NLP (Ipopt, exact derivatives), every point's model log gain by
 
 which has the orbit's value and slope at θ_k (a first-order-consistent correction, as in
 space mapping and multilevel optimisation; the constant term alone is the defect correction
-the diagnosis uses, :func:`hydrodesign.diagnosis.core.defect_corrected`), and solves it from
+the diagnosis uses, :func:`hydrodesign.diagnosis.calibration.defect_corrected`), and solves it from
 θ_k. At a fixed point the residuals, the stationarity condition and the Jacobian of the
 reported uncertainty are exactly those of the fit of the orbits' describing functions to the
 SIDF. Converged when no parameter moves by more than :data:`ORBIT_STEP_TOL` of its standard

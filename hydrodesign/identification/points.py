@@ -127,7 +127,7 @@ def _admission_distortion(row: SidfPoint,
     The premise is linear mechanics. A friction force non-linearity (Coulomb) makes the
     admitted low-frequency points rest on the friction's describing function: on a campaign
     with withheld Coulomb friction the diagnosis's friction refit then runs to its bound,
-    so the diagnosis keeps the own-distortion rule (``diagnosis.core.MOTION_DISTORTION``)."""
+    so the diagnosis keeps the own-distortion rule (``diagnosis.split.split``)."""
     own = row.distortion if np.isfinite(row.distortion) else 0.0
     if row.output not in (*MOTION_OUTPUTS, "dp"):
         return own

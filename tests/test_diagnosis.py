@@ -336,6 +336,25 @@ def test_time_domain_joint_search_finds_a_narrow_valley_and_its_partners(monkeyp
     assert gap < 1.01
 
 
+def test_refit_task_and_result_travel_to_a_worker_and_back():
+    """A refit runs in a worker process: its task (with non-default settings) and its result
+    (a held-out score with SIDF gains) come back from pickling equal, field by field."""
+    import pickle
+
+    from hydrodesign.diagnosis.gap import HeldSidf
+
+    pts = [FitPoint("r", "x_p", 2.0, 1.0 + 0j, 0.01, "actuator", 0.575)]
+    task = RefitTask("model", "where", ["leakage"], {"valve.K_i": 1.0}, ["actuator.E"], pts,
+                     pts, 2000.0, settings=dataclasses.replace(DEFAULTS, gap_noise=2.0))
+    assert pickle.loads(pickle.dumps(task)) == task
+    score = Score(HeldSidf(pts, np.array([1.1 + 0.1j])), [], 3.0, math.nan, 3.0, {"r:x_p": 3.0})
+    back = pickle.loads(pickle.dumps(RefitResult(["leakage"], {"actuator.C_li": 2e-12}, score,
+                                                 1.5, True, "ok", ["actuator.C_li"])))
+    assert back.gap_after == 3.0 and back.params == {"actuator.C_li": 2e-12}
+    assert back.refined_in_time == ["actuator.C_li"] and back.score.units == {"r:x_p": 3.0}
+    assert np.array_equal(back.score.sidf.model_gain, score.sidf.model_gain)
+
+
 def test_a_refit_without_an_equilibrium_is_reported_failed_not_fatal(nominal_text):
     """A candidate model with no equilibrium at a run's operating point makes the trim fail
     (here a load of 1 MN, which 200 bar on 15 cm² cannot hold: 0.67 GPa needed; in the

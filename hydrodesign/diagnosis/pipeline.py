@@ -43,10 +43,10 @@ from . import timedomain as td
 from .calibration import DEFAULT_NOMINAL, Calibration, calibrate_nominal, stage_of
 from .candidates import LIBRARY, Candidate, library, listed_line_resonance
 from .gap import Score, score_model
-from .localisation import regions
+from .localisation import Region, regions
 from .refits import RefitResult, RefitTask, build_extended, known, refit
 from .result import Diagnosis
-from .selection import Selection, explained_by, forward_selection
+from .selection import RefitRound, Selection, explained_by, forward_selection
 from .settings import DEFAULTS, DiagnosisSettings
 from .split import Split, median_amplitude, split
 
@@ -91,8 +91,7 @@ def refit_point(point: dict[str, RefitTask]) -> RefitResult:
 
 def refit_rounds(campaign: Campaign, model_text: str, where: str, data: Split,
                  cal: Calibration, nominal_params: Sequence[str], settings: DiagnosisSettings,
-                 scheduler, workers: int | None
-                 ) -> Callable[[list[str], dict[str, float], list[str], int], list[RefitResult]]:
+                 scheduler, workers: int | None) -> RefitRound:
     """``refit_round(selected, hold, pool, round)`` of the selection: one :class:`RefitTask`
     per candidate of ``pool`` on top of ``selected``, run through
     :func:`hydrodesign.sweep.sweep`. The refits start from the model's own values of the
@@ -106,10 +105,12 @@ def refit_rounds(campaign: Campaign, model_text: str, where: str, data: Split,
 
     def refit_round(selected: list[str], hold: dict[str, float], pool: list[str],
                     rnd: int) -> list[RefitResult]:
-        tasks = [RefitTask(model_text, where, [*selected, n], valve_fixed, actuator_params,
-                           data.points_train, data.points_held, data.sample_rate,
-                           data.windows, hold, data.statics, data.runs, dict(campaign.rig),
-                           data.f_measured, settings) for n in pool]
+        tasks = [RefitTask(model=model_text, where=where, names=[*selected, n],
+                           fixed=valve_fixed, nominal_params=actuator_params,
+                           train=data.points_train, held=data.points_held,
+                           sample_rate=data.sample_rate, windows=data.windows, hold=hold,
+                           statics=data.statics, runs=data.runs, facts=dict(campaign.rig),
+                           f_measured=data.f_measured, settings=settings) for n in pool]
         return sweep(refit_point, [{"task": t} for t in tasks], scheduler=scheduler,
                      workers=workers, desc=f"diagnose round {rnd}")
     return refit_round
@@ -117,7 +118,8 @@ def refit_rounds(campaign: Campaign, model_text: str, where: str, data: Split,
 
 def simulated_steps(model_text: str, where: str, data: Split, cal: Calibration,
                     sel: Selection, lib: dict[str, Candidate], settings: DiagnosisSettings,
-                    say: Callable[[str], None]) -> tuple[list, list]:
+                    say: Callable[[str], None]
+                    ) -> tuple[list[td.SignalResidual], list[td.SignalResidual]]:
     """The step runs (reported windows) simulated on the calibrated and on the final model."""
     steps = data.windows_of("report")
     if not steps:
@@ -198,8 +200,9 @@ def diagnose(campaign: Campaign, model_text: str | None = None, where: str = "<m
 
 
 def result_of(campaign: Campaign, data: Split, cal: Calibration, score0: Score,
-              regions0: list, sel: Selection, explained: bool, n_regions: int,
-              seconds: float, steps_nominal: list, steps_final: list,
+              regions0: list[Region], sel: Selection, explained: bool, n_regions: int,
+              seconds: float, steps_nominal: list[td.SignalResidual],
+              steps_final: list[td.SignalResidual],
               settings: DiagnosisSettings) -> Diagnosis:
     """The :class:`Diagnosis` of the stages' results: the candidates significant first, then
     by their gap after the refit; the regions of both models cut to ``n_regions``."""

@@ -3,7 +3,7 @@ effect causes it with its identified parameters, how far the gap shrinks once th
 added, region by region (issue 5; :mod:`hydrodesign.diagnosis`).
 
 :func:`diagnosis_content` builds the chapter from a
-:class:`~hydrodesign.diagnosis.core.Diagnosis`; the report's campaign chapter
+:class:`~hydrodesign.diagnosis.Diagnosis`; the report's campaign chapter
 (:func:`hydrodesign.report.chapters.diagnosis.sim_to_real_diagnosis`) computes or takes the
 Diagnosis and calls it; :func:`chapter_of` binds a Diagnosis into a chapter function
 ``(ctx) -> ChapterContent`` (used by ``hydrodesign diagnose --report``).

@@ -2,7 +2,7 @@
 
 Needs a campaign: ``ctx.cache["campaign"]``. A diagnosis already computed (e.g. by
 ``hydrodesign diagnose``) may be passed as ``ctx.cache["diagnosis"]`` (a
-:class:`~hydrodesign.diagnosis.core.Diagnosis`); otherwise it is computed here with
+:class:`~hydrodesign.diagnosis.Diagnosis`); otherwise it is computed here with
 :func:`hydrodesign.diagnosis.diagnose` on the nominal model of the campaign (the same model text
 as the identification chapter, ``ctx.cache["campaign_model_text"]`` if given), with the options
 ``ctx.cache["diagnosis_options"]`` (keyword arguments of ``diagnose``, e.g. ``candidates``,

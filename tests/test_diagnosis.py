@@ -439,8 +439,7 @@ def test_withheld_internal_leakage_is_found(nominal_text):
 
 def test_clean_campaign_selects_nothing(nominal_text, clean):
     """The clean campaign (the same rig with ordinary parameter error only) selects nothing
-    and its remaining gap is explained (measured, session 12: held-out gap 0.55, below the
-    noise level)."""
+    and its remaining gap is explained (its held-out gap lies at the noise level)."""
     d0 = diagnose(clean, nominal_text, candidates=["leakage", "spool-overlap"],
                   scheduler="local", workers=2, max_effects=2)
     print(json.dumps({k: v for k, v in d0.as_json().items() if k != "regions"}))
@@ -475,8 +474,8 @@ def test_effect_outside_the_library_is_not_misattributed(out_of_library):
 
 
 def test_effect_outside_the_library_is_reported_unexplained(out_of_library):
-    """The span error leaves a gap above the noise level (measured, session 13: 3.35) that no
-    candidate closes: unexplained, with the regions where it lies. (Where: the calibration
+    """The span error leaves a gap above the noise level that no candidate closes:
+    unexplained, with the regions where it lies. (Where: the calibration
     bends the resonance to the scaled x_p, so the largest remaining regions are a_p and ΔP
     at 8–16 Hz, −9.8 dB and −110°; the x_p channel itself is not singled out.)"""
     assert out_of_library.nominal_gap > GAP_NOISE

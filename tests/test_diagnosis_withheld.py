@@ -113,11 +113,8 @@ STUDY_CAMPAIGN = CampaignSize((0.02, 0.05, 0.15), tuple(np.geomspace(5.0, 200.0,
 #: mid-stroke and at x = 0.3). Free air lowers the bulk modulus only where the pressure is
 #: low (``components/fluid.effective_bulk_modulus``): at the study's ΔP levels (5–20 bar) the
 #: gravity load holds the chambers near 68 and 133 bar, where 1.2 % of air at 1 bar lowers it
-#: by about 3.6 and 1 %, one bulk modulus for the data (measured, session 18: nominal gap
-#: 0.898, at the noise level, nothing selected); the 80-bar runs swing a chamber far below its
-#: mean. Measured (session 18, whole library, two workers): nominal gap 2.35, entrained-air
-#: alone selected, 0.699 shrink, air 1.55 % (withheld 1.2 %, range 0.1–1.6 %), 379 s; the
-#: clean campaign of this size selects nothing (nominal gap 0.75, 371 s)
+#: by about 3.6 and 1 %, one bulk modulus for the data, which the calibration absorbs; the
+#: 80-bar runs swing a chamber far below its mean, where the air shows
 AIR_CAMPAIGN = dataclasses.replace(STUDY_CAMPAIGN, actuator_points=(
     *STUDY_CAMPAIGN.actuator_points, (0.575, 80e5), (0.3, 80e5)))
 #: the campaign of a study case: the study's, but for a case whose effect needs runs it lacks
@@ -311,68 +308,9 @@ def test_lines_keep_the_oil_volume(nominal_text, nominal_ss):
 #: default run because an expected failure costs minutes of CI each and asserts nothing
 #: that passes)
 DEFAULT_CASES: list[tuple[str, ...]] = [("leakage", "sensor-dynamics")]
-#: cases measured to fail with the whole library on STUDY_CAMPAIGN (strict xfails). Measured
-#: in session 12 with the nominal that carries the valve's laminar null leakage and the
-#: cavitation floor (``core.nominal_model_text``; so does the virtual rig, built from it),
-#: ``studies/diagnosis_withheld.py``'s cases one at a time on two workers, the diagnosis's
-#: SIDF the plain estimate (``core.TRANSIENTS``). The full run had the sensor-dynamics
-#: candidate from one start; with it from three starts (the final engine) the
-#: sensor-dynamics, spool-overlap, spool-underlap, supply-sag and valve-saturation cases
-#: and the pair were run again whole, and the clean, base-compliance, coulomb-friction,
-#: flow-forces, leakage and entrained-air cases with the pool [injected effect,
-#: sensor-dynamics] (the other candidates' refits do not change; sensor-dynamics was not
-#: selected in any); line-dynamics only from one start. Each selected with exactly its
-#: injected effect (shrink; identified / withheld): base-compliance 0.988 (4.01e6 / 4e6
-#: N/m); coulomb-friction 0.836 (398 / 400 N); flow-forces 0.991 (K_ff 1.24e-3); leakage
-#: 0.965 (5.70e-12 / 6e-12); sensor-dynamics 0.911 (40.5 / 40 Hz; from one start: 380 Hz,
-#: nothing selected); spool-overlap 0.954 (d -30.7 / -30 um); spool-underlap 0.965 (19.2 /
-#: 20 um); supply-sag 0.836 (Q_max 17.1 / 20 L/min, V_0 9.8 / 10 L, p_0 115 / 120 bar);
-#: valve-saturation 0.991 (x_open 21.5 / 20 um). The clean campaign's nominal gap is 0.65,
-#: below the noise level, so nothing can be selected. line-dynamics, entrained-air and the
-#: pair on STUDY_CAMPAIGN failed (below; the pair passes since session 17); the pair passes
-#: on TEST_CAMPAIGN (default run).
-#: Session 14, in a fresh environment (casadi 3.8.2, numpy 2.4.6, scipy 1.17.1), with the
-#: warm-started defect-corrected refit (``core._refit``): the clean campaign's nominal gap is
-#: 1.37 (below the noise level still, nothing selected), base-compliance 0.930 (4.004e6
-#: N/m); the coulomb-friction case fails, with that engine and with the one before it alike
-#: (below). The other cases were not re-run in session 14. Session 17, with the one-step
-#: lookahead of the forward selection (``core.LOOKAHEAD``), the pair on STUDY_CAMPAIGN
-#: passes (it selected nothing before, nominal gap 16.5: sensor-dynamics alone 46.9 Hz,
-#: shrink 0.095; leakage alone at the end of its range): sensor-dynamics alone 14.9 joins
-#: tentatively, leakage on top of it closes the gap: 16.5 -> 0.557 (shrink 0.966), 40.2 /
-#: 40 Hz, C_li 5.75e-12 / 6e-12, 240 s. The lookahead leaves example_c as it was (every
-#: candidate that lowers its gap is at a bound: nothing selected, 8.14, 255 s).
-#: Session 17, the study campaign with a 0.3 s rest before each small actuator run and the
-#: diagnosis fitting the training runs' rest values (``core.STATIC_REST``), every case run
-#: whole on two workers (shrink; identified / withheld): coulomb-friction 0.875 (388 / 400 N;
-#: it failed since session 14: 317 N, 0.594, the friction trading with the leakages),
-#: line-dynamics 0.985 (6.03 / 6 m, remaining 1.48, at the noise level: no second round;
-#: before, supply-sag joined it), clean nothing (0.521), base-compliance 0.986 (4.006e6),
-#: flow-forces 0.992 (K_ff 1.24e-3), leakage 0.969 (5.89e-12), sensor-dynamics 0.930
-#: (40.4 Hz), spool-underlap 0.896 (16.5 / 20 um), supply-sag 0.971 (Q_max 21.1 / 20
-#: L/min), valve-saturation 0.948 (21.1 / 20 um), the pair through the lookahead (leakage
-#: first, 3.3e-12; 39.5 Hz; 16.4 -> 2.02, shrink 0.877); 135-280 s each. spool-overlap
-#: failed then (nothing selected, nominal gap 75.8, the overlap refit at its -40 um bound):
-#: its actuator runs give x_m points only, every x_p and dP point distorted by the dead band
-#: beyond the admission limits, so only the rest values saw the actuator parameters, and the
-#: holding command (0.0315: the overlap plus the opening that passes the bearing leakage)
-#: pins one combination of them: the calibration put the port width at 1/4 and the bearing
-#: leakage at its bound, the overlap refit ended anywhere along the valley (from the starts
-#: -4, -10, -25 um: -22.9, -29.5, -29.5 um at the same cost, the port width 0.61-1.81x).
-#: Session 18, a parameter that no SIDF point depends on held at its start (``GreyBoxFit``
-#: ``hold_unseen``): spool-overlap passes, nominal gap 14.6 -> 0.713 (shrink 0.951), d
-#: -29.99 / -30 um, 152 s. entrained-air failed on STUDY_CAMPAIGN in every session (session
-#: 12: nominal gap 1.07, the calibration of E absorbing the air at the operating pressures;
-#: session 17, with 5 % / 10 % withheld and a wider range: nominal gap 1.67 / 1.96, the
-#: refits worse; session 18: 0.898): it is diagnosed on AIR_CAMPAIGN, whose two 80-bar runs
-#: show the air (study_campaign). Session 18, every other case run again whole with
-#: hold_unseen (nothing else changed: only the radial clearance, which starts at 0, is unseen
-#: in them) on two workers, sharing the machine with other runs (150-325 s each): every one
-#: passes with the values of session 17 (clean nothing, 0.515; base-compliance 29.6 -> 0.412;
-#: coulomb-friction 4.0 -> 0.502; flow-forces 103 -> 0.805; leakage 15.8 -> 0.482;
-#: line-dynamics 101 -> 1.48; sensor-dynamics 9.15 -> 0.641; spool-underlap 16.5 um, 0.896;
-#: supply-sag 21.1 L/min, 0.971; valve-saturation 21.1 um, 0.948; the pair 16.4 -> 2.02,
-#: 3.3e-12 and 39.5 Hz).
+#: cases known to fail with the whole library on STUDY_CAMPAIGN, each a strict xfail with its
+#: reason (none: every candidate alone, the clean campaign and the pair pass the slow run,
+#: entrained-air on AIR_CAMPAIGN)
 KNOWN: dict[tuple[str, ...], str] = {}
 
 

@@ -56,7 +56,7 @@ def design_point(point: dict) -> dict:
         find_actuator,
         limits_met,
         optimise,
-        validate,
+        validate_all,
         valve_equivalent,
     )
     from hydrodesign.modelfile import load_model
@@ -73,7 +73,7 @@ def design_point(point: dict) -> dict:
     except RuntimeError:        # no feasible design: the equal holes alone
         scs = design_scenarios(find_actuator(system).values["M"])
         eq = best_equal_holes(system, spec, scs, valve_equivalent(system, info.dae, spec))
-        vals = [validate(system, eq.geometry, spec, sc) for sc in scs]
+        vals = validate_all(system, eq.geometry, spec, scs)
         return {"holes": spec.holes, "ratio_optimised": nan, "ratio_equal_holes": worst(vals),
                 "peak_pressure_bar": nan,
                 "peak_pressure_equal_bar": max(v.peak_pressure for v in vals) / 1e5,

@@ -167,7 +167,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         find_actuator,
         read_design,
         unseen_scenarios,
-        validate,
+        validate_all,
     )
 
     from .shared import load, wrote
@@ -176,8 +176,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     system, info, dae = load(args)
     spec = CushionSpec(end=end, length=geometry.length)
     m = find_actuator(system).values["M"]
-    vals = [validate(system, geometry, spec, sc) for sc in design_scenarios(m)]
-    unseen = [validate(system, geometry, spec, sc) for sc in unseen_scenarios(m)]
+    vals = validate_all(system, geometry, spec, design_scenarios(m))
+    unseen = validate_all(system, geometry, spec, unseen_scenarios(m))
     _print("design scenarios:", vals)
     _print("unseen scenarios:", unseen)
     from hydrodesign.cushion import limits_met

@@ -26,7 +26,7 @@ from .model import (
     unseen_scenarios,
     valve_equivalent,
 )
-from .validate import Validation, energy_balance, validate
+from .validate import Validation, energy_balance, validate, validate_all
 
 
 @dataclass
@@ -86,11 +86,7 @@ def within_limits(solve: Callable[[CushionSpec, PegGeometry | HoleGeometry | Non
                 raise
             break       # the tighter bound is infeasible: the last design stays, flagged
         result, guess = trial, trial.geometry
-        vals = []
-        for sc in scenarios:
-            if progress:
-                progress(f"validate {sc.name}")
-            vals.append(validate(system, result.geometry, spec, sc))
+        vals = validate_all(system, result.geometry, spec, scenarios, progress=progress)
         p_over = max(v.peak_pressure for v in vals) / spec.p_max
         v_over = max(v.final_speed for v in vals) / spec.v_final
         p_design = bound.p_design
@@ -124,9 +120,9 @@ def optimise(system: System, dae: Dae, kind: str, spec: CushionSpec | None = Non
         return result
 
     result, vals, p_design = within_limits(solve, system, spec, scs, progress=progress)
-    unseen = [validate(system, result.geometry, spec, sc) for sc in unseen_scenarios(m)]
+    unseen = validate_all(system, result.geometry, spec, unseen_scenarios(m))
     base = naive_of(result.geometry, spec)
-    base_vals = [validate(system, base, spec, sc) for sc in scs]
+    base_vals = validate_all(system, base, spec, scs)
     run = DesignRun(spec, result, vals, unseen, base, base_vals, p_design=p_design)
     if progress:
         progress("best straight taper" if kind == "pih" else "best equal holes")
@@ -205,4 +201,4 @@ def best_equal_holes(system: System, spec: CushionSpec, scenarios, valve,
 __all__ = ["CushionProblem", "CushionSpec", "DesignResult", "DesignRun", "Scenario",
            "Validation", "best_equal_holes", "best_taper", "design_scenarios", "energy_balance",
            "limits_met", "naive_of", "optimise", "read_design", "unseen_scenarios", "validate",
-           "valve_equivalent", "within_limits", "write_design"]
+           "validate_all", "valve_equivalent", "within_limits", "write_design"]

@@ -69,8 +69,26 @@ def validate(system: System, geometry: PegGeometry | HoleGeometry, spec: Cushion
              scenario: Scenario, points: int = 3000, horizon: float | None = None
              ) -> Validation:
     """Simulate the full cushioned model for ``scenario`` (module docstring)."""
-    full = cushioned_system(system, geometry, spec)
-    dae = full.flatten()
+    return validate_all(system, geometry, spec, [scenario], points, horizon)[0]
+
+
+def validate_all(system: System, geometry: PegGeometry | HoleGeometry, spec: CushionSpec,
+                 scenarios: list[Scenario], points: int = 3000, horizon: float | None = None,
+                 progress=None) -> list[Validation]:
+    """:func:`validate` for each of ``scenarios``, the cushioned model flattened once (the
+    scenarios differ in parameters and start only)."""
+    dae = cushioned_system(system, geometry, spec).flatten()
+    out = []
+    for sc in scenarios:
+        if progress:
+            progress(f"validate {sc.name}")
+        out.append(_validate_flat(dae, system, spec, sc, points, horizon))
+    return out
+
+
+def _validate_flat(dae, system: System, spec: CushionSpec, scenario: Scenario, points: int,
+                   horizon: float | None) -> Validation:
+    """One scenario on the flattened cushioned model ``dae``."""
     act = find_actuator(system)
     a = act.name
     s = act.values["stroke"]

@@ -441,7 +441,7 @@ def test_clean_campaign_selects_nothing(nominal_text, clean):
     """The clean campaign (the same rig with ordinary parameter error only) selects nothing
     and its remaining gap is explained (its held-out gap lies at the noise level)."""
     d0 = diagnose(clean, nominal_text, candidates=["leakage", "spool-overlap"],
-                  scheduler="local", workers=2, max_effects=2)
+                  scheduler="serial", max_effects=2)
     print(json.dumps({k: v for k, v in d0.as_json().items() if k != "regions"}))
     assert d0.selected == [], d0.as_json()
     assert d0.explained
@@ -462,6 +462,9 @@ def out_of_library(nominal_text, clean):
             data["x_p"] = SPAN * data["x_p"]
         runs.append(dataclasses.replace(r, data=data))
     camp = dataclasses.replace(clean, runs=runs)
+    # the one diagnosis of the default run on a local pool of two worker processes: the
+    # refits travel to the workers and back (the others run serially, which costs less CPU
+    # on a machine the test run already keeps busy)
     d = diagnose(camp, nominal_text, candidates=["leakage", "spool-overlap", "entrained-air"],
                  scheduler="local", workers=2)
     print(json.dumps({k: v for k, v in d.as_json().items() if k != "regions"}))

@@ -323,8 +323,9 @@ def _case(case: tuple[str, ...], known: dict[tuple[str, ...], str] = KNOWN):
 def test_withheld_effect_is_diagnosed(case, nominal_text, size=TEST_CAMPAIGN):
     """A campaign with ``case`` switched on in the virtual rig, diagnosed with the whole library
     without being told: selected = injected, each selected shrink ≥ 0.6; clean: nothing."""
-    # the refits of a round on a local pool of two worker processes (the machine's cores)
-    d = diagnose_case(nominal_text, case, size, scheduler="local", workers=2)
+    # serial: the test run keeps both cores busy already (the local pool's path is tested in
+    # tests/test_diagnosis.py)
+    d = diagnose_case(nominal_text, case, size, scheduler="serial")
     summary = {"selected": d.selected, "nominal_gap": d.nominal_gap,
                "candidates": [(c.name, round(c.shrink, 3), c.significant)
                               for c in d.candidates]}

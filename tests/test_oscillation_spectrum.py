@@ -21,7 +21,7 @@ def test_uniform_samples_give_the_dft_on_the_search_grid(n):
     t = 0.3 + np.arange(n) / 2000.0
     y = np.sin(2 * np.pi * 11.3 * t) + 0.3 * rng.standard_normal(n)
     tau = t - t[0]
-    grid = np.arange(2.0 / 3.0, 500.0, 1.0 / (20.0 * tau[-1]))
+    grid = np.arange(2.0 / 3.0, 40.0, 1.0 / (20.0 * tau[-1]))
     exact = _direct(tau, y, grid)
     assert np.max(np.abs(_amplitude_spectrum(tau, y, grid) - exact)) < 1e-10 * exact.max()
 

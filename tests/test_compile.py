@@ -122,3 +122,35 @@ def test_no_compile_switch(monkeypatch, tmp_path):
     assert os.environ[cc.NO_COMPILE_ENV] == "1" and not cc.enabled()
     assert cc.compiled(fun, cache=tmp_path) is fun
     assert not list(tmp_path.iterdir())
+
+
+def test_code_too_large_for_the_compiler_runs_interpreted(monkeypatch, caplog, tmp_path):
+    """Generated code above MAX_CODE_BYTES is not handed to the compiler: the function runs
+    interpreted, with one warning line naming the size, and nothing is left in the cache."""
+    fun = _square_sum(4)
+    monkeypatch.setattr(cc, "MAX_CODE_BYTES", len(cc.c_code(fun)) - 1)
+    monkeypatch.setattr(cc, "_warned", set())
+    monkeypatch.setenv("CC", "/nonexistent")  # a compiler run would fail differently
+    with caplog.at_level(logging.WARNING, logger="hydrodesign"):
+        assert cc.compiled(fun, cache=tmp_path) is fun
+    assert len(caplog.records) == 1 and "MB" in caplog.records[0].getMessage()
+    assert "MAX_CODE_BYTES" in caplog.records[0].getMessage()
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_compiler_run_past_the_time_limit_runs_interpreted(monkeypatch, caplog, tmp_path):
+    """A compiler that does not finish within COMPILE_TIMEOUT_S is stopped: the function runs
+    interpreted with one warning line, and no library (nor a half-written one) is cached."""
+    slow = tmp_path / "slowcc"
+    slow.write_text('#!/bin/sh\n[ "$1" = --version ] && { echo "slowcc 1"; exit 0; }\n'
+                    'sleep 30 &\nwait\n')  # a driver whose pass outlives the limit
+    slow.chmod(0o755)
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("CC", str(slow))
+    monkeypatch.setattr(cc, "COMPILE_TIMEOUT_S", 0.5)
+    monkeypatch.setattr(cc, "_warned", set())
+    fun = _square_sum(6)
+    with caplog.at_level(logging.WARNING, logger="hydrodesign"):
+        assert cc.compiled(fun, cache=cache) is fun
+    assert len(caplog.records) == 1 and "COMPILE_TIMEOUT_S" in caplog.records[0].getMessage()
+    assert not cache.exists() or not list(cache.iterdir())

@@ -28,6 +28,7 @@ import logging
 import os
 import shlex
 import shutil
+import signal
 import subprocess
 import tempfile
 from pathlib import Path
@@ -42,6 +43,13 @@ FLAGS: tuple[str, ...] = ("-O1",)
 NO_COMPILE_ENV = "HYDRODESIGN_NO_COMPILE"
 #: environment variable naming the cache directory
 CACHE_ENV = "HYDRODESIGN_CACHE"
+#: generated C above this size [bytes] is not compiled (the function runs interpreted, with the
+#: warning line): the C compiler's time and memory grow faster than the code, and a model of
+#: hundreds of states (six legs with modal lines: 39 MB of code for the BDF2 stretch) keeps
+#: ``cc -O1`` busy for more than ten minutes with gigabytes of memory
+MAX_CODE_BYTES = 8_000_000
+#: a compiler run longer than this [s] is stopped and the function runs interpreted
+COMPILE_TIMEOUT_S = 300.0
 
 _LOG = logging.getLogger("hydrodesign")
 _loaded: dict[Path, ca.Function] = {}
@@ -87,7 +95,7 @@ def _identity(command: tuple[str, ...]) -> str:
     try:
         proc = subprocess.run([path, *command[1:], "--version"], capture_output=True,
                               text=True, timeout=60)
-    except OSError as err:
+    except (OSError, subprocess.TimeoutExpired) as err:
         raise CompileError(f"C compiler '{path}' does not run: {err}") from None
     if proc.returncode != 0:
         raise CompileError(f"C compiler '{path}' does not run: {proc.stderr.strip()[:200]}")
@@ -107,6 +115,10 @@ def library(fun: ca.Function, cache: str | os.PathLike[str] | None = None,
     """The shared library of ``fun`` in the cache, compiled if it is not there yet; raises
     :class:`CompileError` without a working compiler."""
     code = c_code(fun)
+    if len(code) > MAX_CODE_BYTES:
+        raise CompileError(f"the generated code of {fun.name()} is {len(code) / 1e6:.1f} MB, "
+                           f"above the {MAX_CODE_BYTES / 1e6:g} MB the compiler is given "
+                           f"(hydrodesign.core.compile.MAX_CODE_BYTES)")
     command = compiler()
     key = hashlib.sha256("\0".join([code, _identity(tuple(command)), *flags]).encode())
     directory = cache_dir(cache)
@@ -118,12 +130,33 @@ def library(fun: ca.Function, cache: str | os.PathLike[str] | None = None,
         source = Path(work) / "hydrodesign_model.c"
         source.write_text(code, encoding="utf-8")
         with atomic_path(target) as tmp:
-            proc = subprocess.run([*command, *flags, "-fPIC", "-shared", "-o", str(tmp),
-                                   str(source), "-lm"], capture_output=True, text=True)
-            if proc.returncode != 0:
+            returncode, stderr = _run_compiler(
+                [*command, *flags, "-fPIC", "-shared", "-o", str(tmp), str(source), "-lm"],
+                fun.name())
+            if returncode != 0:
                 raise CompileError(f"{' '.join(command)} failed on the code of "
-                                   f"{fun.name()}: {proc.stderr.strip()[:300]}")
+                                   f"{fun.name()}: {stderr.strip()[:300]}")
     return target
+
+
+def _run_compiler(argv: list[str], name: str) -> tuple[int, str]:
+    """(exit status, stderr) of the compiler ``argv``, run in its own process group so that a
+    run past :data:`COMPILE_TIMEOUT_S` is stopped with the passes it started (the driver's
+    ``cc1``, ``as``, ``ld``), which would otherwise keep running and hold its output open."""
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        _, stderr = proc.communicate(timeout=COMPILE_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        raise CompileError(f"{argv[0]} ran longer than {COMPILE_TIMEOUT_S:g} s on the code of "
+                           f"{name} (hydrodesign.core.compile.COMPILE_TIMEOUT_S)") from None
+    except BaseException:  # an interrupt: the compiler's passes stop with the run
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        raise
+    return proc.returncode, stderr
 
 
 def compiled(fun: ca.Function, compile: bool | None = None,

@@ -44,9 +44,8 @@ NO_COMPILE_ENV = "HYDRODESIGN_NO_COMPILE"
 #: environment variable naming the cache directory
 CACHE_ENV = "HYDRODESIGN_CACHE"
 #: generated C above this size [bytes] is not compiled (the function runs interpreted, with the
-#: warning line): the C compiler's time and memory grow faster than the code, and a model of
-#: hundreds of states (six legs with modal lines: 39 MB of code for the BDF2 stretch) keeps
-#: ``cc -O1`` busy for more than ten minutes with gigabytes of memory
+#: warning line): the C compiler's time and memory grow faster than the code, and the BDF2
+#: stretch of a model with hundreds of states (six legs with modal lines) is tens of megabytes
 MAX_CODE_BYTES = 8_000_000
 #: a compiler run longer than this [s] is stopped and the function runs interpreted
 COMPILE_TIMEOUT_S = 300.0

@@ -20,13 +20,14 @@ the valve and ΔU = Σ∫(V/E) p dp the compression energy stored in the trapped
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from hydrodesign.components.cushion import HoleGeometry, PegGeometry
 from hydrodesign.core.simulate import SimResult, simulate, value_of
-from hydrodesign.core.system import System
+from hydrodesign.core.system import Dae, System
 
 from .model import (
     CUSHION,
@@ -74,7 +75,7 @@ def validate(system: System, geometry: PegGeometry | HoleGeometry, spec: Cushion
 
 def validate_all(system: System, geometry: PegGeometry | HoleGeometry, spec: CushionSpec,
                  scenarios: list[Scenario], points: int = 3000, horizon: float | None = None,
-                 progress=None) -> list[Validation]:
+                 progress: Callable[[str], None] | None = None) -> list[Validation]:
     """:func:`validate` for each of ``scenarios``, the cushioned model flattened once (the
     scenarios differ in parameters and start only)."""
     dae = cushioned_system(system, geometry, spec).flatten()
@@ -86,8 +87,8 @@ def validate_all(system: System, geometry: PegGeometry | HoleGeometry, spec: Cus
     return out
 
 
-def _validate_flat(dae, system: System, spec: CushionSpec, scenario: Scenario, points: int,
-                   horizon: float | None) -> Validation:
+def _validate_flat(dae: Dae, system: System, spec: CushionSpec, scenario: Scenario,
+                   points: int, horizon: float | None) -> Validation:
     """One scenario on the flattened cushioned model ``dae``."""
     act = find_actuator(system)
     a = act.name

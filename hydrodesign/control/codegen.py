@@ -238,7 +238,7 @@ robust_dp_loop`), outer-loop gains K_p = ω₀², K_v = 1.4 ω₀ with ω₀ = 2
     from .dp_loop import robust_dp_loop
     from .estimation import velocity_observer
     from .plant import NAMES, as_dae, plant_cases, stroke_positions
-    from .strategies import cascade, velocity_gain
+    from .strategies import cascade, outer_loop_gains, velocity_gain
 
     names = names or NAMES
     dae = as_dae(system)
@@ -247,9 +247,8 @@ robust_dp_loop`), outer-loop gains K_p = ω₀², K_v = 1.4 ω₀ with ω₀ = 2
     mid = cases[len(cases) // 2]
     M, A, b = (dae.parameter_value(f"{names.actuator}.{p}") for p in ("M", "area_1", "b"))
     design = robust_dp_loop(cases, names=names)
-    w0 = 2 * np.pi * outer_hz
-    strat = cascade(design.controller, M, A, velocity_gain(mid, names), w0 ** 2, 1.4 * w0,
-                    feedforward=True)
+    strat = cascade(design.controller, M, A, velocity_gain(mid, names),
+                    *outer_loop_gains(outer_hz), feedforward=True)
     obs = velocity_observer(M, A, b, 2 * np.pi * observer_hz)
     sys, ins, outs = controller_with_estimator(strat, obs)
     dc = discretise(sys, rate_hz, ins, outs)

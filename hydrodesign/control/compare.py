@@ -22,6 +22,7 @@ from .strategies import (
     design_model,
     lmi_gains,
     lqr_gains,
+    outer_loop_gains,
     position_servo,
     state_feedback,
     track,
@@ -79,14 +80,14 @@ def strategies(system: System, names: PlantNames = NAMES,
     P_s = supply_pressure(dae)
     g_v = velocity_gain(mid, names)
     k_dp = dp_gain(nominal, names=names)
-    w0 = 2 * np.pi * OUTER_HZ
+    Kp, Kv = outer_loop_gains(OUTER_HZ)
     obs = velocity_observer(M, A, b, 2 * np.pi * observer_hz)
     F, G = design_model(mid, names)
     design = plant_cases(dae, pos, masses=[0.7 * M, 1.3 * M], names=names)
     k_lmi = lmi_gains([design_model(c, names) for c in design])
 
     def casc(**kw) -> Strategy:
-        return cascade(proportional(k_dp), M, A, g_v, w0 ** 2, 1.4 * w0, **kw)
+        return cascade(proportional(k_dp), M, A, g_v, Kp, Kv, **kw)
     out = [
         position_servo(POSITION_GAIN, k_dp),
         with_estimated_velocity(state_feedback(lqr_gains(F, G), g_v, "lqr"), obs),

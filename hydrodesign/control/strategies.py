@@ -74,6 +74,25 @@ def velocity_gain(case: PlantCase, names: PlantNames = NAMES,
     return float(np.real(case.frf(names.v, np.array([2 * np.pi * f_hz]), names=names)[0]))
 
 
+def outer_loop_gains(corner_hz: float) -> tuple[float, float]:
+    """(K_p, K_v) of a cascade's outer position loop with its corner at ``corner_hz``:
+    K_p = ω₀², K_v = 1.4·ω₀ (ω₀ = 2π·corner_hz; a damping ratio of 0.7)."""
+    w0 = 2 * np.pi * corner_hz
+    return w0 ** 2, 1.4 * w0
+
+
+def cascade_dip(M: float, A: float, b: float, g_v: float, K: float, Kp: float, Kv: float,
+                w: np.ndarray) -> tuple[float, np.ndarray]:
+    """The plain cascade's low-frequency model (:func:`analyse`'s docstring, PHYSICS.md §6):
+    with the valve a flow source Q = A·g_v·u and a fast proportional ΔP loop of gain ``K``,
+    the flow the piston draws is a ΔP error, a damper β = (A/(g_v K) + b)/M between the outer
+    loop (``Kp``, ``Kv``) and the load, and x/x_ref = (s² + K_v s + K_p)/(s² + (K_v + β)s +
+    K_p). Returns (β [1/s], x/x_ref at the frequencies ``w`` [rad/s])."""
+    beta = (A / (g_v * K) + b) / M
+    s = 1j * np.asarray(w, dtype=float)
+    return beta, (s ** 2 + Kv * s + Kp) / (s ** 2 + (Kv + beta) * s + Kp)
+
+
 def cascade(dp_ctrl: control.StateSpace, M: float, A: float, g_v: float, Kp: float,
             Kv: float, feedforward: bool = True, positive_velocity: bool = False
             ) -> Strategy:

@@ -90,28 +90,25 @@ def _mid(data: dict, name: str) -> dict:
 
 
 def cascade_dip(dae, strats, names) -> dict:
-    """The plain cascade's low-frequency model (PHYSICS.md §6; tests/test_control_strategies):
-    with the valve a flow source Q = A·g_v·u and the ΔP loop u = K(ΔP_ref − ΔP) fast, the
-    flow A·v the moving piston draws is a ΔP error, a damper β = (A/(g_v K) + b)/M between
-    the outer loop (K_p = ω₀², K_v = 1.4 ω₀) and the load, and
-    x/x_ref = (s² + K_v s + K_p)/(s² + (K_v + β)s + K_p): a dip of depth K_v/(K_v + β) at
-    √K_p. Returns β [1/s], K_p, K_v, the dip [dB] and the −3 dB frequency of the model [Hz]."""
+    """The plain cascade's low-frequency model
+    (:func:`~hydrodesign.control.strategies.cascade_dip`: the damper β = (A/(g_v K) + b)/M
+    between the outer loop and the load) on the compared cascade at mid-stroke: a dip of depth
+    K_v/(K_v + β) at √K_p. Returns β [1/s], K_p, K_v, the dip [dB] and the −3 dB frequency of
+    the model [Hz]."""
     from ...control.compare import OUTER_HZ
     from ...control.loops import bandwidth_3db, freq_grid
     from ...control.plant import plant_cases, stroke_positions
-    from ...control.strategies import velocity_gain
+    from ...control.strategies import cascade_dip as dip_model
+    from ...control.strategies import outer_loop_gains, velocity_gain
 
     st = next(s for s in strats if s.name == "cascade")
     M, A, b = (dae.parameter_value(f"{names.actuator}.{n}") for n in ("M", "area_1", "b"))
     mid = plant_cases(dae, stroke_positions(dae, 5, names=names)[2:3], names=names)[0]
     g_v = velocity_gain(mid, names)
     K = float(np.asarray(st.dp_loop.D).ravel()[0])
-    w0 = 2 * np.pi * OUTER_HZ
-    Kp, Kv = w0 ** 2, 1.4 * w0
-    beta = (A / (g_v * K) + b) / M
+    Kp, Kv = outer_loop_gains(OUTER_HZ)
     w = freq_grid(0.05, 3000.0, 1500)
-    s = 1j * w
-    T = (s ** 2 + Kv * s + Kp) / (s ** 2 + (Kv + beta) * s + Kp)
+    beta, T = dip_model(M, A, b, g_v, K, Kp, Kv, w)
     return {"beta": beta, "Kp": Kp, "Kv": Kv, "corner_hz": OUTER_HZ, "g_v": g_v, "K": K,
             "dip_db": 20 * np.log10(Kv / (Kv + beta)),
             "bw_3db_hz": bandwidth_3db(w, T, 1.0) / (2 * np.pi)}
